@@ -1,0 +1,57 @@
+"""The ``magloc`` command: a thin dispatcher over the packages' own subcommands.
+
+Each package owns its subcommands in ``<package>/cli.py`` through a ``register(subparsers)`` function;
+this module only joins them and turns every expected error into one line on stderr and a non-zero exit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from sessions.errors import MaglocError
+
+# Packages whose ``cli.register`` adds subcommands, in the order they appear in ``magloc --help``.
+_PACKAGES = ("sessions", "recorder", "localizer", "viewer")
+
+EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="magloc",
+        description="Indoor localization from ambient magnetic fields: record, simulate, localize, view.",
+    )
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output on stderr")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in _PACKAGES:
+        importlib.import_module(f"{name}.cli").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    try:
+        result = args.func(args)
+    except MaglocError as exc:
+        print(f"magloc {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print(f"magloc {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return 0
+    except OSError as exc:
+        print(f"magloc {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
