@@ -1,0 +1,607 @@
+"""Walks as MCAP files: crash-safe live logging of an IMU stream (layout in ``docs/formats-mcap.md``).
+
+Public face::
+
+    McapWalkWriter(path, *, device, labels, mag_unit, sample_rate_hz)  # add_samples, log, close
+    read_walk_mcap(path) -> Walk         # finished or unfinished (killed writer) files
+    recover_mcap(src, dst) -> int        # rewrite an unfinished file as a finished one
+    SampleTimeUnwrapper, PacketGapTracker  # the device-clock and packet-counter rules, shared with the driver
+
+The writer flushes (ends the open chunk, ``os.fsync``) about once a second, so a SIGKILL loses at most the
+last second.  Readers stream the file record by record, so an unfinished file opens with every message up to
+its last flush.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import logging
+import os
+import struct
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+
+from .errors import SessionError
+from .model import Walk, check_unit
+
+log = logging.getLogger(__name__)
+
+FORMAT_VERSION = 1
+METADATA_NAME = "magloc.walk"
+IMU_TOPIC = "/imu"
+LOG_TOPIC = "/log"
+IMU_SCHEMA_NAME = "magloc.ImuSample"
+LOG_SCHEMA_NAME = "foxglove.Log"
+
+STF_TICK_S = 1e-4
+"""Length of one SampleTimeFine tick: 0.1 ms (10 kHz)."""
+STF_WRAP_DAY = 864_000_000
+"""SampleTimeFine wraps after exactly one day on the MTi 10/100-series."""
+STF_WRAP_U32 = 2**32
+"""SampleTimeFine wraps at 2^32 on the MTi 1- and 600-series."""
+PACKET_COUNTER_MODULUS = 65536
+
+# Upper bound on one record: anything larger is garbage (a chunk holds about one second of samples).
+_RECORD_SIZE_LIMIT = 256 * 2**20
+
+_TIME_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "title": "time",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
+}
+
+
+def _vector3(description: str) -> dict[str, Any]:
+    return {
+        "type": ["array", "null"],
+        "items": {"type": "number"},
+        "minItems": 3,
+        "maxItems": 3,
+        "description": description,
+    }
+
+
+def imu_schema(mag_unit: str) -> dict[str, Any]:
+    """The JSON schema ``magloc.ImuSample`` of the ``/imu`` channel (self-contained: no ``$ref``)."""
+    return {
+        "title": IMU_SCHEMA_NAME,
+        "description": "One IMU sample of an Xsens MTi, body frame (the sensor's axes)",
+        "type": "object",
+        "properties": {
+            "timestamp": {
+                **_TIME_SCHEMA,
+                "description": "Device time (SampleTimeFine) offset to the "
+                "wall-clock time of the first sample",
+            },
+            "packet_counter": {
+                "type": "integer",
+                "minimum": 0,
+                "maximum": 65535,
+                "description": "MTData2 PacketCounter (wraps at 65536)",
+            },
+            "sample_time_fine": {
+                "type": "integer",
+                "minimum": 0,
+                "description": "SampleTimeFine, ticks of 0.1 ms as sent (wraps)",
+            },
+            "acc": _vector3("Acceleration (specific force), m/s^2"),
+            "gyr": _vector3("RateOfTurn, rad/s"),
+            "mag": _vector3(f"MagneticField, {mag_unit}; null when the device sent none in this message"),
+            "status": {"type": "integer", "minimum": 0, "description": "StatusWord"},
+        },
+        "required": ["timestamp", "packet_counter", "sample_time_fine", "acc"],
+    }
+
+
+LOG_SCHEMA: dict[str, Any] = {
+    "title": LOG_SCHEMA_NAME,
+    "description": "A log message",
+    "type": "object",
+    "properties": {
+        "timestamp": {**_TIME_SCHEMA, "description": "Timestamp of log message"},
+        "level": {
+            "title": "foxglove.LogLevel",
+            "description": "Log level",
+            "oneOf": [
+                {"title": "UNKNOWN", "const": 0},
+                {"title": "DEBUG", "const": 1},
+                {"title": "INFO", "const": 2},
+                {"title": "WARNING", "const": 3},
+                {"title": "ERROR", "const": 4},
+                {"title": "FATAL", "const": 5},
+            ],
+        },
+        "message": {"type": "string", "description": "Log message"},
+        "name": {"type": "string", "description": "Process or node name"},
+        "file": {"type": "string", "description": "Filename"},
+        "line": {"type": "integer", "minimum": 0, "description": "Line number in the file"},
+    },
+}
+
+LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+
+
+# ------------------------------------------------------------------------------------------ device clock
+
+
+class SampleTimeUnwrapper:
+    """Turn wrapping SampleTimeFine values into a monotonic tick count, batch after batch.
+
+    The wrap is one day (864 000 000 ticks) unless a value at or above it has been seen, in which case
+    the device is a 2^32-wrapping one (MTi-1/600-series).  A backward step larger than half the wrap is
+    a wrap; smaller backward steps (GNSS-timed messages) are kept as they are.
+    """
+
+    def __init__(self) -> None:
+        self._last: int | None = None
+        self._offset = 0
+        self.wrap = STF_WRAP_DAY
+        self.wraps = 0
+
+    def unwrap(self, raw: np.ndarray) -> np.ndarray:
+        """Unwrapped ticks, int64, shape (N,), continuing from the previous batch."""
+        ticks = np.asarray(raw, dtype=np.int64).reshape(-1)
+        if ticks.size == 0:
+            return ticks
+        if int(ticks.max()) >= STF_WRAP_DAY:
+            self.wrap = STF_WRAP_U32
+        prev = ticks[0] if self._last is None else self._last
+        steps = np.diff(ticks, prepend=prev)
+        jumps = np.cumsum(steps < -(self.wrap // 2))
+        out = ticks + self._offset + jumps * self.wrap
+        self.wraps += int(jumps[-1])
+        self._offset += int(jumps[-1]) * self.wrap
+        self._last = int(ticks[-1])
+        return out
+
+
+class PacketGapTracker:
+    """Find PacketCounter gaps (16-bit wrap) across batches.
+
+    ``update(counter)`` returns rows (index of the first sample after the gap, counting every sample
+    seen so far, number of packets missing).  A repeated counter (step 0) is counted in
+    :attr:`duplicates`, not as a gap.
+    """
+
+    def __init__(self) -> None:
+        self._last: int | None = None
+        self.samples = 0
+        self.missing = 0
+        self.gaps = 0
+        self.duplicates = 0
+
+    def update(self, counter: np.ndarray) -> np.ndarray:
+        c = np.asarray(counter, dtype=np.int64).reshape(-1)
+        base = self.samples
+        self.samples += c.size
+        if c.size == 0:
+            return np.zeros((0, 2), dtype=np.int64)
+        prev = c[0] - 1 if self._last is None else self._last
+        steps = np.diff(c, prepend=prev) % PACKET_COUNTER_MODULUS
+        self._last = int(c[-1])
+        self.duplicates += int(np.count_nonzero(steps == 0))
+        where = np.flatnonzero(steps > 1)
+        rows = np.stack([where + base, steps[where] - 1], axis=1).astype(np.int64)
+        self.gaps += rows.shape[0]
+        self.missing += int(rows[:, 1].sum()) if rows.size else 0
+        return rows
+
+
+# ------------------------------------------------------------------------------------------------ writer
+
+
+def _stamp(t_ns: int) -> dict[str, int]:
+    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+
+
+def _vector_lists(rows: np.ndarray) -> list[list[float] | None]:
+    """Rows as lists of floats, ``None`` for a row holding NaN (JSON has no NaN)."""
+    lists: list[list[float] | None] = rows.tolist()
+    for i in np.flatnonzero(~np.all(np.isfinite(rows), axis=1)).tolist():
+        lists[i] = None
+    return lists
+
+
+class McapWalkWriter:
+    """Log an IMU stream to an MCAP file that survives a crash of the writer.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to create (replaced if it exists).
+    device : str
+        The sensor, e.g. ``"MTi-30 037003F8"``.
+    labels : dict of str to str
+        Free-form labels of the walk (``person``, ``route``, ``note``, ...).
+    mag_unit : str
+        Unit of the magnetometer, ``"a.u."`` for an MTi.
+    sample_rate_hz : float
+        Nominal sample rate.
+    flush_interval_s : float
+        How often (host monotonic clock) to end the open chunk and fsync: what a crash can lose.
+    extra_metadata : dict of str to str, optional
+        More facts for the metadata record (port, baud, firmware, ...).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        device: str,
+        labels: dict[str, str],
+        mag_unit: str = "a.u.",
+        sample_rate_hz: float,
+        flush_interval_s: float = 1.0,
+        extra_metadata: dict[str, str] | None = None,
+    ) -> None:
+        from mcap.writer import CompressionType, IndexType, Writer
+
+        self.path = Path(path)
+        self.mag_unit = check_unit(mag_unit)
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.flush_interval_s = float(flush_interval_s)
+        self._file: BinaryIO = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+        self._writer.start(profile="", library="magloc")
+        self._imu_schema = self._writer.register_schema(
+            IMU_SCHEMA_NAME, "jsonschema", json.dumps(imu_schema(mag_unit)).encode()
+        )
+        self._log_schema = self._writer.register_schema(
+            LOG_SCHEMA_NAME, "jsonschema", json.dumps(LOG_SCHEMA).encode()
+        )
+        self._imu = self._writer.register_channel(IMU_TOPIC, "json", self._imu_schema)
+        self._log = self._writer.register_channel(LOG_TOPIC, "json", self._log_schema)
+        self.start_ns = time.time_ns()
+        self.start_time = _dt.datetime.fromtimestamp(self.start_ns / 1e9, _dt.timezone.utc).isoformat()
+        metadata = {
+            "format_version": str(FORMAT_VERSION),
+            "device": device,
+            "labels": json.dumps(labels),
+            "mag_unit": mag_unit,
+            "acc_unit": "m/s^2",
+            "gyr_unit": "rad/s",
+            "frame": "body (the sensor's axes)",
+            "sample_rate_hz": repr(self.sample_rate_hz),
+            "start_time": self.start_time,
+            "start_time_ns": str(self.start_ns),
+            "sample_time_fine_tick_s": repr(STF_TICK_S),
+        }
+        metadata.update(extra_metadata or {})
+        self._writer.add_metadata(METADATA_NAME, metadata)
+        self._clock = SampleTimeUnwrapper()
+        self._tick0: int | None = None
+        self._sequence = 0
+        self._last_flush = time.monotonic()
+        self._last_log_ns = self.start_ns
+        self.samples = 0
+        self._closed = False
+        self.flush()
+
+    def add_samples(
+        self,
+        packet_counter: np.ndarray,
+        sample_time_fine: np.ndarray,
+        acc: np.ndarray,
+        gyr: np.ndarray | None = None,
+        mag: np.ndarray | None = None,
+        status: np.ndarray | None = None,
+    ) -> None:
+        """Append a batch of N samples.
+
+        Parameters
+        ----------
+        packet_counter : ndarray of int, shape (N,)
+        sample_time_fine : ndarray of int, shape (N,)
+            Raw device ticks of 0.1 ms (wrapping).
+        acc, gyr, mag : ndarray, shape (N, 3)
+            m/s², rad/s and ``mag_unit``; a row of NaN (or ``None`` for the whole batch) = not sent.
+        status : ndarray of int, shape (N,), optional
+            StatusWord.
+        """
+        counter = np.asarray(packet_counter, dtype=np.int64).reshape(-1)
+        n = counter.size
+        if n == 0:
+            return
+        acc_a = _as_batch("acc", acc, n)
+        gyr_a = _as_batch("gyr", gyr, n)
+        mag_a = _as_batch("mag", mag, n)
+        stf = np.asarray(sample_time_fine, dtype=np.int64).reshape(-1)
+        if stf.size != n:
+            raise ValueError(f"Expected `sample_time_fine` to have shape ({n},), got {stf.shape}")
+        status_a = (
+            np.zeros(n, dtype=np.int64) if status is None else np.asarray(status, dtype=np.int64).reshape(-1)
+        )
+        ticks = self._clock.unwrap(stf)
+        if self._tick0 is None:
+            self._tick0 = int(ticks[0])
+        log_ns = self.start_ns + (ticks - self._tick0) * 100_000
+        publish_ns = time.time_ns()
+        add = self._writer.add_message
+        columns = [_vector_lists(a) for a in (acc_a, gyr_a, mag_a)]
+        dumps = json.JSONEncoder(separators=(",", ":")).encode
+        sec, nsec = np.divmod(log_ns, 1_000_000_000)
+        for i, (t, s_, ns_, pc, tf, a, g, m, st) in enumerate(
+            zip(
+                log_ns.tolist(),
+                sec.tolist(),
+                nsec.tolist(),
+                counter.tolist(),
+                stf.tolist(),
+                *columns,
+                status_a.tolist(),
+                strict=True,
+            )
+        ):
+            record = {
+                "timestamp": {"sec": s_, "nsec": ns_},
+                "packet_counter": pc,
+                "sample_time_fine": tf,
+                "acc": a,
+                "gyr": g,
+                "mag": m,
+                "status": st,
+            }
+            add(
+                self._imu,
+                log_time=t,
+                data=dumps(record).encode(),
+                publish_time=publish_ns,
+                sequence=self._sequence + i,
+            )
+        self._sequence += n
+        self._last_log_ns = int(log_ns[-1])
+        self.samples += n
+        if time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def log(self, level: str, message: str, *, name: str = "magloc.recorder") -> None:
+        """Add an event (gap, error, ...) to ``/log``; ``level`` is debug/info/warning/error/fatal."""
+        t = self._last_log_ns
+        record = {
+            "timestamp": _stamp(t),
+            "level": LOG_LEVELS.get(level, 0),
+            "message": message,
+            "name": name,
+            "file": "",
+            "line": 0,
+        }
+        self._writer.add_message(self._log, log_time=t, data=json.dumps(record).encode(), publish_time=t)
+
+    def flush(self) -> None:
+        """End the open chunk and push it to the disk (``os.fsync``)."""
+        self._writer.flush()
+        os.fsync(self._file.fileno())
+        self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        """Finish the file (summary, indexes, footer).  Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> McapWalkWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _as_batch(name: str, value: np.ndarray | None, n: int) -> np.ndarray:
+    if value is None:
+        return np.full((n, 3), np.nan)
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (n, 3):
+        raise ValueError(f"Expected `{name}` to have shape ({n}, 3), got {array.shape}")
+    return array
+
+
+# ------------------------------------------------------------------------------------------------ reader
+
+
+@dataclass
+class _Scan:
+    """Everything streamed out of one MCAP file."""
+
+    finished: bool = False
+    problem: str = ""
+    metadata: dict[str, str] = field(default_factory=dict)
+    schemas: dict[int, Any] = field(default_factory=dict)
+    channels: dict[int, Any] = field(default_factory=dict)
+    messages: list[Any] = field(default_factory=list)
+
+
+def _stream_records(path: Path) -> Iterator[Any]:
+    from mcap.stream_reader import StreamReader
+
+    with open(path, "rb") as fh:
+        yield from StreamReader(fh, record_size_limit=_RECORD_SIZE_LIMIT).records
+
+
+def _scan(path: Path) -> _Scan:
+    """Stream every record; stop at the first damaged or missing one (an unfinished file)."""
+    from mcap.exceptions import EndOfFile, McapError
+    from mcap.records import Channel, Footer, Message, Metadata, Schema
+
+    if not path.exists():
+        raise SessionError(path, "no such file")
+    if path.is_dir():
+        raise SessionError(path, "is a directory, not a walk file")
+    scan = _Scan()
+    try:
+        for record in _stream_records(path):
+            if isinstance(record, Message):
+                scan.messages.append(record)
+            elif isinstance(record, Schema):
+                scan.schemas[record.id] = record
+            elif isinstance(record, Channel):
+                scan.channels[record.id] = record
+            elif isinstance(record, Metadata):
+                if record.name == METADATA_NAME:
+                    scan.metadata = dict(record.metadata)
+            elif isinstance(record, Footer):
+                scan.finished = True
+    except EndOfFile:
+        scan.problem = "ends before its footer"
+    except struct.error as exc:
+        scan.problem = f"is cut inside a record ({exc})"
+    except (McapError, ValueError, OSError, KeyError) as exc:
+        # InvalidMagic, record length limit, CRC, a damaged compressed chunk (zstd raises ZstdError,
+        # a ValueError subclass in recent zstandard versions; see the generic fallback below).
+        if not scan.messages and not scan.channels:
+            raise SessionError(path, f"not a readable MCAP file: {exc}") from None
+        scan.problem = f"is damaged after its last intact record ({type(exc).__name__}: {exc})"
+    except Exception as exc:  # noqa: BLE001 - zstandard.ZstdError and friends from a damaged chunk
+        if type(exc).__module__.split(".")[0] not in ("zstandard", "lz4", "mcap"):
+            raise
+        if not scan.messages and not scan.channels:
+            raise SessionError(path, f"not a readable MCAP file: {exc}") from None
+        scan.problem = f"is damaged after its last intact record ({type(exc).__name__}: {exc})"
+    return scan
+
+
+def _fill_missing(rows: np.ndarray, name: str, path: Path) -> np.ndarray:
+    """Linear interpolation over rows with NaN (e.g. mag at 100 Hz in a 400 Hz stream); hold at the ends."""
+    good = np.all(np.isfinite(rows), axis=1)
+    if good.all():
+        return rows
+    if not good.any():
+        raise SessionError(path, f"no sample carries '{name}'")
+    idx = np.arange(rows.shape[0])
+    out = rows.copy()
+    for axis in range(3):
+        out[:, axis] = np.interp(idx, idx[good], rows[good, axis])
+    return out
+
+
+def read_walk_mcap(path: str | os.PathLike[str]) -> Walk:
+    """Read a walk written by :class:`McapWalkWriter`.
+
+    An unfinished file (a killed writer) is recovered: every message up to the last flush is used and a
+    warning is logged.  Time comes from SampleTimeFine (unwrapped), gaps from PacketCounter.  Missing
+    magnetometer rows (mag at a lower rate than acc) are interpolated linearly.
+
+    Raises
+    ------
+    SessionError
+        Not an MCAP file, garbage, or no IMU sample at all.
+    """
+    p = Path(path)
+    scan = _scan(p)
+    if not scan.finished:
+        log.warning(
+            "%s: recovered an unfinished MCAP walk (%s): %d messages up to its last flush",
+            p,
+            scan.problem or "no footer",
+            len(scan.messages),
+        )
+    imu_channels = {cid for cid, ch in scan.channels.items() if ch.topic == IMU_TOPIC}
+    if not imu_channels:
+        raise SessionError(p, "MCAP file has no /imu channel (not a magloc walk)")
+    messages = [m for m in scan.messages if m.channel_id in imu_channels]
+    if not messages:
+        raise SessionError(p, "MCAP walk holds no IMU sample (cut before its first flush?)")
+    n = len(messages)
+    counter = np.empty(n, dtype=np.int64)
+    stf = np.empty(n, dtype=np.int64)
+    acc = np.full((n, 3), np.nan)
+    gyr = np.full((n, 3), np.nan)
+    mag = np.full((n, 3), np.nan)
+    nan3 = [np.nan, np.nan, np.nan]
+    try:
+        for i, message in enumerate(messages):
+            record = json.loads(message.data)
+            counter[i] = record["packet_counter"]
+            stf[i] = record["sample_time_fine"]
+            acc[i] = record.get("acc") or nan3
+            gyr[i] = record.get("gyr") or nan3
+            mag[i] = record.get("mag") or nan3
+    except (ValueError, KeyError, TypeError) as exc:
+        raise SessionError(p, f"/imu message {i} is not a magloc.ImuSample: {exc}") from None
+    ticks = SampleTimeUnwrapper().unwrap(stf)
+    time_s = (ticks - ticks[0]) * STF_TICK_S
+    gaps = PacketGapTracker().update(counter)
+    meta = scan.metadata
+    try:
+        labels = {str(k): str(v) for k, v in json.loads(meta.get("labels", "{}")).items()}
+    except (ValueError, AttributeError):
+        labels = {}
+    has_gyr = bool(np.any(np.all(np.isfinite(gyr), axis=1)))
+    try:
+        return Walk(
+            time_s=time_s,
+            acc_body=_fill_missing(acc, "acc", p),
+            mag_body=_fill_missing(mag, "mag", p),
+            gyr_body=_fill_missing(gyr, "gyr", p) if has_gyr else None,
+            mag_unit=meta.get("mag_unit", "a.u."),
+            sample_rate_hz=float(meta.get("sample_rate_hz", "100")),
+            gaps=gaps,
+            labels=labels,
+            device=meta.get("device", ""),
+            start_time=meta.get("start_time", ""),
+        )
+    except ValueError as exc:
+        raise SessionError(p, str(exc)) from None
+
+
+def mcap_is_finished(path: str | os.PathLike[str]) -> bool:
+    """Whether the file ends with a footer (``False`` for a killed writer's file)."""
+    return _scan(Path(path)).finished
+
+
+def recover_mcap(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int:
+    """Rewrite ``src`` (finished or not) as a finished MCAP ``dst``; returns the number of messages kept.
+
+    Schemas, channels and the metadata are registered again in a new writer and every message up to the
+    last intact record is copied.
+    """
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    src_p, dst_p = Path(src), Path(dst)
+    scan = _scan(src_p)
+    if not scan.channels:
+        raise SessionError(src_p, "MCAP file holds no channel: nothing to recover")
+    if src_p.resolve() == dst_p.resolve():
+        raise SessionError(dst_p, "recover needs a different output file than its input")
+    tmp = dst_p.with_name(dst_p.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        writer = Writer(fh, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+        writer.start(profile="", library="magloc recover")
+        schema_ids = {
+            sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in scan.schemas.items()
+        }
+        channel_ids = {
+            cid: writer.register_channel(
+                ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0), dict(ch.metadata)
+            )
+            for cid, ch in scan.channels.items()
+        }
+        if scan.metadata:
+            writer.add_metadata(METADATA_NAME, scan.metadata)
+        for m in scan.messages:
+            writer.add_message(
+                channel_ids[m.channel_id],
+                log_time=m.log_time,
+                data=m.data,
+                publish_time=m.publish_time,
+                sequence=m.sequence,
+            )
+        writer.finish()
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, dst_p)
+    return len(scan.messages)
