@@ -1,0 +1,412 @@
+"""The Xsens Xbus protocol as data: message ids, error codes, baud codes, MTData2 data ids, legacy layout.
+
+Everything the codec (``recorder.codec``), the driver, the emulator, the docs and the tests know about
+the protocol lives in the tables of this module; no other module hard-codes an id, a size or a bit mask.
+Sources: /work/shared/reference/xbus-protocol.md (LLCP MT0101P 2020.A, Xsens SDK headers, ethz-asl).
+
+Tables
+------
+``MID``                  message ids (``@unique IntEnum``; a Req and its Set share a MID)
+``ERROR_CODES``          Error 0x42 code -> meaning (LLCP Table 5 plus XsResultValue extras)
+``BAUD_CODES``           baud rate (bit/s) -> SetBaudrate code; ``BAUD_RATES`` the inverse
+``PRECISIONS``           bits 1-0 of a real-valued data id -> ``Precision``
+``COORDINATE_SYSTEMS``   bits 3-2 of a data id -> "ENU" / "NED" / "NWU"
+``DATA_IDS``             data id with its format bits cleared (``id & 0xFFF0``) -> ``DataType``
+``LEGACY_FIELDS``        legacy MTData (0x32) fields in wire order, with the bits that select them
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum, IntEnum, unique
+
+PREAMBLE = 0xFA
+"""First byte of every frame."""
+BID_MASTER = 0xFF
+"""Bus identifier of the master device; what a stand-alone MT uses for its own messages."""
+EXTENDED_LENGTH = 0xFF
+"""LEN value announcing a 2-byte big-endian extended length."""
+MAX_PAYLOAD = 2048
+"""Largest payload of one frame (bytes), LLCP §5.1."""
+MAX_SHORT_PAYLOAD = 254
+"""Largest payload carried with a 1-byte LEN."""
+MAX_FRAME = MAX_PAYLOAD + 7
+"""Largest frame on the wire: PRE BID MID LEN EXTH EXTL payload CS."""
+
+FREQ_MAX = 0xFFFF
+"""SetOutputConfiguration frequency meaning "as fast as possible / with every message"."""
+DATA_ID_FULL_TYPE_MASK = 0xFFF0
+"""Mask removing the format bits (precision and coordinate system) from a data id."""
+DATA_ID_PRECISION_MASK = 0x0003
+DATA_ID_COORDINATE_MASK = 0x000C
+CONFIGURATION_SIZE = 118
+"""Payload length of the Configuration (0x0D) reply of the 1/10/100-series (LLCP Table 13)."""
+RESTORE_COMMUNICATION_BYTE = 0xDE
+"""Byte sent repeatedly at 115 200 bit/s while powering up to restore communication (LLCP §7.2)."""
+
+
+@unique
+class MID(IntEnum):
+    """Xbus message identifiers (LLCP §5.3, §8). An acknowledge is the request's MID + 1."""
+
+    REQ_DID = 0x00
+    DEVICE_ID = 0x01
+    SET_PERIOD = 0x04
+    SET_PERIOD_ACK = 0x05
+    REQ_CONFIGURATION = 0x0C
+    CONFIGURATION = 0x0D
+    RESTORE_FACTORY_DEF = 0x0E
+    RESTORE_FACTORY_DEF_ACK = 0x0F
+    GOTO_MEASUREMENT = 0x10
+    GOTO_MEASUREMENT_ACK = 0x11
+    REQ_FW_REV = 0x12
+    FIRMWARE_REV = 0x13
+    REQ_BAUDRATE = 0x18
+    REQ_BAUDRATE_ACK = 0x19
+    REQ_PRODUCT_CODE = 0x1C
+    PRODUCT_CODE = 0x1D
+    REQ_HARDWARE_VERSION = 0x1E
+    HARDWARE_VERSION = 0x1F
+    GOTO_CONFIG = 0x30
+    GOTO_CONFIG_ACK = 0x31
+    MTDATA = 0x32
+    REQ_DATA = 0x34
+    REQ_DATA_ACK = 0x35
+    MTDATA2 = 0x36
+    WAKEUP = 0x3E
+    WAKEUP_ACK = 0x3F
+    RESET = 0x40
+    RESET_ACK = 0x41
+    ERROR = 0x42
+    WARNING = 0x43
+    REQ_OPTION_FLAGS = 0x48
+    REQ_OPTION_FLAGS_ACK = 0x49
+    SET_FILTER_PROFILE = 0x64
+    SET_FILTER_PROFILE_ACK = 0x65
+    SET_STRING_OUTPUT_TYPE = 0x8E
+    SET_STRING_OUTPUT_TYPE_ACK = 0x8F
+    SET_OUTPUT_CONFIGURATION = 0xC0
+    OUTPUT_CONFIGURATION = 0xC1
+    SET_OUTPUT_MODE = 0xD0
+    SET_OUTPUT_MODE_ACK = 0xD1
+    SET_OUTPUT_SETTINGS = 0xD2
+    SET_OUTPUT_SETTINGS_ACK = 0xD3
+    SET_OUTPUT_SKIP_FACTOR = 0xD4
+    SET_OUTPUT_SKIP_FACTOR_ACK = 0xD5
+    SET_ERROR_MODE = 0xDA
+    SET_ERROR_MODE_ACK = 0xDB
+
+
+ERROR_CODES: dict[int, str] = {
+    # LLCP Table 5 (p.20)
+    0x03: "period out of range",
+    0x04: "message invalid or not implemented",
+    0x1E: "timer overflow (output rate too high, or too much data sent to the MT while measuring)",
+    0x20: "baud rate out of range",
+    0x21: "invalid parameter",
+    0x28: "device error (followed by 4 device-error bytes)",
+    # XsResultValue extras (xstypes/xsresultvalue.h)
+    0x01: "no bus communication possible",
+    0x02: "bus not ready",
+    0x18: "timer overflow: period too short to collect all data",
+    0x1D: "no correct response from motion tracker during measurement",
+    0x23: "TX PC buffer is full",
+    0x24: "TX PC buffer overflow, cannot fit full message",
+    0x29: "device generates more data than the bus can handle (baud rate may be too low)",
+    0x2A: "sample buffer of the device was full during a communication outage",
+    0x2B: "external trigger is not behaving as configured",
+    0x2C: "sample stream detected an error in the ordering of sample data",
+    0x2D: "a dip in the power supply was detected and recovered from",
+    0x2E: "a current limiter has been activated, shutting down the device",
+    0x2F: "device temperature is not within operational limits",
+    0x30: "battery level reached lower limit",
+    0x31: "filter profile not available on the device, or a duplicate filter profile type",
+    0x35: "erroneous output configuration, device can not go to measurement",
+}
+"""Error 0x42 ERRORCODE byte -> meaning."""
+
+DEVICE_ERROR_TYPES: dict[int, str] = {
+    0: "unknown",
+    1: "IMCU timeout",
+    2: "IMCU settings invalid",
+    3: "IMCU settings failure",
+    4: "IMCU eMTS write failure",
+    5: "IMCU eMTS read failure",
+    6: "DSP crashed",
+    7: "DSP booting timeout",
+}
+"""XsDeviceErrorType: the U4 that follows error code 0x28."""
+
+BAUD_CODES: dict[int, int] = {
+    4_000_000: 0x0D,
+    3_686_400: 0x0E,
+    2_000_000: 0x0C,
+    921_600: 0x80,
+    460_800: 0x00,
+    230_400: 0x01,
+    115_200: 0x02,
+    76_800: 0x03,
+    57_600: 0x04,
+    38_400: 0x05,
+    28_800: 0x06,
+    19_200: 0x07,
+    14_400: 0x08,
+    9_600: 0x09,
+    4_800: 0x0B,
+}
+"""Baud rate (bit/s) -> SetBaudrate code (LLCP Table 7); 921 600 -> legacy code 0x80 (LLCP §6 example)."""
+
+BAUD_RATES: dict[int, int] = {code: rate for rate, code in BAUD_CODES.items()} | {0x0A: 921_600}
+"""SetBaudrate / ReqBaudrateAck code -> baud rate (bit/s); accepts both 921 600 codes (0x80 and 0x0A)."""
+
+DEFAULT_BAUD = 115_200
+
+
+@dataclass(frozen=True)
+class Precision:
+    """Encoding of a real number in MTData2 (bits 1-0 of the data id).
+
+    Attributes
+    ----------
+    name : str
+        Xsens name: Float32, Fp1220, Fp1632, Float64.
+    size : int
+        Bytes per component.
+    """
+
+    name: str
+    size: int
+
+
+PRECISIONS: dict[int, Precision] = {
+    0x0: Precision("Float32", 4),
+    0x1: Precision("Fp1220", 4),  # signed I32 = value * 2**20
+    0x2: Precision("Fp1632", 6),  # U32 fraction (BE) then I16 integer part (BE): value = int + frac / 2**32
+    0x3: Precision("Float64", 8),
+}
+"""Precision bits (``id & 0x3``) -> encoding of each real component."""
+
+COORDINATE_SYSTEMS: dict[int, str] = {0x0: "ENU", 0x4: "NED", 0x8: "NWU"}
+"""Coordinate-system bits (``id & 0xC``) -> name; meaningful for orientation and velocity ids only."""
+
+
+class ValueKind(Enum):
+    """How the bytes of an MTData2 packet become a value."""
+
+    INTEGER = "integer"
+    """One unsigned/signed integer, struct format ``fmt``; decoded to ``int``."""
+    REAL = "real"
+    """``count`` real components in the precision of the id's low bits; tuple of floats (float if count 1)."""
+    RECORD = "record"
+    """Named integer fields (struct ``fmt``, names ``fields``), optionally followed by repeated items."""
+
+
+@dataclass(frozen=True)
+class DataType:
+    """One MTData2 output type (LLCP Table 16-17, Xsens SDK ``xsdataidentifier.h``).
+
+    Attributes
+    ----------
+    name : str
+        Xsens name (``Acceleration``, ``MagneticField``, ...), the key in decoded dicts.
+    kind : ValueKind
+        How the payload decodes.
+    unit : str
+        Unit of the value (or its components); ``""`` if none.
+    fmt : str
+        Big-endian struct format (without the ``>``) for INTEGER and RECORD kinds.
+    count : int
+        Number of real components for REAL kinds (1 for the other kinds).
+    fields : tuple of str
+        Component labels (REAL: X/Y/Z, Q0..Q3, A..I, Lat/Lon) or record field names (RECORD).
+    item_fmt, item_fields
+        RECORD kinds with a repeated tail (GnssSatInfo): format and names of one item; items go in a
+        list under the key ``items_key``.
+    items_key : str
+        Key of the list of repeated items.
+    coordinate_system : bool
+        Whether bits 3-2 of the id select ENU/NED/NWU for this type (orientation and velocity).
+    """
+
+    name: str
+    kind: ValueKind
+    unit: str = ""
+    fmt: str = ""
+    count: int = 1
+    fields: tuple[str, ...] = ()
+    item_fmt: str = ""
+    item_fields: tuple[str, ...] = ()
+    items_key: str = ""
+    coordinate_system: bool = False
+
+
+_XYZ = ("X", "Y", "Z")
+_Q = ("Q0", "Q1", "Q2", "Q3")
+_R = ValueKind.REAL
+_I = ValueKind.INTEGER
+
+
+def _real(name: str, count: int, unit: str, fields: tuple[str, ...], coord: bool = False) -> DataType:
+    return DataType(name, _R, unit, count=count, fields=fields, coordinate_system=coord)
+
+
+def _int(name: str, fmt: str, unit: str = "") -> DataType:
+    return DataType(name, _I, unit, fmt=fmt)
+
+
+_PVT_FIELDS = (
+    "ITOW Year Month Day Hour Min Sec Valid TAcc Nano FixType Flags NumSV Reserved1 Lon Lat Height HMSL "
+    "HAcc VAcc VelN VelE VelD GSpeed HeadMot SAcc HeadAcc HeadVeh GDOP PDOP TDOP VDOP HDOP NDOP EDOP"
+).split()
+
+DATA_IDS: dict[int, DataType] = {
+    0x0810: _real("Temperature", 1, "degC", ("T",)),
+    0x1010: DataType(
+        "UtcTime",
+        ValueKind.RECORD,
+        fmt="IHBBBBBB",
+        fields=("Nanoseconds", "Year", "Month", "Day", "Hour", "Minute", "Second", "Flags"),
+    ),
+    0x1020: _int("PacketCounter", "H"),
+    0x1030: _int("Itow", "I", "ms"),
+    0x1060: _int("SampleTimeFine", "I", "0.1 ms"),
+    0x1070: _int("SampleTimeCoarse", "I", "s"),
+    0x2010: _real("Quaternion", 4, "", _Q, coord=True),
+    0x2020: _real("RotationMatrix", 9, "", tuple("ABCDEFGHI"), coord=True),
+    0x2030: _real("EulerAngles", 3, "deg", _XYZ, coord=True),
+    0x3010: _int("BaroPressure", "I", "Pa"),
+    0x4010: _real("DeltaV", 3, "m/s", _XYZ),
+    0x4020: _real("Acceleration", 3, "m/s^2", _XYZ),
+    0x4030: _real("FreeAcceleration", 3, "m/s^2", _XYZ),
+    0x4040: _real("AccelerationHR", 3, "m/s^2", _XYZ),
+    0x5010: _real("AltitudeMsl", 1, "m", ("H",)),
+    0x5020: _real("AltitudeEllipsoid", 1, "m", ("H",)),
+    0x5030: _real("PositionEcef", 3, "m", _XYZ),
+    0x5040: _real("LatLon", 2, "deg", ("Lat", "Lon")),
+    0x7010: DataType(
+        "GnssPvtData", ValueKind.RECORD, fmt="IHBBBBBBIiBBBBiiiiIIiiiiiIIiHHHHHHH", fields=tuple(_PVT_FIELDS)
+    ),
+    0x7020: DataType(
+        "GnssSatInfo",
+        ValueKind.RECORD,
+        fmt="IBBBB",
+        fields=("ITOW", "NumSVS", "Res1", "Res2", "Res3"),
+        item_fmt="BBBB",
+        item_fields=("GnssId", "SvId", "Cno", "Flags"),
+        items_key="Satellites",
+    ),
+    0x8020: _real("RateOfTurn", 3, "rad/s", _XYZ),
+    0x8030: _real("DeltaQ", 4, "", _Q),
+    0x8040: _real("RateOfTurnHR", 3, "rad/s", _XYZ),
+    0xC020: _real("MagneticField", 3, "a.u.", _XYZ),
+    0xC030: _real("MagneticFieldCorrected", 3, "a.u.", _XYZ),
+    0xD010: _real("VelocityXYZ", 3, "m/s", _XYZ, coord=True),
+    0xE010: _int("StatusByte", "B"),
+    0xE020: _int("StatusWord", "I"),
+}
+"""MTData2 data id with format bits cleared (``id & 0xFFF0``) -> its ``DataType``."""
+
+DATA_IDS_BY_NAME: dict[str, int] = {t.name: did for did, t in DATA_IDS.items()}
+"""Xsens name -> base data id (format bits 0)."""
+
+STATUS_WORD_BITS: dict[int, str] = {
+    0: "SelfTest",
+    1: "FilterValid",
+    2: "GnssFix",
+    5: "RepresentativeMotion",
+    6: "ClockSync",
+    8: "ClipAccX",
+    9: "ClipAccY",
+    10: "ClipAccZ",
+    11: "ClipGyrX",
+    12: "ClipGyrY",
+    13: "ClipGyrZ",
+    14: "ClipMagX",
+    15: "ClipMagY",
+    16: "ClipMagZ",
+    19: "Clipping",
+    21: "SyncInMarker",
+    22: "SyncOutMarker",
+    26: "HaveGnssTimePulse",
+}
+"""Single-bit flags of StatusWord (LLCP Table 27); bits 3-4, 23-25, 27-28 are multi-bit fields."""
+
+
+# --- Legacy MTData (0x32) ---------------------------------------------------------------------------
+
+OUTPUT_MODE_BITS: dict[str, int] = {
+    "Temperature": 0x0001,
+    "Calibrated": 0x0002,
+    "Orientation": 0x0004,
+    "Auxiliary": 0x0008,
+    "Position": 0x0010,
+    "Velocity": 0x0020,
+    "Status": 0x0800,
+    "RawGps": 0x1000,
+    "Raw": 0x4000,
+}
+"""SetOutputMode (0xD0) bits, legacy MTi/MTi-G (MT0100P; ethz-asl ``OutputMode``)."""
+
+OUTPUT_SETTINGS_DATA_FORMAT_MASK = 0x0300
+OUTPUT_SETTINGS_NED = 0x80000000
+LEGACY_DATA_FORMATS: dict[int, int] = {0x0000: 0x0, 0x0100: 0x1}
+"""SetOutputSettings bits 9-8 -> MTData2 precision code (only Float32 and Fp12.20 exist in legacy mode)."""
+
+
+@dataclass(frozen=True)
+class LegacyField:
+    """One field of a legacy MTData message, present when its mode bit and settings condition hold.
+
+    The field is present when ``output_mode & mode_bit`` (or ``mode_bit == 0``) and
+    ``output_settings & settings_mask == settings_value``. REAL fields use the data format of the
+    settings (bits 9-8); INTEGER fields have a fixed struct ``fmt``.
+    """
+
+    name: str
+    mode_bit: int
+    settings_mask: int
+    settings_value: int
+    kind: ValueKind
+    fmt: str = ""
+    count: int = 1
+
+
+LEGACY_FIELDS: tuple[LegacyField, ...] = (
+    LegacyField("Raw", 0x4000, 0, 0, _I, fmt="10H", count=10),
+    LegacyField("RawGps", 0x1000, 0, 0, ValueKind.RECORD, fmt="HBI6i3IB"),
+    LegacyField("Temperature", 0x0001, 0, 0, _R, count=1),
+    LegacyField("Acceleration", 0x0002, 0x0010, 0x0000, _R, count=3),
+    LegacyField("RateOfTurn", 0x0002, 0x0020, 0x0000, _R, count=3),
+    LegacyField("MagneticField", 0x0002, 0x0040, 0x0000, _R, count=3),
+    LegacyField("Quaternion", 0x0004, 0x000C, 0x0000, _R, count=4),
+    LegacyField("EulerAngles", 0x0004, 0x000C, 0x0004, _R, count=3),
+    LegacyField("RotationMatrix", 0x0004, 0x000C, 0x0008, _R, count=9),
+    LegacyField("AnalogIn1", 0x0008, 0x0400, 0x0000, _I, fmt="H"),
+    LegacyField("AnalogIn2", 0x0008, 0x0800, 0x0000, _I, fmt="H"),
+    LegacyField("Position", 0x0010, 0, 0, _R, count=3),
+    LegacyField("Velocity", 0x0020, 0, 0, _R, count=3),
+    LegacyField("Status", 0x0800, 0, 0, _I, fmt="B"),
+    LegacyField("SampleCounter", 0, 0x0001, 0x0001, _I, fmt="H"),
+    LegacyField("UtcTime", 0, 0x0002, 0x0002, ValueKind.RECORD, fmt="IHBBBBBB"),
+)
+"""Legacy MTData fields in their fixed wire order (MT0100P p.32-34; ethz-asl ``parse_MTData``)."""
+
+LEGACY_RECORD_FIELDS: dict[str, tuple[str, ...]] = {
+    "RawGps": (
+        "Press",
+        "bPrs",
+        "ITOW",
+        "Lat",
+        "Lon",
+        "Alt",
+        "VelN",
+        "VelE",
+        "VelD",
+        "Hacc",
+        "Vacc",
+        "Sacc",
+        "bGps",
+    ),
+    "UtcTime": ("Nanoseconds", "Year", "Month", "Day", "Hour", "Minute", "Second", "Flags"),
+}
+"""Field names of the legacy RECORD fields."""
