@@ -1,0 +1,188 @@
+"""``magloc import survey|walk``: surveys and walks recorded by others, into magloc session files."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Literal
+
+WALK_FORMATS = ("android-csv", "getsensordata", "csv")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("import", help="import surveys and walks recorded by others (CSV, Android logs)")
+    isub = p.add_subparsers(dest="import_command", metavar="ACTION", required=True)
+
+    s = isub.add_parser(
+        "survey",
+        help="a survey from a CSV of positions and 3-axis field values",
+        description="Average a CSV of positions (1-D distance, or 2-D x, y projected onto --path) and field "
+        "values into cells along the corridor.",
+    )
+    s.add_argument("file", help="the CSV file")
+    s.add_argument("--out", required=True, help="the survey file to write (HDF5)")
+    s.add_argument("--cell-length", type=float, required=True, help="G, the cell length in metres")
+    s.add_argument("--unit", help="uT, nT or a.u. (required unless the column names say it)")
+    s.add_argument(
+        "--path",
+        metavar="X0,Y0,X1,Y1[,...]",
+        help="2-D: the corridor polyline in the file's coordinates; distance along it from its first point",
+    )
+    s.add_argument(
+        "--max-offset",
+        type=float,
+        help="2-D: largest distance (m) from the path kept (default: half the cell length, at most 0.5)",
+    )
+    s.add_argument("--origin", type=float, default=0.0, help="1-D: the distance at the edge of cell 1")
+    s.add_argument("--n-cells", type=int, help="number of cells (default: from the path or the data)")
+    s.add_argument("--columns", help="column names X,Y,MX,MY,MZ (2-D) or D,MX,MY,MZ (1-D)")
+    s.add_argument("--corridor", help="the corridor's name (default: the file stem)")
+    s.set_defaults(func=_survey)
+
+    w = isub.add_parser(
+        "walk",
+        help="a walk from an Android folder, a GetSensorData log or per-sensor CSVs",
+        description="Read the accelerometer, magnetometer and (optional) gyroscope, put them on one time "
+        "base and write a walk; every problem found is reported on stderr.",
+    )
+    w.add_argument("source", nargs="?", help="android-csv: the folder; getsensordata: the log file")
+    w.add_argument("--format", required=True, choices=WALK_FORMATS, help="the input layout")
+    w.add_argument("--out", required=True, help="the walk file to write (HDF5)")
+    w.add_argument("--unit", default=None, help="the magnetometer's unit: uT, nT or a.u. (getsensordata: uT)")
+    w.add_argument("--acc", help="csv: the accelerometer file (m/s^2)")
+    w.add_argument("--mag", help="csv: the magnetometer file")
+    w.add_argument("--gyr", help="csv: the gyroscope file (rad/s), optional")
+    w.add_argument("--time-column", help="csv: the time column (default: found by name)")
+    w.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), help="csv: the time column's unit")
+    w.add_argument("--columns", help="csv: the x,y,z column names (default: found by name)")
+    w.add_argument(
+        "--rate",
+        help="resample onto a uniform grid at this rate (Hz), or 'auto' for the accelerometer's median "
+        "rate (default: keep the accelerometer's own sample times)",
+    )
+    w.add_argument("--start-at", type=float, help="the walker's start position along the corridor (m)")
+    w.add_argument("--end-at", type=float, help="the walker's end position along the corridor (m)")
+    w.add_argument(
+        "--fix-positions",
+        help="getsensordata: positions along the corridor (m) of the POSI fixes, comma-separated",
+    )
+    w.add_argument("--label", help="who walked / what: stored as labels person and label")
+    w.add_argument(
+        "--no-trim", action="store_true", help="android-csv: do not trim to the Timestamp.csv window"
+    )
+    w.set_defaults(func=_walk)
+
+
+def _print_report(lines: list[str]) -> None:
+    for line in lines:
+        print(f"magloc import: {line}", file=sys.stderr)
+
+
+def _survey(args: argparse.Namespace) -> int:
+    from .hdf5 import save_survey
+    from .importers import import_survey_csv, parse_floats, split_names
+
+    path_xy = parse_floats(args.path, "--path", args.file) if args.path else None
+    survey, report = import_survey_csv(
+        args.file,
+        unit=args.unit,
+        cell_length_m=args.cell_length,
+        path_xy=path_xy,
+        max_offset_m=args.max_offset,
+        columns=split_names(args.columns) if args.columns else None,
+        origin_m=args.origin,
+        corridor=args.corridor,
+        n_cells=args.n_cells,
+    )
+    _print_report(report.lines())
+    save_survey(survey, args.out)
+    used = int(survey.count.sum())
+    print(
+        f"wrote {args.out}: survey {survey.corridor!r}, {survey.n_cells} cells of "
+        f"{survey.cell_length_m:g} m, "
+        f"{used} points, {len(survey.missing_cells)} empty cells, unit {survey.unit}, "
+        f"{survey.metadata['rows_skipped']} of {survey.metadata['rows_read']} rows skipped"
+    )
+    return 0
+
+
+def _parse_rate(text: str | None, source: str) -> float | Literal["auto"] | None:
+    from .errors import SessionError
+    from .importers import parse_floats
+
+    if text is None:
+        return None
+    if text.strip().lower() == "auto":
+        return "auto"
+    values = parse_floats(text, "--rate", source)
+    if len(values) != 1:
+        raise SessionError(source, f"--rate takes one number or 'auto', got {text!r}")
+    return values[0]
+
+
+def _walk(args: argparse.Namespace) -> int:
+    from .errors import SessionError
+    from .hdf5 import save_walk
+    from .importers import (
+        import_walk_android,
+        import_walk_csv,
+        import_walk_getsensordata,
+        parse_floats,
+        split_names,
+    )
+
+    rate = _parse_rate(args.rate, args.source or args.acc or "")
+    if args.format == "android-csv":
+        if not args.source or args.unit is None:
+            raise SessionError(args.source or "", "--format android-csv needs the folder and --unit")
+        walk, report = import_walk_android(
+            args.source,
+            unit=args.unit,
+            start_at=args.start_at,
+            end_at=args.end_at,
+            label=args.label,
+            rate_hz=rate,
+            trim_to_timestamps=not args.no_trim,
+        )
+    elif args.format == "getsensordata":
+        if not args.source:
+            raise SessionError("", "--format getsensordata needs the log file")
+        fixes = None
+        if args.fix_positions:
+            fixes = parse_floats(args.fix_positions, "--fix-positions", args.source)
+        walk, report = import_walk_getsensordata(
+            args.source,
+            unit=args.unit or "uT",
+            start_at=args.start_at,
+            end_at=args.end_at,
+            label=args.label,
+            rate_hz=rate,
+            fix_positions_m=fixes,
+        )
+    else:
+        if args.source:
+            raise SessionError(args.source, "--format csv takes --acc, --mag [--gyr], not a source path")
+        if not args.acc or not args.mag or args.unit is None:
+            raise SessionError(args.acc or "", "--format csv needs --acc A.csv --mag M.csv and --unit")
+        walk, report = import_walk_csv(
+            args.acc,
+            args.mag,
+            args.gyr,
+            unit=args.unit,
+            time_column=args.time_column,
+            time_unit=args.time_unit,
+            columns=split_names(args.columns) if args.columns else None,
+            start_at=args.start_at,
+            end_at=args.end_at,
+            label=args.label,
+            rate_hz=rate,
+        )
+    _print_report(report.lines())
+    save_walk(walk, args.out)
+    truth = f", truth {walk.truth.kind}" if walk.truth is not None else ""
+    print(
+        f"wrote {args.out}: walk of {walk.n_samples} samples, {walk.duration_s:.2f} s at "
+        f"{walk.sample_rate_hz:.2f} Hz, gyroscope {'yes' if walk.gyr_body is not None else 'no'}, "
+        f"{walk.gaps.shape[0]} gaps, mag unit {walk.mag_unit}{truth}, {len(report.issues)} issues reported"
+    )
+    return 0
