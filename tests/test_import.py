@@ -280,15 +280,18 @@ def test_walk_csv_mixed_rates_unsorted_duplicates_gap_and_bad_rows(tmp_path: Pat
     np.testing.assert_allclose(walk.time_s, t_acc - t_acc[0], atol=1e-6)
     np.testing.assert_allclose(walk.acc_body, _acc(t_acc), atol=1e-6)
     np.testing.assert_allclose(walk.mag_body, _mag(t_acc), atol=1e-6)
+    assert walk.gyr_body is not None
     np.testing.assert_allclose(walk.gyr_body, _gyr(t_acc), atol=1e-6)
     assert walk.gaps.tolist() == [[400, 100]]  # acc 50 + gyr 50, at the first sample after the gap
     assert walk.sample_rate_hz == pytest.approx(100.0, rel=1e-6)
     assert walk.labels["person"] == "P1" and walk.labels["label"] == "P1"
     assert "duplicate_time" in walk.labels["import_report"]
     assert walk.start_time == ""  # 1000 s is not an epoch time
-    assert walk.truth is not None and walk.truth.kind == "endpoints"
-    np.testing.assert_allclose(walk.truth.time_s, [0.0, walk.duration_s])
-    np.testing.assert_allclose(walk.truth.position_m, [1.0, 9.0])
+    truth = walk.truth
+    assert truth is not None and truth.kind == "endpoints"
+    assert truth.time_s is not None and truth.position_m is not None
+    np.testing.assert_allclose(truth.time_s, np.array([0.0, walk.duration_s]))
+    np.testing.assert_allclose(truth.position_m, np.array([1.0, 9.0]))
 
 
 def test_walk_csv_uniform_rate_and_time_units(tmp_path: Path) -> None:
@@ -446,6 +449,7 @@ def test_getsensordata(tmp_path: Path) -> None:
     t_first = 0.02
     app_t = t_first + walk.time_s
     np.testing.assert_allclose(walk.mag_body, _mag(app_t - 0.004), atol=1e-5)
+    assert walk.gyr_body is not None
     np.testing.assert_allclose(walk.gyr_body, _gyr(app_t - 0.002), atol=1e-5)
     truth = walk.truth
     assert truth is not None and truth.kind == "fixes"
