@@ -516,6 +516,14 @@ def import_survey_csv(
         raise SessionError(source, f"--cell-length must be positive, got {cell_length_m}")
     table = _read_table(source, report, what="survey")
     two_d = path_xy is not None
+    if two_d and origin_m != 0.0:
+        raise SessionError(
+            source, "--origin is for 1-D distance columns; with --path, distance starts at X0,Y0"
+        )
+    if not two_d and max_offset_m is not None:
+        raise SessionError(source, "--max-offset needs --path (2-D positions)")
+    if max_offset_m is not None and not max_offset_m >= 0:
+        raise SessionError(source, f"--max-offset must be >= 0, got {max_offset_m}")
     if columns is not None:
         want = 5 if two_d else 4
         if len(columns) != want:
@@ -1200,7 +1208,9 @@ def _read_csv_stream(
     if time_column is not None:
         t_index = _named_columns(table, [time_column])[0]
     else:
-        hits = [i for i, h in enumerate(table.header) if h.strip().lower() in TIME_COLUMNS]
+        hits = [
+            i for i, h in enumerate(table.header) if _LENGTH_SUFFIX.sub("", h.strip().lower()) in TIME_COLUMNS
+        ]
         found = ", ".join(repr(h.strip()) for h in table.header)
         if len(hits) != 1:
             problem = "no time column" if not hits else "several time columns"

@@ -612,3 +612,23 @@ def test_cli_unknown_format_is_rejected(tmp_path: Path, cli) -> None:
     with pytest.raises(SystemExit) as exc:
         cli(["import", "walk", "--format", "xml", str(tmp_path), "--out", str(tmp_path / "o.h5")])
     assert exc.value.code == 2
+
+
+def test_survey_option_conflicts(tmp_path: Path) -> None:
+    path, _ = _survey_1d(tmp_path)
+    with pytest.raises(SessionError, match="--max-offset needs --path"):
+        import_survey_csv(path, unit="uT", cell_length_m=1.0, max_offset_m=0.3)
+    rows, _ = _survey_2d_lines(np.random.default_rng(3))
+    grid = _write(tmp_path / "grid.csv", rows)
+    with pytest.raises(SessionError, match="--origin is for 1-D"):
+        import_survey_csv(grid, unit="uT", cell_length_m=1.0, path_xy=[0, 0, 4, 0], origin_m=2.0)
+    with pytest.raises(SessionError, match="--max-offset must be >= 0"):
+        import_survey_csv(grid, unit="uT", cell_length_m=1.0, path_xy=[0, 0, 4, 0], max_offset_m=-1)
+
+
+def test_walk_csv_time_unit_in_brackets(tmp_path: Path) -> None:
+    t = np.arange(0, 2, 0.01)
+    acc = _sensor_csv(tmp_path / "acc.csv", t, _acc(t), header="Time (s),x,y,z", scale=1.0)
+    mag = _sensor_csv(tmp_path / "mag.csv", t, _mag(t), header="Time (s),x,y,z", scale=1.0)
+    walk, report = import_walk_csv(acc, mag, unit="uT")
+    assert walk.n_samples == t.size and report.issues == []
