@@ -631,3 +631,74 @@ def _mid_name(mid: int) -> str:
         return f"{MID(mid).name} (0x{mid:02X})"
     except ValueError:
         return f"MID 0x{mid:02X}"
+
+
+FRAME_BYTES_FULL = 69
+"""Bytes per MTData2 frame of the recorder's output (Float32, every field): reference §1.6."""
+
+
+def check_throughput(rate_hz: float, baud: int) -> None:
+    """Refuse a rate the baud rate cannot carry (8N1: 10 bits per byte); the MTi would report Error 0x29."""
+    need = FRAME_BYTES_FULL * rate_hz * 10
+    if need > 0.95 * baud:
+        enough = min(
+            (b for b in (230_400, 460_800, 921_600, 2_000_000) if b * 0.95 >= need), default=4_000_000
+        )
+        raise OutputConfigError(
+            f"{rate_hz:g} Hz needs about {need / 1000:.0f} kbit/s but {baud} baud carries {baud / 1000:.1f}; "
+            f"use --baud {enough}"
+        )
+
+
+def connect(
+    port: str,
+    *,
+    baud: int = 115_200,
+    rate_hz: int = 100,
+    timeout_s: float = 0.5,
+    device_baud: int | None = None,
+    exclusive: bool = True,
+) -> tuple[MtiDriver, DeviceInfo]:
+    """Open ``port``, bring the device to Config, read its identity, set the output and baud, measure.
+
+    The device is first looked for at ``device_baud`` (default: ``baud``); if it does not answer there
+    and ``baud`` is not the factory default 115 200, it is looked for at 115 200 and switched to ``baud``
+    (SetBaudrate, Reset, reopen).
+
+    Returns
+    -------
+    (MtiDriver, DeviceInfo)
+        The driver measuring at ``rate_hz`` over ``baud``.
+    """
+    check_throughput(rate_hz, baud)
+    first = device_baud or baud
+    driver = MtiDriver(
+        port,
+        baud=first,
+        timeout_s=timeout_s,
+        exclusive=exclusive,
+        goto_config_tries=4 if first == 115_200 or device_baud else 2,
+        resets=1 if first == 115_200 or device_baud else 0,
+    )
+    driver.open()
+    try:
+        try:
+            driver.go_to_config()
+        except DeviceTimeout:
+            if device_baud is not None or first == 115_200:
+                raise
+            log.info("%s: no answer at %d baud; looking at 115200", port, first)
+            driver.close()
+            driver.baud = 115_200
+            driver.goto_config_tries, driver.resets = 4, 1
+            driver.open()
+            driver.go_to_config()
+        info = driver.device_info()
+        driver.configure_output(rate_hz)
+        if driver.baud != baud:
+            driver.change_baudrate(baud)
+        driver.go_to_measurement()
+    except BaseException:
+        driver.close()
+        raise
+    return driver, info

@@ -284,7 +284,7 @@ class _World:
 
     # --- walker
 
-    def _walk(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def walk_arrays(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         key = float(rate_hz)
         if key not in self._walk_arrays:
             syn = self._syn
@@ -294,18 +294,18 @@ class _World:
                 person = replace(person, alpha=float(s.alpha))
             if s.hard_iron is not None:
                 person = replace(person, hard_iron_body=np.asarray(s.hard_iron, dtype=np.float64))
-            route = syn.parse_route(s.route or f"1-{s.cells}")
-            for a, b in route:
-                if not (1 <= a <= s.cells and 1 <= b <= s.cells):
-                    raise EmulatorError(f"route leg {a}-{b} is outside cells 1..{s.cells}")
-            walk = syn.simulate_walk(
-                self.field,
-                person,
-                route=route,
-                cell_length_m=s.cell_length_m,
-                rate_hz=rate_hz,
-                seed=s.person_seed,
-            )
+            try:
+                route = syn.parse_route(s.route or f"1-{s.cells}")
+                walk = syn.simulate_walk(
+                    self.field,
+                    person,
+                    route=route,
+                    cell_length_m=s.cell_length_m,
+                    rate_hz=rate_hz,
+                    seed=s.person_seed,
+                )
+            except ValueError as exc:
+                raise EmulatorError(f"cannot simulate the walk {s.route!r}: {exc}") from None
             gyr = walk.gyr_body if walk.gyr_body is not None else np.zeros_like(walk.acc_body)
             self._walk_arrays[key] = (walk.acc_body, gyr, walk.mag_body)
             log.info("walk simulated: %d samples (%.1f s) at %g Hz", walk.n_samples, walk.duration_s, rate_hz)
@@ -315,7 +315,7 @@ class _World:
         """The next ``n`` samples (acc m/s², gyr rad/s, mag a.u., each (n, 3)); None = nothing to send."""
         if not (self.settings.walk and self.walking):
             return self._bar_block(n, rate_hz)
-        acc, gyr, mag = self._walk(rate_hz)
+        acc, gyr, mag = self.walk_arrays(rate_hz)
         i = self.walk_index
         take = min(n, acc.shape[0] - i)
         parts = [(acc[i : i + take], gyr[i : i + take], mag[i : i + take])] if take > 0 else []
@@ -483,6 +483,16 @@ class MtiEmulator:
         self._thread = threading.Thread(target=self.run, name="mti-emulator", daemon=True)
         self._thread.start()
         return self.slave_path
+
+    def request_stop(self) -> None:
+        """Ask :meth:`run` to return (safe from a signal handler)."""
+        self._stop.set()
+
+    def prepare_walk(self) -> float:
+        """Simulate the walk now at the current rate (it is otherwise simulated at the first
+        GoToMeasurement); returns its duration in seconds.  Raises EmulatorError for a bad route."""
+        acc, _, _ = self._world.walk_arrays(self._rate())
+        return acc.shape[0] / self._rate()
 
     def stop(self) -> None:
         self._stop.set()

@@ -567,7 +567,7 @@ def recover_mcap(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> in
     """Rewrite ``src`` (finished or not) as a finished MCAP ``dst``; returns the number of messages kept.
 
     Schemas, channels and the metadata are registered again in a new writer and every message up to the
-    last intact record is copied.
+    last intact record is copied.  ``dst`` may be ``src`` (rewritten in place through a temporary file).
     """
     from mcap.writer import CompressionType, IndexType, Writer
 
@@ -575,8 +575,6 @@ def recover_mcap(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> in
     scan = _scan(src_p)
     if not scan.channels:
         raise SessionError(src_p, "MCAP file holds no channel: nothing to recover")
-    if src_p.resolve() == dst_p.resolve():
-        raise SessionError(dst_p, "recover needs a different output file than its input")
     tmp = dst_p.with_name(dst_p.name + ".tmp")
     with open(tmp, "wb") as fh:
         writer = Writer(fh, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
