@@ -1,0 +1,376 @@
+"""Subcommands ``emulate``, ``survey``, ``walk``, ``recover`` and ``convert`` (docs/recorder.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import RecorderError
+
+
+class OptionError(RecorderError):
+    """A command-line option with a bad value."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    _register_emulate(sub)
+    _register_survey(sub)
+    _register_walk(sub)
+    r = sub.add_parser("recover", help="rewrite an unfinished (killed) MCAP walk as a finished file")
+    r.add_argument("file", help="the MCAP walk")
+    r.add_argument("--out", help="output file (default: rewrite FILE in place)")
+    r.set_defaults(func=_recover)
+    c = sub.add_parser("convert", help="convert an MCAP walk to an HDF5 walk")
+    c.add_argument("file", help="the MCAP walk (finished or not)")
+    c.add_argument("--out", required=True, help="the HDF5 walk to write")
+    c.set_defaults(func=_convert)
+
+
+def _port_options(p: argparse.ArgumentParser, rate_default: int) -> None:
+    p.add_argument("--port", required=True, help="serial port (/dev/ttyUSB0, a pty) or pyserial URL")
+    p.add_argument("--baud", type=int, default=115_200, help="baud rate to record at (default 115200)")
+    p.add_argument(
+        "--device-baud",
+        type=int,
+        default=None,
+        help="the device's current baud rate, if not --baud (it is switched to --baud)",
+    )
+    p.add_argument("--rate", type=int, default=rate_default, help=f"output rate, Hz (default {rate_default})")
+    p.add_argument("--timeout", type=float, default=0.5, help="seconds allowed per reply (default 0.5)")
+
+
+# ------------------------------------------------------------------------------------------------ emulate
+
+
+def _register_emulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("emulate", help="run a virtual MTi on a pseudo-terminal (prints its path first)")
+    g = p.add_argument_group("device")
+    g.add_argument("--baud", type=int, default=115_200, help="baud rate at start (default 115200)")
+    g.add_argument("--legacy", action="store_true", help="an old MTi speaking only legacy MTData (0x32)")
+    g.add_argument("--mag-max-hz", type=int, default=100, help="highest magnetometer rate (real MTi: 100)")
+    g.add_argument("--clock-start", type=int, default=0, help="SampleTimeFine at start, ticks of 0.1 ms")
+    g.add_argument("--reset-delay", type=float, default=0.05, help="seconds from Reset ack to WakeUp")
+    g.add_argument("--link", help="also make a symlink to the pty at this path")
+    w = p.add_argument_group("world")
+    w.add_argument("--corridor-seed", type=int, default=1, help="seed of the simulated corridor field")
+    w.add_argument("--cells", type=int, default=60, help="number of cells (default 60)")
+    w.add_argument("--cell-length", type=float, default=1.495, help="cell length G, m (default 1.495)")
+    w.add_argument("--earth-magnitude", type=float, default=0.65, help="earth field, a.u. (default 0.65)")
+    w.add_argument("--start-cell", type=int, default=1, help="where the bar stands at start")
+    w.add_argument("--carry-s", type=float, default=1.0, help="seconds to carry the bar to another cell")
+    w.add_argument("--noise", type=float, default=0.004, help="magnetometer noise of the bar, a.u.")
+    w.add_argument("--control", help="file or FIFO: writing 'cell 12' or 'x 17.3' moves the bar")
+    w.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and junk bytes")
+    k = p.add_argument_group("walker")
+    k.add_argument(
+        "--walk", action="store_true", help="stream a simulated walk from the first GoToMeasurement"
+    )
+    k.add_argument("--route", default="", help="legs in cells, e.g. 1-60,60-1 (default 1-CELLS)")
+    k.add_argument("--person-seed", type=int, default=1, help="seed of the random person")
+    k.add_argument("--alpha", type=float, default=None, help="step-length parameter α, m per m/s^2")
+    k.add_argument("--hard-iron", default=None, help="hard-iron offset X,Y,Z in a.u. (body frame)")
+    k.add_argument(
+        "--after-walk",
+        choices=("stand", "stop"),
+        default="stand",
+        help="after the route: keep streaming standing still, or stop streaming",
+    )
+    f = p.add_argument_group("faults")
+    f.add_argument("--junk-every", type=int, default=0, help="junk bytes after every N-th data message")
+    f.add_argument("--bad-checksum-every", type=int, default=0, help="corrupt every N-th checksum")
+    f.add_argument("--drop-every", type=int, default=0, help="skip every N-th data message")
+    f.add_argument("--stall-at", type=float, default=-1.0, help="stall S s after the first GoToMeasurement")
+    f.add_argument("--stall-for", type=float, default=0.0, help="stall duration, s (then a catch-up burst)")
+    f.add_argument(
+        "--vanish-after",
+        type=float,
+        default=-1.0,
+        help="close the pty and exit S s after the first GoToMeasurement",
+    )
+    f.add_argument("--ignore-goto-config", action="store_true", help="ignore GoToConfig until a Reset")
+    f.add_argument("--silent", action="store_true", help="never answer nor stream (a dead device)")
+    p.set_defaults(func=_emulate)
+
+
+def _parse_vector(text: str, what: str) -> tuple[float, float, float]:
+    try:
+        parts = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3:
+        raise OptionError(f"{what} must be X,Y,Z (three numbers), got {text!r}")
+    return parts[0], parts[1], parts[2]
+
+
+def emulator_settings(args: argparse.Namespace):  # noqa: ANN201 - EmulatorSettings (lazy import)
+    """EmulatorSettings from the parsed ``emulate`` options."""
+    from .emulator import EmulatorSettings, Faults
+
+    faults = Faults(
+        junk_every=args.junk_every,
+        bad_checksum_every=args.bad_checksum_every,
+        drop_every=args.drop_every,
+        stall_at_s=args.stall_at,
+        stall_for_s=args.stall_for,
+        vanish_after_s=args.vanish_after,
+        ignore_goto_config=args.ignore_goto_config,
+        silent=args.silent,
+    )
+    return EmulatorSettings(
+        baud=args.baud,
+        legacy=args.legacy,
+        mag_max_hz=args.mag_max_hz,
+        cells=args.cells,
+        cell_length_m=args.cell_length,
+        corridor_seed=args.corridor_seed,
+        earth_magnitude=args.earth_magnitude,
+        start_cell=args.start_cell,
+        carry_s=args.carry_s,
+        noise_au=args.noise,
+        walk=args.walk,
+        route=args.route,
+        person_seed=args.person_seed,
+        alpha=args.alpha,
+        hard_iron=_parse_vector(args.hard_iron, "--hard-iron") if args.hard_iron else None,
+        after_walk=args.after_walk,
+        clock_start_ticks=args.clock_start,
+        seed=args.seed,
+        reset_delay_s=args.reset_delay,
+        faults=faults,
+    )
+
+
+def _emulate(args: argparse.Namespace) -> int:
+    import os
+    import signal
+
+    from .emulator import MtiEmulator
+
+    emulator = MtiEmulator(emulator_settings(args), control=args.control)
+    if args.walk:  # simulate now (and fail now on a bad route), not at the first GoToMeasurement
+        emulator.prepare_walk()
+    path = emulator.open()
+    if args.link:
+        if os.path.lexists(args.link):
+            os.remove(args.link)
+        os.symlink(path, args.link)
+    print(path, flush=True)
+
+    def stop(signum: int, frame: object) -> None:
+        emulator.request_stop()
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        emulator.run()
+    finally:
+        emulator.close()
+        if args.link and os.path.islink(args.link):
+            os.remove(args.link)
+    s = emulator.stats
+    print(
+        f"emulate: {s.data_messages} data messages ({s.dropped} dropped, {s.bad_checksums} bad checksums, "
+        f"{s.junk_bytes} junk bytes), {s.requests} requests, {s.resets} resets"
+        + (", vanished" if emulator.vanished else ""),
+        file=sys.stderr,
+    )
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------- survey
+
+
+def _register_survey(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("survey", help="survey a corridor cell by cell with an MTi on a bar")
+    _port_options(p, 100)
+    p.add_argument("--cells", type=int, required=True, help="number of cells N")
+    p.add_argument("--cell-length", type=float, required=True, help="cell length G, m")
+    p.add_argument("--samples", type=int, default=1000, help="magnetometer samples per cell (default 1000)")
+    p.add_argument("--out", required=True, help="survey file (HDF5); an existing one is resumed")
+    p.add_argument("--corridor", default="", help="corridor name")
+    p.add_argument(
+        "--accept-warnings",
+        action="store_true",
+        help="store cells with warnings (scripted mode rejects them by default)",
+    )
+    p.set_defaults(func=_survey)
+
+
+def _survey(args: argparse.Namespace) -> int:
+    import datetime as dt
+
+    from sessions import SurveyWriter
+
+    from .driver import connect
+    from .survey import run_survey
+
+    if args.cells < 1 or not args.cell_length > 0 or args.samples < 2:
+        raise OptionError(
+            f"need --cells >= 1, --cell-length > 0 and --samples >= 2, got {args.cells}, "
+            f"{args.cell_length}, {args.samples}"
+        )
+    driver, info = connect(
+        args.port, baud=args.baud, rate_hz=args.rate, timeout_s=args.timeout, device_baud=args.device_baud
+    )
+    try:
+        metadata = {
+            "device_id": info.device_id_hex,
+            "product_code": info.product_code,
+            "firmware": info.firmware,
+            "port": args.port,
+            "baud": str(args.baud),
+            "rate_hz": str(args.rate),
+            "samples": str(args.samples),
+            "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "frame": "nav (bar aligned with the corridor)",
+            "source": "magloc survey",
+        }
+        try:
+            writer = SurveyWriter(
+                args.out,
+                n_cells=args.cells,
+                cell_length_m=args.cell_length,
+                unit="a.u.",
+                corridor=args.corridor,
+                device=info.describe(),
+                metadata=metadata,
+            )
+        except ValueError as exc:
+            raise OptionError(str(exc)) from None
+        with writer:
+            done = args.cells - len(writer.missing)
+            print(
+                f"survey: {info.describe()} on {args.port}; {args.out}: {done}/{args.cells} cells done",
+                file=sys.stderr,
+            )
+            run_survey(
+                driver,
+                writer,
+                n_samples=args.samples,
+                input=sys.stdin,
+                output=sys.stdout,
+                err=sys.stderr,
+                interactive=sys.stdin.isatty(),
+                accept_warnings=args.accept_warnings,
+                cell_length_m=args.cell_length,
+            )
+    finally:
+        driver.close()
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------- walk
+
+
+def _register_walk(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("walk", help="log an MTi continuously to a crash-safe MCAP walk file")
+    _port_options(p, 100)
+    p.add_argument("--out", required=True, help="the MCAP walk file to write")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    p.add_argument(
+        "--label", action="append", default=[], help="KEY=VALUE label (e.g. person=P1), or a note; repeatable"
+    )
+    p.set_defaults(func=_walk)
+
+
+def parse_labels(items: list[str]) -> dict[str, str]:
+    labels: dict[str, str] = {}
+    notes = []
+    for item in items:
+        key, sep, value = item.partition("=")
+        if sep and key.strip() and " " not in key.strip():
+            labels[key.strip()] = value.strip()
+        else:
+            notes.append(item)
+    if notes:
+        labels["note"] = "; ".join(notes)
+    return labels
+
+
+def _walk(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from .driver import connect
+    from .errors import PortError
+    from .walklog import record_walk
+
+    if args.duration is not None and not args.duration > 0:
+        raise OptionError(f"--duration must be positive, got {args.duration}")
+    labels = parse_labels(args.label)
+    labels.setdefault("source", "magloc walk")
+    stop = threading.Event()
+    previous = {
+        s: signal.signal(s, lambda signum, frame: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        driver, info = connect(
+            args.port, baud=args.baud, rate_hz=args.rate, timeout_s=args.timeout, device_baud=args.device_baud
+        )
+        print(
+            f"walk: recording {info.describe()} at {driver.rate_hz:g} Hz to {args.out}"
+            + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"),
+            file=sys.stderr,
+        )
+        extra = {
+            "port": args.port,
+            "baud": str(args.baud),
+            "device_id": info.device_id_hex,
+            "product_code": info.product_code,
+            "firmware": info.firmware,
+        }
+        try:
+            summary = record_walk(
+                driver,
+                args.out,
+                rate_hz=driver.rate_hz,
+                labels=labels,
+                device=info.describe(),
+                duration_s=args.duration,
+                stop=stop,
+                extra_metadata=extra,
+            )
+        except PortError as exc:
+            driver.close()
+            partial = getattr(exc, "summary", None)
+            if partial is None:
+                raise
+            print("\n".join(partial.lines()), file=sys.stdout, flush=True)
+            raise PortError(f"{exc}; the {partial.samples} samples before are kept in {args.out}") from None
+        try:
+            driver.go_to_config()  # stop the stream politely
+        except RecorderError:
+            pass
+        finally:
+            driver.close()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    print("\n".join(summary.lines()), flush=True)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- recover, convert
+
+
+def _recover(args: argparse.Namespace) -> int:
+    from sessions.mcap_walk import mcap_is_finished, recover_mcap
+
+    out = args.out or args.file
+    finished = mcap_is_finished(args.file)
+    kept = recover_mcap(args.file, out)
+    state = "was finished" if finished else "was unfinished"
+    print(f"recover: {args.file} {state}; {kept} messages written to {out}")
+    return 0
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from sessions import load_walk, save_walk
+
+    walk = load_walk(args.file)
+    save_walk(walk, args.out)
+    print(
+        f"convert: {walk.n_samples} samples ({walk.duration_s:.2f} s, {walk.gaps.shape[0]} gaps)"
+        f" -> {args.out}"
+    )
+    return 0
