@@ -53,7 +53,8 @@ _FORWARD_MODULATION = 0.10  # v = v_mean (1 + k cos 2πφ)
 _PEAK_HEADROOM = 1.0  # m/s²: the smooth part of ‖acc‖ at a strike stays this far below y_a,max,j
 _GAIT_RAMP = 0.7  # speed at the first strike of a leg (and the one before its last), relative to cruise
 _RAMP_LOST_STEPS = 1.5  # distance (in steps) the two ramps lose against cruising speed
-_SHORT_STEP_PEAK = (2.0, 3.0)  # m/s² above gravity: the floor of a walking step's peak
+_SHORT_STEP_PEAK = (2.0, 3.0)  # m/s² above gravity: the floor of the peak of a leg's first or last step
+_MIN_TYPICAL_PEAK = GRAVITY + 3.0  # step_length_m / alpha must reach this
 _TURN_PEAK_RANGE = (11.0, 13.0)  # m/s², peaks of the short in-place steps while turning
 _TURN_ENVELOPE = 0.3  # vertical oscillation while turning, relative to walking
 _SHOCK_SIGMA_S = (0.013, 0.022)  # heel-strike shock width (Gaussian sigma; FWHM 30–52 ms)
@@ -830,6 +831,7 @@ class _Timeline:
     env: _Knots = field(default_factory=_Knots)  # vertical-oscillation envelope (1 = walking)
     strike_k: list[int] = field(default_factory=list)  # sample index of each heel strike
     strike_turn: list[bool] = field(default_factory=list)
+    strike_ramp: list[bool] = field(default_factory=list)  # the first or last step of a leg
     strike_leg: list[int] = field(default_factory=list)
     strike_env_knot: list[int] = field(default_factory=list)  # index of each strike's knot in ``env``
     leg_k: list[tuple[int, int]] = field(default_factory=list)  # (start sample, last-strike sample)
@@ -887,6 +889,13 @@ def simulate_walk(
         raise ValueError(f"standing times must be >= 0, got {stand_s} and {end_stand_s}")
     n_cells = int(np.floor(field.length_m / cell_length_m + 1e-9))
     check_route(route, n_cells, cell_length_m)
+    typical_peak = person.step_length_m / person.alpha
+    if typical_peak < _MIN_TYPICAL_PEAK:
+        raise ValueError(
+            f"alpha {person.alpha:.4g} with a mean step of {person.step_length_m:.3f} m implies "
+            f"acceleration peaks of {typical_peak:.1f} m/s^2, too close to gravity (need >= "
+            f"{_MIN_TYPICAL_PEAK:.1f}); use alpha <= {person.step_length_m / _MIN_TYPICAL_PEAK:.4f} or longer steps"
+        )
     rng = _rng(seed, _TAG_WALK)
     dt = 1.0 / rate_hz
     a_v = _VERTICAL_DISPLACEMENT_M * (2.0 * np.pi * person.cadence_hz) ** 2
@@ -926,8 +935,10 @@ def simulate_walk(
     turn_peaks = rng.uniform(_TURN_PEAK_RANGE[0], _TURN_PEAK_RANGE[1], size=strike_k.shape[0])
     peaks = np.where(is_turn, turn_peaks, (lengths - residual) / person.alpha)  # eq. (10)
     # A step too short for eq. (10) (from or to rest) cannot peak below gravity: floor it, and record
-    # the residual the α-model then really makes.
-    floor = GRAVITY + rng.uniform(_SHORT_STEP_PEAK[0], _SHORT_STEP_PEAK[1], size=strike_k.shape[0])
+    # the residual the α-model then really makes.  Cruising steps are floored (rarely) closer to gravity.
+    ramp = np.asarray(tl.strike_ramp, dtype=bool)
+    lift = rng.uniform(_SHORT_STEP_PEAK[0], _SHORT_STEP_PEAK[1], size=strike_k.shape[0])
+    floor = GRAVITY + np.where(ramp, lift, lift - 0.5 * _SHORT_STEP_PEAK[1])
     short = ~is_turn & (peaks < floor)
     peaks = np.where(short, floor, peaks)
     residual = np.where(short, lengths - person.alpha * peaks, residual)
@@ -1088,6 +1099,7 @@ def _build_timeline(
             tl.strike_env_knot.append(tl.env.add(k / rate_hz, 1.0))  # set from the peak later
             tl.strike_k.append(k)
             tl.strike_turn.append(False)
+            tl.strike_ramp.append(j == 0 or j == m - 1)
             tl.strike_leg.append(i)
         tl.leg_k.append((ka, k))
         tl.leg_x.append((xa, xb))
@@ -1119,6 +1131,7 @@ def _build_timeline(
             tl.strike_env_knot.append(tl.env.add(kq / rate_hz, _TURN_ENVELOPE))
             tl.strike_k.append(kq)
             tl.strike_turn.append(True)
+            tl.strike_ramp.append(False)
             tl.strike_leg.append(i)
         t = tl.strike_k[-1] / rate_hz
         tl.env.add(t + 0.15, 0.0)
