@@ -894,7 +894,8 @@ def simulate_walk(
         raise ValueError(
             f"alpha {person.alpha:.4g} with a mean step of {person.step_length_m:.3f} m implies "
             f"acceleration peaks of {typical_peak:.1f} m/s^2, too close to gravity (need >= "
-            f"{_MIN_TYPICAL_PEAK:.1f}); use alpha <= {person.step_length_m / _MIN_TYPICAL_PEAK:.4f} or longer steps"
+            f"{_MIN_TYPICAL_PEAK:.1f}); use alpha <= {person.step_length_m / _MIN_TYPICAL_PEAK:.4f} "
+            "or longer steps"
         )
     rng = _rng(seed, _TAG_WALK)
     dt = 1.0 / rate_hz
