@@ -245,6 +245,7 @@ class MtiDriver:
         self._clock = SampleTimeUnwrapper()
         self._gaps = PacketGapTracker()
         self._counter_clock = SampleTimeUnwrapper()
+        self._baseline = (0, 0, 0, 0)
 
     # --- port
 
@@ -257,6 +258,7 @@ class MtiDriver:
         except (serial.SerialException, OSError, ValueError) as exc:
             raise _port_error(self.port, exc) from None
         self._splitter = codec.FrameSplitter(codec.ErrorPolicy.COUNT)
+        self._baseline = (0, 0, 0, 0)
         self._pending = []
         return self
 
@@ -315,6 +317,7 @@ class MtiDriver:
         except (serial.SerialException, OSError) as exc:
             raise PortError(f"{self.port}: {exc}") from None
         self._splitter = codec.FrameSplitter(codec.ErrorPolicy.COUNT)
+        self._baseline = (0, 0, 0, 0)
         self._pending = []
 
     # --- request / reply
@@ -477,7 +480,11 @@ class MtiDriver:
         return [(0, int(round(self.rate_hz)))]
 
     def go_to_measurement(self) -> None:
+        """GoToMeasurement; the statistics start afresh (the handshake's noise is not counted)."""
         self.request(codec.goto_measurement(), MID.GOTO_MEASUREMENT_ACK)
+        s = self._splitter
+        self._baseline = (s.checksum_errors, s.bytes_skipped, s.resyncs, s.length_errors)
+        self.stats = StreamStatistics()
         self._clock = SampleTimeUnwrapper()
         self._counter_clock = SampleTimeUnwrapper()
         self._gaps = PacketGapTracker()
@@ -549,11 +556,11 @@ class MtiDriver:
                 last_yield = now
 
     def _update_splitter_stats(self) -> None:
-        s = self._splitter
-        self.stats.checksum_errors = s.checksum_errors
-        self.stats.bytes_skipped = s.bytes_skipped
-        self.stats.resyncs = s.resyncs
-        self.stats.length_errors = s.length_errors
+        s, base = self._splitter, self._baseline
+        self.stats.checksum_errors = s.checksum_errors - base[0]
+        self.stats.bytes_skipped = s.bytes_skipped - base[1]
+        self.stats.resyncs = s.resyncs - base[2]
+        self.stats.length_errors = s.length_errors - base[3]
 
     def _decode(self, frame: codec.Frame, rows: list[tuple]) -> None:
         self.stats.frames += 1

@@ -1,0 +1,269 @@
+"""The MTi emulator, spoken to with raw Xbus frames over a real pseudo-terminal."""
+
+from __future__ import annotations
+
+import struct
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import serial
+
+from recorder import codec
+from recorder.emulator import EmulatorSettings, Faults, MtiEmulator, plan_output
+from recorder.protocol import FREQ_MAX, MID
+
+
+class Link:
+    """A raw host end of the pty: send frames, collect frames."""
+
+    def __init__(self, path: str) -> None:
+        self.ser = serial.Serial(path, 115_200, timeout=0.02)
+        self.splitter = codec.FrameSplitter()
+        self.frames: list[codec.Frame] = []
+
+    def send(self, frame: bytes) -> None:
+        self.ser.write(frame)
+
+    def pump(self, seconds: float) -> list[codec.Frame]:
+        end = time.monotonic() + seconds
+        out, self.frames = self.frames, []
+        while time.monotonic() < end:
+            out += self.splitter.feed(self.ser.read(4096))
+        return out
+
+    def until(self, mid: int, timeout: float = 2.0) -> codec.Frame:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            frames, self.frames = self.frames + self.splitter.feed(self.ser.read(4096)), []
+            for i, frame in enumerate(frames):
+                if frame.mid == mid:
+                    self.frames = frames[i + 1 :]
+                    return frame
+        raise AssertionError(f"no MID 0x{mid:02X} within {timeout} s")
+
+    def ask(self, frame: bytes, mid: int) -> codec.Frame:
+        self.send(frame)
+        return self.until(mid)
+
+
+@pytest.fixture
+def emulator_factory() -> Iterator:
+    made: list[MtiEmulator] = []
+
+    def make(**kw: object) -> tuple[MtiEmulator, Link]:
+        emu = MtiEmulator(EmulatorSettings(cells=10, **kw))  # type: ignore[arg-type]
+        path = emu.start()
+        made.append(emu)
+        return emu, Link(path)
+
+    yield make
+    for emu in made:
+        emu.stop()
+
+
+def _mtdata2(frames: list[codec.Frame]) -> list[dict[str, object]]:
+    return [codec.decode_mtdata2(f.payload) for f in frames if f.mid == MID.MTDATA2]
+
+
+def test_streams_at_power_up_and_answers_goto_config_in_both_states(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    assert _mtdata2(link.pump(0.1)), "a powered MTi streams MTData2"
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    link.pump(0.05)
+    assert not _mtdata2(link.pump(0.1)), "no data in Config state"
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)  # again, in Config
+
+
+def test_identity_and_118_byte_configuration(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    assert codec.parse_device_id(link.ask(codec.req_device_id(), MID.DEVICE_ID).payload) == 0x03600A3E
+    product = link.ask(codec.req_product_code(), MID.PRODUCT_CODE).payload
+    assert len(product) == 20 and codec.parse_product_code(product) == "MTi-30-2A5G4"
+    fw = codec.parse_firmware_rev(link.ask(codec.req_firmware_rev(), MID.FIRMWARE_REV).payload)
+    assert (fw.major, fw.minor, fw.revision) == (1, 8, 2)
+    hw = codec.parse_hardware_version(link.ask(codec.req_hardware_version(), MID.HARDWARE_VERSION).payload)
+    assert (hw.major, hw.minor) == (2, 0)
+    payload = link.ask(codec.req_configuration(), MID.CONFIGURATION).payload
+    assert len(payload) == 118
+    conf = codec.Configuration.from_payload(payload)
+    assert conf.device_id == 0x03600A3E and conf.number_of_devices == 1
+
+
+def test_output_configuration_echo_is_what_it_sends(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    asked = [(0x1020, 7), (0x1060, 0), (0x4020, 400), (0x8020, 400), (0xC020, 400), (0xE020, 1)]
+    echo = codec.parse_output_configuration(
+        link.ask(codec.set_output_configuration(asked), MID.OUTPUT_CONFIGURATION).payload
+    )
+    assert echo == [
+        (0x1020, FREQ_MAX),
+        (0x1060, FREQ_MAX),
+        (0x4020, 400),
+        (0x8020, 400),
+        (0xC020, 100),
+        (0xE020, FREQ_MAX),
+    ]
+    link.ask(codec.goto_measurement(), MID.GOTO_MEASUREMENT_ACK)
+    data = _mtdata2(link.pump(0.3))
+    assert len(data) > 20
+    counters = np.array([d["PacketCounter"] for d in data])
+    ticks = np.array([d["SampleTimeFine"] for d in data])
+    assert set(np.diff(counters) % 65536) == {1}
+    assert set(np.diff(ticks)) == {25}  # 400 Hz = 25 ticks of 0.1 ms
+    with_mag = np.array(["MagneticField" in d for d in data])
+    assert abs(with_mag.mean() - 0.25) < 0.1  # mag in every 4th message (100 Hz)
+
+
+def test_plan_output_drops_what_it_cannot_produce() -> None:
+    plan = plan_output([(0x1020, FREQ_MAX), (0x2010, 100), (0x4020, 0)], mag_max_hz=100)
+    assert plan.entries == ((0x1020, FREQ_MAX), (0x4020, 2000))
+    assert plan.rate_hz == 2000
+
+
+def test_unsupported_message_answers_error_4(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    reply = link.ask(codec.build_frame(0x64, b"\x00\x27"), MID.ERROR)  # SetFilterProfile
+    assert codec.parse_error(reply.payload)[0] == 0x04
+
+
+def test_bad_baud_code_answers_error_0x20(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    reply = link.ask(codec.build_frame(MID.REQ_BAUDRATE, b"\x77"), MID.ERROR)
+    assert codec.parse_error(reply.payload)[0] == 0x20
+
+
+def test_reset_without_wakeup_ack_sends_configuration_then_streams(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    link.ask(codec.reset(), MID.RESET_ACK)
+    link.until(MID.WAKEUP)
+    t0 = time.monotonic()
+    link.until(MID.CONFIGURATION)
+    assert time.monotonic() - t0 >= 0.45  # the 500 ms WakeUpAck window passed first
+    assert _mtdata2(link.pump(0.1))
+
+
+def test_reset_with_wakeup_ack_stays_in_config(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    link.ask(codec.reset(), MID.RESET_ACK)
+    link.until(MID.WAKEUP)
+    link.send(codec.wakeup_ack())
+    frames = link.pump(0.7)
+    assert not [f for f in frames if f.mid in (MID.MTDATA2, MID.CONFIGURATION)]
+
+
+def test_legacy_mode_streams_mtdata_with_the_configured_layout(emulator_factory) -> None:
+    emu, link = emulator_factory(legacy=True)
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    assert link.ask(codec.set_output_configuration([(0x4020, 100)]), MID.ERROR).payload[0] == 0x04
+    link.ask(codec.set_output_mode(0x0002), MID.SET_OUTPUT_MODE_ACK)
+    link.ask(codec.set_output_settings(0x00000001), MID.SET_OUTPUT_SETTINGS_ACK)
+    link.ask(codec.set_period(576), MID.SET_PERIOD_ACK)  # 200 Hz
+    conf = codec.Configuration.from_payload(link.ask(codec.req_configuration(), MID.CONFIGURATION).payload)
+    layout = codec.LegacyLayout.from_configuration(conf)
+    assert conf.output_rate_hz == 200 and layout.size == 38
+    link.ask(codec.goto_measurement(), MID.GOTO_MEASUREMENT_ACK)
+    data = [codec.decode_mtdata(f.payload, layout) for f in link.pump(0.2) if f.mid == MID.MTDATA]
+    assert len(data) > 10
+    counters = np.array([d["SampleCounter"] for d in data])
+    assert set(np.diff(counters)) == {1}
+    acc = np.array([d["Acceleration"] for d in data])
+    assert np.allclose(acc.mean(axis=0), [0, 0, 9.81], atol=0.05)
+
+
+def test_bar_reads_the_simulated_field_at_the_cell_centre(emulator_factory) -> None:
+    emu, link = emulator_factory(carry_s=0.0, noise_au=0.004)
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    link.ask(
+        codec.set_output_configuration([(0x1020, 0), (0x4020, 1000), (0x8020, 1000), (0xC020, 1000)]),
+        MID.OUTPUT_CONFIGURATION,
+    )
+    link.ask(codec.goto_measurement(), MID.GOTO_MEASUREMENT_ACK)
+    for cell in (3, 7):
+        emu.move_to_cell(cell)
+        link.pump(0.03)  # let frames of the old position drain
+        mag = np.array([d["MagneticField"] for d in _mtdata2(link.pump(0.2)) if "MagneticField" in d])
+        expected = emu.field.field_nav(np.array([(cell - 0.5) * 1.495]))[0]
+        # drift of the bar model (0.0005) + 5 sigma of the mean of white noise
+        tol = 0.0005 + 5 * 0.004 / np.sqrt(len(mag))
+        np.testing.assert_allclose(mag.mean(axis=0), expected, atol=tol)
+
+
+def test_moving_the_bar_shows_motion_on_acc_and_gyro(emulator_factory) -> None:
+    emu, link = emulator_factory(carry_s=0.5)
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    link.ask(
+        codec.set_output_configuration([(0x1020, 0), (0x4020, 400), (0x8020, 400)]), MID.OUTPUT_CONFIGURATION
+    )
+    link.ask(codec.goto_measurement(), MID.GOTO_MEASUREMENT_ACK)
+    still = _mtdata2(link.pump(0.2))
+    emu.move_to_cell(5)
+    moving = _mtdata2(link.pump(0.3))
+    gyr_still = np.array([d["RateOfTurn"] for d in still]).std(axis=0).max()
+    gyr_moving = np.array([d["RateOfTurn"] for d in moving]).std(axis=0).max()
+    assert gyr_still < 0.02 < 0.1 < gyr_moving
+
+
+def test_control_file_moves_the_bar(tmp_path) -> None:
+    control = tmp_path / "control"
+    emu = MtiEmulator(EmulatorSettings(cells=10, carry_s=0.0), control=control)
+    emu.start()
+    try:
+        control.write_text("cell 4\n")
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end and abs(emu.bar_x_m - 3.5 * 1.495) > 1e-9:
+            time.sleep(0.01)
+        assert emu.bar_x_m == pytest.approx(3.5 * 1.495)
+        control.write_text("cell 4\nx 2.25\n")
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end and emu.bar_x_m != 2.25:
+            time.sleep(0.01)
+        assert emu.bar_x_m == 2.25
+    finally:
+        emu.stop()
+
+
+def test_walk_streams_the_simulated_walk(emulator_factory) -> None:
+    from sessions import synthetic
+
+    emu, link = emulator_factory(walk=True, route="1-3", person_seed=4)
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    link.ask(codec.goto_measurement(), MID.GOTO_MEASUREMENT_ACK)
+    data = _mtdata2(link.pump(0.4))
+    field = synthetic.make_corridor(10 * 1.495, seed=1, earth_magnitude=0.65)
+    person = synthetic.random_person(4, "person-4")
+    walk = synthetic.simulate_walk(field, person, route=[(1, 3)], cell_length_m=1.495, rate_hz=100, seed=4)
+    mag = np.array([d["MagneticField"] for d in data])
+    np.testing.assert_allclose(mag, walk.mag_body[: len(mag)], atol=1e-6)  # Float32 on the wire
+
+
+def test_faults_drop_and_bad_checksum_and_junk(emulator_factory) -> None:
+    emu, link = emulator_factory(faults=Faults(drop_every=10, bad_checksum_every=7, junk_every=5))
+    link.pump(0.5)
+    data = _mtdata2(link.pump(0.5))
+    counters = np.array([d["PacketCounter"] for d in data])
+    steps = np.diff(counters) % 65536
+    assert set(steps) <= {1, 2, 3}  # a drop, a bad checksum, or both side by side
+    assert link.splitter.checksum_errors > 0 and link.splitter.bytes_skipped > 0
+    assert emu.stats.dropped > 0 and emu.stats.bad_checksums > 0 and emu.stats.junk_bytes > 0
+
+
+def test_silent_device_says_nothing(emulator_factory) -> None:
+    emu, link = emulator_factory(faults=Faults(silent=True))
+    link.send(codec.goto_config())
+    assert link.pump(0.2) == []
+
+
+def test_configuration_period_follows_output_rate(emulator_factory) -> None:
+    emu, link = emulator_factory()
+    link.ask(codec.goto_config(), MID.GOTO_CONFIG_ACK)
+    link.ask(codec.set_output_configuration([(0x4020, 200)]), MID.OUTPUT_CONFIGURATION)
+    conf = codec.Configuration.from_payload(link.ask(codec.req_configuration(), MID.CONFIGURATION).payload)
+    assert conf.sampling_period == 576
+    assert struct.unpack(">I", conf.to_payload()[98:102])[0] == 0x03600A3E
