@@ -1,0 +1,162 @@
+"""``magloc bench``: throughput of the segment search, memory on a huge corridor, a 1-hour walk, and the
+Xbus decoder — each beside a straightforward baseline measured in the same run."""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .search import prepare_signature, search
+from .settings import LocalizerSettings
+
+
+def _smooth_signature(n_cells: int, rng: np.random.Generator) -> np.ndarray:
+    base = np.array([0.35, 0.15, -0.5])
+    noise = rng.normal(0.0, 0.08, size=(n_cells + 8, 3))
+    kernel = np.exp(-0.5 * (np.arange(-4, 5) / 1.5) ** 2)
+    kernel /= kernel.sum()
+    smooth = np.stack([np.convolve(noise[:, i], kernel, mode="valid") for i in range(3)], axis=1)
+    return base + smooth[:n_cells] * 2.5
+
+
+def _segment_points(
+    z: np.ndarray,
+    start: int,
+    alphas: np.ndarray,
+    alpha_true: float,
+    rng: np.random.Generator,
+    n_true: int = 15,
+) -> list[np.ndarray]:
+    """The same walked stretch resampled for each α (a stand-in for the resampling of Fig. 6)."""
+    C = Rotation.from_euler("zyx", [40, 5, -3], degrees=True).as_matrix()
+    h = np.array([0.1, -0.3, 0.2])
+    x_true = np.arange(n_true, dtype=float)
+    ys = []
+    for a in alphas:
+        n = int(np.floor((n_true - 1) * a / alpha_true)) + 1
+        x = start + np.arange(n) * alpha_true / a
+        zi = np.stack([np.interp(x, np.arange(len(z)), z[:, i]) for i in range(3)], axis=1)
+        ys.append(zi @ C.T + h + rng.normal(0, 0.005, size=zi.shape))
+    del x_true
+    return ys
+
+
+def bench_search(seconds: float = 1.0) -> dict[str, float]:
+    """Candidates per second of :func:`localizer.search.search` on the paper's grid (11 α × 60 cells × 2
+    directions, segments of ~15 points), and of a per-candidate ``Rotation.align_vectors`` loop."""
+    rng = np.random.default_rng(7)
+    settings = LocalizerSettings.paper()
+    z = _smooth_signature(60, rng)
+    sig = prepare_signature(z, 1.495, 1)
+    alphas = np.array(settings.alpha_grid())
+    ys = _segment_points(z, 20, alphas, 0.042, rng)
+    bz = Rotation.from_euler("zyx", [40, 5, -3], degrees=True).as_matrix() @ np.array([0.0, 0.0, 1.0])
+    n_cand = sum(2 * (60 - len(y) + 1) for y in ys)
+    search(sig, ys, alphas, bz, settings)  # warm-up
+    reps = 0
+    t0 = time.perf_counter()
+    while True:
+        search(sig, ys, alphas, bz, settings)
+        reps += 1
+        dt = time.perf_counter() - t0
+        if dt >= seconds:
+            break
+    fast = reps * n_cand / dt
+
+    # Baseline: one align_vectors call per candidate, on centred points, as the obvious implementation.
+    done = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds / 2:
+        for y in ys:
+            n = len(y)
+            for direction in (1, -1):
+                yy = y if direction == 1 else y[::-1]
+                yc = yy - yy.mean(axis=0)
+                for m in range(60 - n + 1):
+                    zz = z[m : m + n]
+                    zc = zz - zz.mean(axis=0)
+                    rot, _ = Rotation.align_vectors(yc, zc)
+                    float(np.mean(np.sum((yc - rot.apply(zc)) ** 2, axis=1)))
+                    done += 1
+    slow = done / (time.perf_counter() - t0)
+    full_grid_ms = 1000.0 * n_cand / fast
+    return {
+        "candidates_per_s": fast,
+        "align_vectors_candidates_per_s": slow,
+        "ratio": fast / slow,
+        "paper_grid_candidates": float(n_cand),
+        "paper_grid_ms": full_grid_ms,
+    }
+
+
+def bench_long_corridor(n_cells: int = 20_000, n_alpha: int = 41) -> dict[str, float]:
+    """One segment searched over a 20 000-cell corridor × 41 α values × 2 directions: time and peak
+    memory allocated by numpy during the search (tracemalloc)."""
+    rng = np.random.default_rng(11)
+    z = _smooth_signature(n_cells, rng)
+    sig = prepare_signature(z, 1.0, 1)
+    settings = LocalizerSettings.paper(alpha_min=0.03, alpha_max=0.07, alpha_step=0.001)
+    alphas = np.array(settings.alpha_grid()[:n_alpha])
+    ys = _segment_points(z, n_cells // 2, alphas, 0.045, rng)
+    bz = Rotation.from_euler("zyx", [40, 5, -3], degrees=True).as_matrix() @ np.array([0.0, 0.0, 1.0])
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    m = search(sig, ys, alphas, bz, settings)
+    dt = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    n_cand = sum(2 * (n_cells - len(y) + 1) for y in ys)
+    found = m is not None and abs(m.first_index - n_cells // 2) <= 1
+    return {
+        "long_corridor_cells": float(n_cells),
+        "long_corridor_alphas": float(len(alphas)),
+        "long_corridor_s": dt,
+        "long_corridor_peak_mb": peak / 1e6,
+        "long_corridor_candidates_per_s": n_cand / dt,
+        "long_corridor_found": float(found),
+    }
+
+
+def bench_hour_walk(duration_s: float = 3600.0) -> dict[str, float]:
+    """Simulate a walk of ``duration_s`` (round trips on a 60-cell corridor) and time its localization."""
+    from sessions import synthetic
+
+    from .estimator import localize
+
+    field = synthetic.make_corridor(60 * 1.495, seed=3)
+    survey = synthetic.simulate_survey(field, n_cells=60, cell_length_m=1.495, samples=200, seed=3)
+    person = synthetic.paper_persons(3)[0]
+    leg_s = 89.7 / (person.step_length_m * person.cadence_hz) + 3.0
+    legs = max(1, int(round(duration_s / leg_s)))
+    route = [(1, 60) if i % 2 == 0 else (60, 1) for i in range(legs)]
+    t0 = time.perf_counter()
+    walk = synthetic.simulate_walk(field, person, route=route, cell_length_m=1.495, seed=4)
+    sim_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    loc = localize(survey, walk, LocalizerSettings.belt())
+    dt = time.perf_counter() - t0
+    return {
+        "hour_walk_duration_s": walk.duration_s,
+        "hour_walk_segments": float(len(loc.segments)),
+        "hour_walk_s": dt,
+        "hour_walk_simulate_s": sim_s,
+    }
+
+
+def run_bench(quick: bool = False) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    out.update(bench_search(0.3 if quick else 2.0))
+    out.update(bench_long_corridor(2000 if quick else 20_000))
+    out.update(bench_hour_walk(300.0 if quick else 3600.0))
+    try:
+        from recorder.bench_codec import bench_decode
+    except ImportError:  # the recorder is optional for the localizer's bench
+        pass
+    else:
+        codec = bench_decode(0.3 if quick else 2.0)
+        out.update({f"xbus_{k}": v for k, v in codec.items()})
+    return out

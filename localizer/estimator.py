@@ -1,0 +1,617 @@
+"""The proposed localization algorithm, Section 5: initialisation (14), direction determination
+(16)–(20), the per-segment search (21) and the fusion of α and h (22) — plus magloc's tracking mode.
+
+Entry point: :func:`localize`.  Settings (:class:`~localizer.settings.LocalizerSettings`), the
+estimator's state (:class:`EstimatorState`) and per-segment diagnostics (:class:`SegmentResult`) are
+separate types.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from sessions.model import Survey, Walk
+
+from .errors import LocalizerError
+from .search import (
+    DIRECTIONS,
+    Match,
+    Signature,
+    levelling_rotation,
+    prepare_signature,
+    rotation_about,
+    search,
+)
+from .segments import Segment, cut_segments, heading_at, resample_times, sample_field
+from .settings import LocalizerSettings
+from .steps import Steps, detect_steps, gravity_direction, standstill_bz
+from .units import field_scale
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class EstimatorState:
+    """α̂_k, ĥ_k, Ĉ_k and P_k after the k-th segment (Section 5), plus the first fix for eq. (19)."""
+
+    initialized: bool = False
+    alpha_hat: float = math.nan
+    h_hat: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    C_right: np.ndarray = field(default_factory=lambda: np.eye(3))
+    """Ĉ expressed for walking right (a leftward fix is turned back with C(b_z, π), eq. (17))."""
+    P: float = math.inf
+    C_right_first: np.ndarray = field(default_factory=lambda: np.eye(3))
+    h_first: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    alpha_final: float = math.nan
+    """α used for the replayed distances: α̂ of (22), or the baseline estimate when enabled and found."""
+    alpha_baseline_m: float = 0.0
+    h_final: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    """ĥ reported at the end: ĥ of (22), or the joint fit over all located segments when enabled."""
+    """Total length of the fix-to-fix baselines behind ``alpha_final`` (0 = not used)."""
+    last_end_m: float | None = None
+    """Tracking: where the last located segment ended, and the distance walked since."""
+    since_fix_m: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentResult:
+    """One row of the paper's Tables 3/4, with the diagnostics behind it.
+
+    Magnetic quantities (``h``, ``h_hat``) are in the walk's magnetometer unit; ``f1``/``f2`` in a.u.².
+    """
+
+    index: int
+    t_start_s: float
+    t_end_s: float
+    steps: int
+    distance_m: float
+    located: bool
+    start_cell: int | None
+    end_cell: int | None
+    start_m: float | None
+    end_m: float | None
+    direction: str | None
+    alpha: float | None
+    alpha_hat: float
+    h: np.ndarray | None
+    h_hat: np.ndarray
+    g: float | None
+    P: float | None
+    rejected_because: str | None
+    direction_change: bool
+    """The segment holds a turn (it ends at a turn, or steps turning on the spot)."""
+    method: str
+    """How it was placed: 'init (14)', 'direction (19)/(20) + (21)', 'fallback (14)', or '' if not."""
+    cut_reason: str
+    peak_sum: float
+    f1: float | None = None
+    f2: float | None = None
+    n_points: int | None = None
+    C: np.ndarray | None = None
+    match: Match | None = None
+    bz: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Localization:
+    """The result of localizing one walk against one survey."""
+
+    survey_name: str
+    walk_name: str
+    n_cells: int
+    cell_length_m: float
+    settings: LocalizerSettings
+    unit: str
+    """The walk's magnetometer unit (h and ĥ are reported in it)."""
+    scale: float
+    """Walk magnetometer values were divided by this to get a.u. (the survey's mean ‖z_sig‖ for µT/nT)."""
+    segments: list[SegmentResult]
+    steps: Steps
+    state: EstimatorState
+    signature: Signature
+
+    @property
+    def total_distance_m(self) -> float:
+        return float(sum(s.distance_m for s in self.segments))
+
+    def to_json(self) -> dict[str, object]:
+        """The object printed by ``magloc localize --json`` (schema in docs/cli.md)."""
+        return {
+            "survey": self.survey_name,
+            "walk": self.walk_name,
+            "n_cells": self.n_cells,
+            "cell_length_m": self.cell_length_m,
+            "total_distance_m": self.total_distance_m,
+            "segments": [_segment_json(s) for s in self.segments],
+            "alpha_final": _num(self.state.alpha_final),
+            "h_final": _vec(self.state.h_final * self.scale),
+            "profile_settings": dataclasses.asdict(self.settings),
+        }
+
+
+def _num(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _vec(v: np.ndarray | None) -> list[float] | None:
+    return None if v is None or not np.all(np.isfinite(v)) else [float(a) for a in v]
+
+
+def _segment_json(s: SegmentResult) -> dict[str, object]:
+    return {
+        "index": s.index,
+        "t_start_s": s.t_start_s,
+        "t_end_s": s.t_end_s,
+        "steps": s.steps,
+        "distance_m": s.distance_m,
+        "located": s.located,
+        "start_cell": s.start_cell,
+        "end_cell": s.end_cell,
+        "direction": s.direction,
+        "alpha": _num(s.alpha),
+        "alpha_hat": _num(s.alpha_hat),
+        "h": _vec(s.h),
+        "h_hat": _vec(s.h_hat),
+        "g": _num(s.g),
+        "P": _num(s.P),
+        "rejected_because": s.rejected_because,
+        "start_m": _num(s.start_m),
+        "end_m": _num(s.end_m),
+        "method": s.method,
+        "cut_reason": s.cut_reason,
+        "f1": _num(s.f1),
+        "f2": _num(s.f2),
+        "n_points": s.n_points,
+    }
+
+
+# ------------------------------------------------------------------------------------------ preparation
+
+
+def _fill_nan(time_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, int]:
+    bad = ~np.all(np.isfinite(x), axis=1)
+    if not bad.any():
+        return x, 0
+    if bad.all():
+        raise LocalizerError("every sample is NaN")
+    good = ~bad
+    out = x.copy()
+    for i in range(3):
+        out[bad, i] = np.interp(time_s[bad], time_s[good], x[good, i])
+    return out, int(bad.sum())
+
+
+def resample_signature(survey_z: np.ndarray, survey_G: float, G: float) -> np.ndarray:
+    """The signature at the centres of cells of length G over the same corridor (linear interpolation)."""
+    n_old = survey_z.shape[0]
+    length = n_old * survey_G
+    n_new = int(math.floor(length / G + 1e-9))
+    if n_new < 2:
+        raise LocalizerError(f"cell length {G} m leaves fewer than 2 cells in a {length:.1f} m corridor")
+    x_old = (np.arange(n_old) + 0.5) * survey_G
+    x_new = (np.arange(n_new) + 0.5) * G
+    return np.stack([np.interp(x_new, x_old, survey_z[:, i]) for i in range(3)], axis=1)
+
+
+def _levelled(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: float) -> np.ndarray:
+    """Tilt-compensate each magnetometer sample: rotate it so the low-passed gravity is e_z."""
+    dt = float(np.median(np.diff(time_s)))
+    width = max(1, int(round(window_s / dt)))
+    g = uniform_filter1d(acc, width, axis=0, mode="nearest")
+    g = g / np.linalg.norm(g, axis=1, keepdims=True)
+    ez = np.array([0.0, 0.0, 1.0])
+    v = np.cross(g, ez)
+    c = g @ ez
+    vx = np.zeros((len(g), 3, 3))
+    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    R = np.eye(3) + vx + (vx @ vx) / (1.0 + c)[:, None, None]
+    return np.einsum("nij,nj->ni", R, mag)
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedWalk:
+    """A walk ready for matching: magnetometer in a.u. (smoothed / levelled as set), steps, segments."""
+
+    time_s: np.ndarray
+    mag: np.ndarray
+    acc: np.ndarray
+    steps: Steps
+    segments: list[Segment]
+    bz_standstill: np.ndarray | None
+    levelled: bool
+
+
+def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> PreparedWalk:
+    """Steps (10), b_z (4)–(5), the magnetometer in a.u. and the segments (12)–(13)."""
+    t = walk.time_s
+    if walk.n_samples < 3:
+        raise LocalizerError(f"the walk has only {walk.n_samples} samples")
+    if np.any(np.diff(t) <= 0):
+        raise LocalizerError("walk timestamps are not strictly increasing")
+    acc, n_bad_acc = _fill_nan(t, walk.acc_body)
+    mag, n_bad_mag = _fill_nan(t, walk.mag_body)
+    if n_bad_acc or n_bad_mag:
+        log.warning(
+            "filled %d NaN accelerometer and %d NaN magnetometer samples by interpolation",
+            n_bad_acc,
+            n_bad_mag,
+        )
+    mag = mag / scale
+    steps = detect_steps(t, acc, settings)
+    if steps.count == 0:
+        peak = float(np.max(np.linalg.norm(acc, axis=1)))
+        raise LocalizerError(
+            f"no walking steps detected ({walk.n_samples} samples; the largest acceleration norm is "
+            f"{peak:.1f} m/s², the step threshold {settings.step_min_peak} m/s²)"
+        )
+    bz0 = standstill_bz(t, acc, steps, settings)
+    if settings.smooth_steps > 0 and steps.count > 1:
+        interval = float(np.median(np.diff(steps.peak_time_s)))
+        dt = float(np.median(np.diff(t)))
+        width = max(1, int(round(settings.smooth_steps * interval / dt)))
+        mag = uniform_filter1d(mag, width, axis=0, mode="nearest")
+    levelled = settings.level_magnetometer
+    if levelled:
+        mag = _levelled(t, acc, mag, window_s=1.0)
+    bz_cut = np.array([0.0, 0.0, 1.0]) if levelled else (bz0 if bz0 is not None else gravity_direction(acc))
+    if settings.turn_step_deg is not None and walk.gyr_body is not None:
+        turned = np.abs(
+            heading_at(t, walk.gyr_body, bz_cut, steps.peak_time_s)
+            - heading_at(t, walk.gyr_body, bz_cut, steps.start_time_s)
+        )
+        turning = np.rad2deg(turned) > settings.turn_step_deg
+        steps = replace(
+            steps,
+            peak_norm=np.where(turning, 0.0, steps.peak_norm),
+            turning=turning,
+            raw_peak_norm=steps.peak_norm,
+        )
+    segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
+    return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled)
+
+
+# ----------------------------------------------------------------------------------------- the algorithm
+
+
+def _segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) -> np.ndarray:
+    if prep.levelled:
+        return np.array([0.0, 0.0, 1.0])
+    if settings.bz_source == "standstill" and prep.bz_standstill is not None:
+        return prep.bz_standstill
+    mask = (prep.time_s >= seg.t_start_s) & (prep.time_s <= seg.t_end_s)
+    return gravity_direction(prep.acc[mask] if mask.sum() > 3 else prep.acc)
+
+
+def _resampled(prep: PreparedWalk, seg: Segment, alphas: np.ndarray, G: float) -> list[np.ndarray]:
+    return [sample_field(prep.time_s, prep.mag, resample_times(seg, prep.steps, a, G)) for a in alphas]
+
+
+def _run_search(
+    sig: Signature,
+    prep: PreparedWalk,
+    seg: Segment,
+    alphas: np.ndarray,
+    bz: np.ndarray,
+    settings: LocalizerSettings,
+    directions: tuple[str, ...],
+    track: tuple[float, float] | None,
+) -> Match | None:
+    ys = _resampled(prep, seg, alphas, sig.cell_length_m)
+    R = np.eye(3)
+    bz_fit = bz
+    if settings.fit == "yaw" and not prep.levelled:
+        R = levelling_rotation(bz)
+        ys = [y @ R.T for y in ys]
+        bz_fit = np.array([0.0, 0.0, 1.0])
+    prior = None
+    if track is not None:
+        prior = _track_prior(sig, track)
+    m = search(sig, ys, alphas, bz_fit, settings, directions, prior=prior)
+    if m is None:
+        return None
+    if settings.refine_alpha:
+        step = settings.alpha_step
+        fine = m.alpha + step * np.linspace(-1.0, 1.0, 21)
+        fine = fine[(fine >= settings.alpha_min - 1e-12) & (fine <= settings.alpha_max + 1e-12)]
+        ys_f = [y @ R.T for y in _resampled(prep, seg, fine, sig.cell_length_m)]
+        m2 = search(sig, ys_f, fine, bz_fit, settings, (m.direction,), prior=prior)
+        if m2 is not None and m2.f1 <= m.f1:
+            m = m2
+    if settings.fit == "yaw" and not prep.levelled:  # back from the levelled frame to the body frame
+        m = Match(
+            m.alpha,
+            m.direction,
+            m.first_index,
+            m.start_m,
+            m.end_m,
+            m.n_points,
+            m.f1,
+            m.f2,
+            m.g,
+            R.T @ m.C,
+            R.T @ m.h,
+            m.y_body @ R,
+            m.z_nav,
+            m.cost_by_position,
+        )
+    return m
+
+
+def _track_prior(sig: Signature, track: tuple[float, float]) -> np.ndarray:
+    """Quadratic penalty over walking-start positions: ((x − μ) / σ)², scaled inside the search."""
+    mu, sigma = track
+    x = sig.position_m(np.arange(sig.z_nav.shape[0]))
+    return ((x - mu) / sigma) ** 2
+
+
+def _direction_test(
+    m_y: np.ndarray, z_mean: np.ndarray, C_right: np.ndarray, h: np.ndarray, bz: np.ndarray, gamma5: float
+) -> str | None:
+    """Eqs. (19)–(20) (with the sign of ĥ corrected): 'right', 'left' or None (undetermined)."""
+    turn = rotation_about(bz, math.pi)  # C(b_z, π), eq. (17)
+    e_right = float(np.linalg.norm(m_y - C_right @ z_mean - h))  # eq. (19)
+    e_left = float(np.linalg.norm(m_y - turn @ C_right @ z_mean - h))  # eq. (20)
+    if e_right <= min(gamma5, e_left):
+        return "right"
+    if e_left <= min(gamma5, e_right):
+        return "left"
+    return None
+
+
+def localize(
+    survey: Survey,
+    walk: Walk,
+    settings: LocalizerSettings | None = None,
+    *,
+    survey_name: str = "",
+    walk_name: str = "",
+) -> Localization:
+    """Run the paper's algorithm on one walk against one survey."""
+    s = (settings or LocalizerSettings.belt()).validate()
+    survey_scale, scale = field_scale(survey, walk)
+    unit = walk.mag_unit
+    z = survey.signature_nav / survey_scale
+    if np.all(~np.isfinite(z)):
+        raise LocalizerError("the survey has no surveyed cell")
+    missing = survey.missing_cells
+    if missing:
+        log.warning("survey cells %s are missing: segments are never placed over them", missing)
+    G = s.cell_length_m or survey.cell_length_m
+    if not math.isclose(G, survey.cell_length_m):
+        z = resample_signature(z, survey.cell_length_m, G)
+    sig = prepare_signature(z, G, s.subcell)
+    z_mean = np.nanmean(z, axis=0)
+    prep = prepare_walk(walk, scale, s)
+    grid = np.array(s.alpha_grid())
+    state = EstimatorState()
+    results: list[SegmentResult] = []
+    pending_alpha: list[int] = []  # segments whose distance waits for the first α̂
+
+    for seg in prep.segments:
+        bz = _segment_bz(prep, seg, s)
+        alpha_check = state.alpha_hat if state.initialized else s.alpha_max
+        n_at_alpha = int(math.floor(seg.length_m(alpha_check) / G + 1e-9)) + 1
+        method = ""
+        reason = None
+        match = None
+        if n_at_alpha < s.min_points:
+            reason = f"too short: {n_at_alpha} points < min_points {s.min_points}"
+        else:
+            track = None
+            if s.track and state.initialized and state.last_end_m is not None:
+                sigma = s.track_sigma_m + 0.05 * state.since_fix_m
+                track = (state.last_end_m, sigma + _unplaced_spread(results))
+            if not state.initialized:
+                method = "init (14)"
+                match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)
+            else:
+                C_ref = state.C_right if s.direction_reference == "last" else state.C_right_first
+                h_ref = state.h_hat if s.direction_reference == "last" else state.h_first
+                ys = _resampled(prep, seg, np.array([state.alpha_hat]), G)[0]
+                y_mean = ys.mean(axis=0)
+                direction = _direction_test(y_mean, z_mean, C_ref, h_ref, bz, s.gamma5)
+                if direction is not None:
+                    method = "direction (19)/(20) + (21)"
+                    match = _run_search(sig, prep, seg, grid, bz, s, (direction,), track)
+                else:
+                    method = "fallback (14)"
+                    match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)
+            if match is None:
+                reason = (
+                    "no candidate passes the attitude gate (7)" if s.fit == "full" else "no candidate fits"
+                )
+            elif match.g > s.gamma4:
+                reason = f"g = {match.g:.3f} > gamma4 = {s.gamma4}"
+
+        located = match is not None and reason is None
+        if located:
+            assert match is not None
+            C_right = match.C if match.direction == "right" else rotation_about(bz, math.pi) @ match.C
+            if not state.initialized:
+                state.initialized = True
+                state.alpha_hat, state.h_hat, state.P = match.alpha, match.h.copy(), match.g
+                state.C_right = C_right
+                state.C_right_first, state.h_first = C_right, match.h.copy()
+                for i in pending_alpha:
+                    results[i] = _with_distance(results[i], state.alpha_hat)
+                pending_alpha.clear()
+            else:
+                g, P = match.g, state.P  # eq. (22)
+                state.alpha_hat = (g * state.alpha_hat + P * match.alpha) / (P + g)
+                state.h_hat = (g * state.h_hat + P * match.h) / (P + g)
+                state.C_right = C_right
+                state.P = P * g / (P + g)
+            state.last_end_m = match.end_m
+            state.since_fix_m = 0.0
+        elif state.initialized:
+            state.since_fix_m += seg.length_m(state.alpha_hat)
+
+        alpha_for_distance = state.alpha_hat if state.initialized else 0.5 * (s.alpha_min + s.alpha_max)
+        start_cell = int(sig.cell_of(match.start_m)) if located and match is not None else None
+        end_cell = int(sig.cell_of(match.end_m)) if located and match is not None else None
+        results.append(
+            SegmentResult(
+                index=seg.index,
+                t_start_s=seg.t_start_s,
+                t_end_s=seg.t_end_s,
+                steps=seg.n_steps,
+                distance_m=seg.length_m(alpha_for_distance),
+                located=located,
+                start_cell=start_cell,
+                end_cell=end_cell,
+                start_m=match.start_m if located and match is not None else None,
+                end_m=match.end_m if located and match is not None else None,
+                direction=match.direction if located and match is not None else None,
+                alpha=match.alpha if match is not None else None,
+                alpha_hat=state.alpha_hat,
+                h=match.h * scale if match is not None else None,
+                h_hat=state.h_hat * scale,
+                g=match.g if match is not None else None,
+                P=state.P if state.initialized else None,
+                rejected_because=reason,
+                direction_change=seg.cut_reason in ("direction (12)", "turn (gyro)")
+                or bool(
+                    prep.steps.turning is not None
+                    and prep.steps.turning[seg.first_step : seg.stop_step].any()
+                ),
+                method=method,
+                cut_reason=seg.cut_reason,
+                peak_sum=seg.peak_sum,
+                f1=match.f1 if match is not None else None,
+                f2=match.f2 if match is not None else None,
+                n_points=match.n_points if match is not None else n_at_alpha,
+                C=match.C if match is not None else None,
+                match=match,
+                bz=bz,
+            )
+        )
+        if not state.initialized:
+            pending_alpha.append(len(results) - 1)
+
+    state.alpha_final = state.alpha_hat
+    if s.baseline_alpha and state.initialized:
+        alpha_b, length = baseline_alpha(results, state.alpha_hat)
+        if alpha_b is not None and length >= 20.0:
+            state.alpha_final, state.alpha_baseline_m = alpha_b, length
+    state.h_final = state.h_hat.copy()
+    if s.joint_hard_iron and state.initialized:
+        joint = joint_hard_iron(results)
+        if joint is not None:
+            state.h_final = joint
+    if s.distance_alpha == "final" and state.initialized:
+        results = [_with_distance(r, state.alpha_final) for r in results]
+    return Localization(
+        survey_name, walk_name, sig.n_cells, G, s, unit, scale, results, prep.steps, state, sig
+    )
+
+
+def joint_hard_iron(results: list[SegmentResult], iterations: int = 20) -> np.ndarray | None:
+    """One C_right and one h fitted to every located segment's points (a.u.): y = C z + h walking right,
+    y = C(b_z, π) C z + h walking left (eqs. (1), (17)); alternating Kabsch (no offset) and the mean
+    residual.  Returns h (a.u.) or None when fewer than two segments are located."""
+    fixes = [r for r in results if r.located and r.match is not None and r.bz is not None]
+    if len(fixes) < 2:
+        return None
+    turns = [np.eye(3) if r.direction == "right" else rotation_about(r.bz, math.pi) for r in fixes]  # type: ignore[arg-type]
+    ys = [r.match.y_body for r in fixes]  # type: ignore[union-attr]
+    zs = [r.match.z_nav for r in fixes]  # type: ignore[union-attr]
+    w = [np.full(len(y), 1.0 / len(y)) for y in ys]  # every segment counts alike
+    h = np.mean([r.match.h for r in fixes], axis=0)  # type: ignore[union-attr]
+    C = np.eye(3)
+    for _ in range(iterations):
+        a = np.vstack([(T @ (y - h).T).T for T, y in zip(turns, ys, strict=True)])  # = C z
+        b = np.vstack(zs)
+        ww = np.concatenate(w)
+        S = (a * ww[:, None]).T @ b
+        U, _, Vt = np.linalg.svd(S)
+        D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0])
+        C = U @ D @ Vt
+        res = np.vstack([y - (T @ C @ z.T).T for T, y, z in zip(turns, ys, zs, strict=True)])
+        h_new = (res * ww[:, None]).sum(axis=0) / ww.sum()
+        if np.linalg.norm(h_new - h) < 1e-7:
+            h = h_new
+            break
+        h = h_new
+    return h
+
+
+def baseline_alpha(
+    results: list[SegmentResult], alpha_hat: float, tolerance_m: float = 2.0
+) -> tuple[float | None, float]:
+    """α from the positions of the fixes along runs walked in one direction.
+
+    Within a run of consecutive located segments in the same direction (no turn between them), the
+    start of fix k lies at x₀ + s α c_k, with c_k the Σ y_a,max walked before it (eq. (10) summed) and
+    s = ±1 the direction: one straight line per run, one slope α shared by all runs, fitted by least
+    squares; fixes more than ``tolerance_m`` off the line are dropped (a wrong fix) and the fit redone.
+    Returns (α or None, the total length of the runs used, metres).
+    """
+    cum = np.concatenate([[0.0], np.cumsum([r.peak_sum for r in results])])
+    runs: list[list[tuple[float, float]]] = []
+    current: list[tuple[float, float]] = []
+    last_dir: str | None = None
+    turned = False
+    for i, r in enumerate(results):
+        if not r.located or r.start_m is None:
+            turned = turned or r.direction_change
+            continue
+        if r.direction != last_dir or turned:
+            if len(current) >= 2:
+                runs.append(current)
+            current = []
+        sign = 1.0 if r.direction == "right" else -1.0
+        current.append((float(cum[i]), sign * r.start_m))
+        last_dir, turned = r.direction, r.direction_change
+    if len(current) >= 2:
+        runs.append(current)
+    alpha = None
+    for _ in range(3):
+        if not runs:
+            return None, 0.0
+        num = den = 0.0
+        for run in runs:
+            c = np.array([p[0] for p in run])
+            x = np.array([p[1] for p in run])
+            num += float(np.sum((c - c.mean()) * (x - x.mean())))
+            den += float(np.sum((c - c.mean()) ** 2))
+        if den <= 0:
+            return None, 0.0
+        alpha = num / den
+        if not (0.5 * alpha_hat < alpha < 1.5 * alpha_hat):
+            return None, 0.0
+        kept = []
+        for run in runs:
+            c = np.array([p[0] for p in run])
+            x = np.array([p[1] for p in run])
+            resid = x - x.mean() - alpha * (c - c.mean())
+            good = [p for p, e in zip(run, resid, strict=True) if abs(e) <= tolerance_m]
+            if len(good) >= 2:
+                kept.append(good)
+        if kept == runs:
+            break
+        runs = kept
+    if alpha is None or not runs:
+        return None, 0.0
+    length = sum(alpha * (run[-1][0] - run[0][0]) for run in runs)
+    return alpha, float(length)
+
+
+def _unplaced_spread(results: list[SegmentResult]) -> float:
+    """Distance walked in the unplaced segments since the last located one (its direction is unknown)."""
+    total = 0.0
+    for r in reversed(results):
+        if r.located:
+            break
+        total += r.distance_m
+    return total
+
+
+def _with_distance(r: SegmentResult, alpha: float) -> SegmentResult:
+    return replace(r, distance_m=float(alpha * r.peak_sum))

@@ -1,0 +1,160 @@
+"""Segment generation, Section 4: cutting the walk at direction changes (12) and lengths (13), and
+resampling each segment every G metres (Fig. 6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .settings import LocalizerSettings
+from .steps import Steps
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """A run of steps walked (almost) straight.
+
+    Attributes
+    ----------
+    index : int
+        1-based segment number k.
+    first_step, stop_step : int
+        Steps ``first_step .. stop_step - 1`` (indices into :class:`~localizer.steps.Steps`).
+    t_start_s, t_end_s : float
+        Start of the first step and heel strike of the last one (seconds from the walk's first sample).
+    peak_sum : float
+        Σ y_a,max,j over the segment's steps, m/s²; the segment is α · peak_sum metres long (eq. (10)).
+    cut_reason : str
+        Why the *next* segment starts: 'direction (12)', 'length (13)', 'turn (gyro)', 'pause', 'end'.
+    """
+
+    index: int
+    first_step: int
+    stop_step: int
+    t_start_s: float
+    t_end_s: float
+    peak_sum: float
+    cut_reason: str
+
+    @property
+    def n_steps(self) -> int:
+        return self.stop_step - self.first_step
+
+    def length_m(self, alpha: float) -> float:
+        return float(alpha * self.peak_sum)
+
+
+def step_mean_field(time_s: np.ndarray, mag: np.ndarray, steps: Steps) -> np.ndarray:
+    """y_m,j: the mean magnetometer vector over each step (start to heel strike), shape (J, 3)."""
+    csum = np.vstack([np.zeros((1, 3)), np.cumsum(np.nan_to_num(mag), axis=0)])
+    lo = np.searchsorted(time_s, steps.start_time_s, side="left")
+    hi = np.searchsorted(time_s, steps.peak_time_s, side="right")
+    hi = np.maximum(hi, lo + 1)
+    hi = np.minimum(hi, len(time_s))
+    lo = np.minimum(lo, hi - 1)
+    return (csum[hi] - csum[lo]) / (hi - lo)[:, None]
+
+
+def heading_at(time_s: np.ndarray, gyr_body: np.ndarray, bz: np.ndarray, at_s: np.ndarray) -> np.ndarray:
+    """Heading (rad) about the up axis b_z, integrated from the gyroscope, at the given times."""
+    rate = np.nan_to_num(gyr_body) @ bz
+    dt = np.diff(time_s, prepend=time_s[0])
+    psi = np.cumsum(rate * dt)
+    return np.interp(at_s, time_s, psi)
+
+
+def cut_segments(
+    time_s: np.ndarray,
+    mag: np.ndarray,
+    steps: Steps,
+    settings: LocalizerSettings,
+    *,
+    gyr_body: np.ndarray | None = None,
+    bz: np.ndarray | None = None,
+) -> list[Segment]:
+    """Cut the walk's steps into segments by the rules of Section 4.
+
+    A new segment starts at step j when (12) fails — ‖y_m,i − y_m,j‖ ≥ γ2 for some step i of the
+    current segment — or (13) fails — Σ y_a,max ≥ γ3 including step j — or (gyro turn detection) the
+    heading has changed by more than ``turn_threshold_deg`` since the segment's first step, or a pause
+    separates two walking bouts.
+    """
+    if steps.count == 0:
+        return []
+    use_mag = settings.turn_detection in ("magnetometer", "both") or gyr_body is None
+    use_gyro = settings.turn_detection in ("gyro", "both") and gyr_body is not None
+    y_m = step_mean_field(time_s, mag, steps)
+    gamma2 = settings.gamma2
+    gamma3 = settings.resolved_gamma3()
+    heading = None
+    if use_gyro:
+        assert gyr_body is not None
+        heading = heading_at(
+            time_s, gyr_body, bz if bz is not None else np.array([0.0, 0.0, 1.0]), steps.peak_time_s
+        )
+    turn = np.deg2rad(settings.turn_threshold_deg)
+
+    segments: list[Segment] = []
+    first = 0
+    total = steps.peak_norm[0]
+
+    def close(stop: int, reason: str) -> None:
+        segments.append(
+            Segment(
+                index=len(segments) + 1,
+                first_step=first,
+                stop_step=stop,
+                t_start_s=float(steps.start_time_s[first]),
+                t_end_s=float(steps.peak_time_s[stop - 1]),
+                peak_sum=float(np.sum(steps.peak_norm[first:stop])),
+                cut_reason=reason,
+            )
+        )
+
+    for j in range(1, steps.count):
+        reason = None
+        if steps.bout[j] != steps.bout[j - 1]:
+            reason = "pause"
+        elif use_mag and np.max(np.linalg.norm(y_m[first:j] - y_m[j], axis=1)) >= gamma2:  # eq. (12)
+            reason = "direction (12)"
+        elif heading is not None and abs(heading[j] - heading[first]) > turn:
+            reason = "turn (gyro)"
+        elif total + steps.peak_norm[j] >= gamma3:  # eq. (13)
+            reason = "length (13)"
+        if reason is not None:
+            close(j, reason)
+            first = j
+            total = 0.0
+        total += steps.peak_norm[j]
+    close(steps.count, "end")
+    return segments
+
+
+def distance_knots(segment: Segment, steps: Steps) -> tuple[np.ndarray, np.ndarray]:
+    """Times and cumulative Σ y_a,max at the segment's start and each heel strike (Fig. 6, steps 1–3).
+
+    Distance walked at those times is α times the second array.
+    """
+    sl = slice(segment.first_step, segment.stop_step)
+    t = np.concatenate([[steps.start_time_s[segment.first_step]], steps.peak_time_s[sl]])
+    d = np.concatenate([[0.0], np.cumsum(steps.peak_norm[sl])])
+    return t, d
+
+
+def resample_times(segment: Segment, steps: Steps, alpha: float, cell_length_m: float) -> np.ndarray:
+    """Times at which the walker had covered 0, G, 2G, … of the segment (Fig. 6, steps 4–7).
+
+    N_seg = ⌊α Σ y_a,max / G⌋ + 1 points; the time of each is interpolated linearly between the heel
+    strikes, with the distance growing linearly within each step.
+    """
+    t, d = distance_knots(segment, steps)
+    length = alpha * d[-1]
+    n = int(np.floor(length / cell_length_m + 1e-9)) + 1
+    s = np.arange(n) * cell_length_m / alpha
+    return np.interp(s, d, t)
+
+
+def sample_field(time_s: np.ndarray, mag: np.ndarray, at_s: np.ndarray) -> np.ndarray:
+    """Magnetometer vectors at the given times, linearly interpolated per axis, shape (len(at_s), 3)."""
+    return np.stack([np.interp(at_s, time_s, mag[:, i]) for i in range(3)], axis=1)

@@ -1,0 +1,243 @@
+"""The localizer's settings: the paper's Table 2 as defaults, profiles, and loading from a config file.
+
+Units.  Every magnetic threshold (γ2, γ5, the f-scale inside g) is in **a.u.**, the field divided by
+the earth-field magnitude: data in a.u. (an Xsens MTi) are used as they are, data in µT or nT are divided
+by the mean ‖z_sig,m‖ of the survey before any comparison (see :func:`localizer.units.field_scale`), so
+γ2 = 0.2 means "a fifth of the local field" whatever the sensor's unit.  f of eq. (3) is the *weighted
+mean* squared residual (weights summing to 1) in a.u.², so it is comparable across α (the number of
+points of a segment changes with α) and across segment lengths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from .errors import LocalizerError
+
+PROFILES = ("belt", "paper", "handheld")
+
+
+@dataclass(frozen=True)
+class LocalizerSettings:
+    """All parameters of the localizer.  Defaults are the paper's Table 2 plus magloc's improvements.
+
+    Use :meth:`paper` for the paper's behaviour exactly, :meth:`handheld` for a phone held in the hand.
+    """
+
+    # --- Table 2 -----------------------------------------------------------------------------------
+    gamma1: float = 0.8
+    """γ1 of eq. (7): minimum b_zᵀ C e_z (cosine of the tilt between the fitted C and gravity)."""
+    gamma2: float = 0.2
+    """γ2 of eq. (12), a.u.: a new segment starts when two step-mean magnetometer vectors differ by more."""
+    gamma3: float | None = None
+    """γ3 of eq. (13), m/s² summed over steps.  None = 15 / alpha_min (Table 2)."""
+    gamma4: float = 1.5
+    """γ4 of Section 5.1: a match whose confidence g exceeds it is rejected."""
+    gamma5: float = 0.25
+    """γ5 of eqs. (19)–(20), a.u.  Table 2 gives no value: 0.25 a.u. (a quarter of the earth field)."""
+    a1: float = 0.5
+    a2: float = 0.5
+    b1: float = 1.0
+    b2: float = 1.0
+    alpha_min: float = 0.03
+    alpha_max: float = 0.05
+    alpha_step: float = 0.002
+
+    # --- segment generation (Section 4) ------------------------------------------------------------
+    cell_length_m: float | None = None
+    """G used for matching; None = the survey's own cell length (the signature is resampled otherwise)."""
+    segment_length_m: float | None = None
+    """γ3 expressed in metres at alpha_min (overrides gamma3 when set): γ3 = segment_length_m / alpha_min."""
+    min_points: int = 6
+    """N_seg below which a segment is '?' (too short).  The paper: 'practically, at least 5'; its
+    Table 4 leaves a 6.1 m segment at G = 1.495 m (5 points) unlocated, hence 6."""
+    turn_detection: str = "magnetometer"
+    """How a direction change ends a segment: 'magnetometer' = eq. (12) only; 'gyro' = the yaw rate
+    integrated about b_z (falls back to eq. (12) when the walk has no gyroscope); 'both'."""
+    turn_threshold_deg: float = 45.0
+    """Heading change within a segment that ends it, for turn_detection 'gyro' / 'both'."""
+    turn_step_deg: float | None = None
+    """A step whose own heading change (gyroscope) exceeds this is a turn on the spot: its length
+    counts as zero instead of α · y_a,max.  None = every step counts (the paper)."""
+
+    # --- step detection (eq. (10)) -----------------------------------------------------------------
+    step_min_peak: float = 11.0
+    """Minimum peak of ‖acc‖ for a step, m/s²."""
+    step_min_prominence: float = 1.5
+    """Minimum prominence of a step peak above its neighbouring valleys, m/s²."""
+    step_min_interval_s: float = 0.3
+    """Minimum time between two steps."""
+    step_max_interval_s: float = 2.0
+    """A longer pause between peaks ends the walking bout (the next step starts a new segment)."""
+    standstill_s: float = 1.0
+    """Length of the still period before the first step used for b_z (eqs. (4)–(5))."""
+
+    # --- matching ----------------------------------------------------------------------------------
+    fit: str = "full"
+    """'full' = the paper's 3-D rotation + offset (Lemma 1) with the attitude gate (7); 'yaw' = rotation
+    about the measured vertical b_z only (1 degree of freedom), the gate then holds by construction."""
+    subcell: int = 1
+    """Candidate start positions per cell: 1 = the paper (cell centres only); k > 1 also tries k-1 offsets
+    in between, on the signature interpolated linearly between cell centres."""
+    refine_alpha: bool = False
+    """Refine α between grid points (a local search at alpha_step / 10) instead of stopping at the grid."""
+    smooth_steps: float = 0.0
+    """Moving-average window of the magnetometer before resampling, in step periods (0 = none)."""
+    exclusion_m: float = 3.0
+    """f̄2 of eq. (8) is the best candidate more than this far from the best one (same α, direction)."""
+    bz_source: str = "standstill"
+    """'standstill' = eqs. (4)–(5) from the still period (segment mean acceleration when absent);
+    'segment' = the mean acceleration of each segment."""
+    level_magnetometer: bool = False
+    """Tilt-compensate each magnetometer sample with the low-passed accelerometer (hand-held phones)."""
+    direction_reference: str = "last"
+    """Which Ĉ, ĥ the direction test (19)–(20) uses: 'first' (the paper: Ĉ1, ĥ1) or 'last' (Ĉ_{k−1})."""
+
+    distance_alpha: str = "current"
+    """Which α turns a segment's Σ y_a,max into metres: 'current' (the paper: α̂_k as it stood after
+    segment k) or 'final' (the last estimate, applied to every segment of the replayed walk)."""
+    baseline_alpha: bool = False
+    """After the last segment, re-estimate α from the baselines between consecutive fixes walked in the
+    same direction (distance between their matched starts over Σ y_a,max between them), which is far
+    longer than one segment; used as the final α when the baselines add up to at least 20 m."""
+
+    joint_hard_iron: bool = False
+    """After the last segment, re-fit one rotation (turned by C(b_z, π) for leftward segments) and one
+    hard-iron offset to all located segments together; used as the final ĥ."""
+
+    # --- tracking (continuity between segments) ----------------------------------------------------
+    track: bool = False
+    """Use the previous fix to predict where the next segment starts (a filter over cells)."""
+    track_sigma_m: float = 2.0
+    """Standard deviation of the predicted start position, metres, plus 5 % of the distance walked."""
+
+    def resolved_gamma3(self) -> float:
+        """γ3 in summed m/s² (eq. (13))."""
+        if self.segment_length_m is not None:
+            return self.segment_length_m / self.alpha_min
+        if self.gamma3 is not None:
+            return self.gamma3
+        return 15.0 / self.alpha_min
+
+    def alpha_grid(self) -> list[float]:
+        """The discretised α values of eq. (14): alpha_min, alpha_min + Δα, …, alpha_max."""
+        n = int(round((self.alpha_max - self.alpha_min) / self.alpha_step)) + 1
+        return [self.alpha_min + i * self.alpha_step for i in range(n)]
+
+    def validate(self) -> LocalizerSettings:
+        if not 0 < self.alpha_min <= self.alpha_max:
+            raise LocalizerError(f"need 0 < alpha_min <= alpha_max, got {self.alpha_min}, {self.alpha_max}")
+        if self.alpha_step <= 0:
+            raise LocalizerError(f"alpha_step must be positive, got {self.alpha_step}")
+        if self.min_points < 2:
+            raise LocalizerError(
+                f"min_points must be at least 2 (Lemma 1 needs 2 points), got {self.min_points}"
+            )
+        if self.fit not in ("full", "yaw"):
+            raise LocalizerError(f"fit must be 'full' or 'yaw', got {self.fit!r}")
+        if self.turn_detection not in ("magnetometer", "gyro", "both"):
+            raise LocalizerError(
+                f"turn_detection must be magnetometer, gyro or both, got {self.turn_detection!r}"
+            )
+        if self.bz_source not in ("standstill", "segment"):
+            raise LocalizerError(f"bz_source must be standstill or segment, got {self.bz_source!r}")
+        if self.direction_reference not in ("first", "last"):
+            raise LocalizerError(
+                f"direction_reference must be first or last, got {self.direction_reference!r}"
+            )
+        if self.distance_alpha not in ("current", "final"):
+            raise LocalizerError(f"distance_alpha must be current or final, got {self.distance_alpha!r}")
+        if self.subcell < 1:
+            raise LocalizerError(f"subcell must be >= 1, got {self.subcell}")
+        if self.cell_length_m is not None and self.cell_length_m <= 0:
+            raise LocalizerError(f"cell length must be positive, got {self.cell_length_m}")
+        return self
+
+    # --- profiles ----------------------------------------------------------------------------------
+    @classmethod
+    def paper(cls, **overrides: Any) -> LocalizerSettings:
+        """The paper's algorithm as printed (Table 2; cell-centre starts, α on the grid, full 3-D fit)."""
+        return dataclasses.replace(cls(), **overrides).validate()
+
+    @classmethod
+    def belt(cls, **overrides: Any) -> LocalizerSettings:
+        """magloc's default for a belt-mounted IMU: the paper plus α refinement, sub-cell starts,
+        magnetometer smoothing over one step (removes the attitude sway at step frequency), turns found
+        by the gyroscope (eq. (12) without one), the rotation fitted about the measured vertical only,
+        the final α from the fixes' positions and the final ĥ from one joint fit."""
+        base = cls(
+            refine_alpha=True,
+            subcell=4,
+            smooth_steps=1.0,
+            direction_reference="last",
+            turn_detection="gyro",
+            turn_step_deg=30.0,
+            fit="yaw",
+            distance_alpha="final",
+            baseline_alpha=True,
+            joint_hard_iron=True,
+        )
+        return dataclasses.replace(base, **overrides).validate()
+
+    @classmethod
+    def handheld(cls, **overrides: Any) -> LocalizerSettings:
+        """A phone held in front of the walker: gyro turn detection, tilt compensation, b_z per segment,
+        a wider α range, the yaw-only fit."""
+        base = cls(
+            refine_alpha=True,
+            subcell=4,
+            smooth_steps=1.0,
+            turn_detection="both",
+            turn_step_deg=30.0,
+            gamma2=0.6,
+            bz_source="segment",
+            level_magnetometer=True,
+            fit="yaw",
+            alpha_min=0.03,
+            alpha_max=0.09,
+            alpha_step=0.002,
+            step_min_peak=10.5,
+            step_min_prominence=1.0,
+            distance_alpha="final",
+            baseline_alpha=True,
+            joint_hard_iron=True,
+        )
+        return dataclasses.replace(base, **overrides).validate()
+
+    @classmethod
+    def for_profile(cls, profile: str, **overrides: Any) -> LocalizerSettings:
+        if profile not in PROFILES:
+            raise LocalizerError(f"unknown profile {profile!r}; expected one of {', '.join(PROFILES)}")
+        return getattr(cls, profile)(**overrides)
+
+
+def field_names() -> list[str]:
+    return [f.name for f in fields(LocalizerSettings)]
+
+
+def load_config(path: str | Path) -> dict[str, Any]:
+    """Read settings overrides from a TOML (``[localizer]`` table or top level) or JSON file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise LocalizerError(f"{p}: cannot read config: {exc.strerror}") from None
+    try:
+        data = json.loads(text) if p.suffix == ".json" else tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise LocalizerError(f"{p}: not valid {'JSON' if p.suffix == '.json' else 'TOML'}: {exc}") from None
+    if isinstance(data, dict) and isinstance(data.get("localizer"), dict):
+        data = data["localizer"]
+    if not isinstance(data, dict):
+        raise LocalizerError(f"{p}: expected a table of settings")
+    known = set(field_names()) | {"profile"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise LocalizerError(f"{p}: unknown setting(s) {', '.join(unknown)}")
+    return data
