@@ -57,15 +57,23 @@ def _open_for_reading(path: str | os.PathLike[str], kind: str) -> h5py.File:
     version = f.attrs.get("format_version")
     if version is None or int(version) != FORMAT_VERSION:
         f.close()
-        raise SessionError(path, f"format version {version} is not supported (this magloc reads {FORMAT_VERSION})")
+        raise SessionError(
+            path, f"format version {version} is not supported (this magloc reads {FORMAT_VERSION})"
+        )
     return f
 
 
-def _read(f: h5py.File, path: object, name: str, *, required: bool = True) -> np.ndarray | None:
+def _read(f: h5py.File, path: object, name: str) -> np.ndarray:
     if name not in f:
-        if required:
-            raise SessionError(path, f"missing dataset '{name}'")
-        return None
+        raise SessionError(path, f"missing dataset '{name}'")
+    return _read_dataset(f, path, name)
+
+
+def _read_optional(f: h5py.File, path: object, name: str) -> np.ndarray | None:
+    return _read_dataset(f, path, name) if name in f else None
+
+
+def _read_dataset(f: h5py.File, path: object, name: str) -> np.ndarray:
     try:
         return np.asarray(f[name][()])
     except (OSError, KeyError) as exc:
@@ -101,8 +109,15 @@ def save_survey(survey: Survey, path: str | os.PathLike[str]) -> None:
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with h5py.File(tmp, "w") as f:
-        _write_survey_header(f, survey.corridor, survey.cell_length_m, survey.unit, survey.device,
-                             survey.created, survey.metadata)
+        _write_survey_header(
+            f,
+            survey.corridor,
+            survey.cell_length_m,
+            survey.unit,
+            survey.device,
+            survey.created,
+            survey.metadata,
+        )
         f.create_dataset("signature_nav", data=survey.signature_nav)
         f.create_dataset("std_nav", data=survey.std_nav)
         f.create_dataset("count", data=survey.count)
@@ -110,8 +125,15 @@ def save_survey(survey: Survey, path: str | os.PathLike[str]) -> None:
     os.replace(tmp, path)
 
 
-def _write_survey_header(f: h5py.File, corridor: str, cell_length_m: float, unit: str, device: str,
-                         created: str, metadata: dict[str, str]) -> None:
+def _write_survey_header(
+    f: h5py.File,
+    corridor: str,
+    cell_length_m: float,
+    unit: str,
+    device: str,
+    created: str,
+    metadata: dict[str, str],
+) -> None:
     _write_root(f, "survey")
     f.attrs["corridor"] = corridor
     f.attrs["cell_length_m"] = float(cell_length_m)
@@ -157,9 +179,17 @@ class SurveyWriter:
     recorded are kept and :attr:`missing` tells which remain.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, n_cells: int, cell_length_m: float,
-                 unit: str = "a.u.", corridor: str = "", device: str = "",
-                 metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        n_cells: int,
+        cell_length_m: float,
+        unit: str = "a.u.",
+        corridor: str = "",
+        device: str = "",
+        metadata: dict[str, str] | None = None,
+    ) -> None:
         self.path = Path(path)
         if self.path.exists():
             existing = load_survey(self.path)
@@ -272,8 +302,8 @@ def load_walk_hdf5(path: str | os.PathLike[str]) -> Walk:
         time_s = _read(f, path, "time_s")
         acc = _read(f, path, "acc_body")
         mag = _read(f, path, "mag_body")
-        gyr = _read(f, path, "gyr_body", required=False)
-        gaps = _read(f, path, "gaps", required=False)
+        gyr = _read_optional(f, path, "gyr_body")
+        gaps = _read_optional(f, path, "gaps")
         try:
             return Walk(
                 time_s=time_s,
