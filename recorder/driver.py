@@ -405,7 +405,7 @@ class MtiDriver:
         )
         return DeviceInfo(did, product, firmware, hardware, config)
 
-    def configure_output(self, rate_hz: int) -> list[tuple[int, int]]:
+    def configure_output(self, rate_hz: int, *, mag_max_hz: int = MAG_MAX_HZ) -> list[tuple[int, int]]:
         """Ask for the recorder's outputs at ``rate_hz`` (mag at min(rate, 100)) and check the echo.
 
         A legacy MTi that answers Error 0x04 is configured with SetOutputMode/Settings/Period instead
@@ -424,7 +424,7 @@ class MtiDriver:
             freq = (
                 FREQ_MAX
                 if did in _EVERY_MESSAGE
-                else min(rate, MAG_MAX_HZ)
+                else min(rate, mag_max_hz)
                 if name == "MagneticField"
                 else rate
             )
@@ -454,8 +454,8 @@ class MtiDriver:
                     f"the device sends {name} at {got[_ID[name]]} Hz instead of {rate} Hz"
                 )
         mag = got[_ID["MagneticField"]]
-        if mag != min(rate, MAG_MAX_HZ):
-            log.warning("%s: magnetometer at %d Hz (asked %d Hz)", self.port, mag, min(rate, MAG_MAX_HZ))
+        if mag != min(rate, mag_max_hz):
+            log.warning("%s: magnetometer at %d Hz (asked %d Hz)", self.port, mag, min(rate, mag_max_hz))
         self.legacy = False
         self.rate_hz = float(rate)
         return echo
@@ -662,6 +662,7 @@ def connect(
     *,
     baud: int = 115_200,
     rate_hz: int = 100,
+    mag_max_hz: int = MAG_MAX_HZ,
     timeout_s: float = 0.5,
     device_baud: int | None = None,
     exclusive: bool = True,
@@ -686,6 +687,7 @@ def connect(
         exclusive=exclusive,
         goto_config_tries=4 if first == 115_200 or device_baud else 2,
         resets=1 if first == 115_200 or device_baud else 0,
+        wakeup_timeout_s=min(WAKEUP_TIMEOUT_S, max(1.0, 6 * timeout_s)),
     )
     driver.open()
     try:
@@ -701,7 +703,7 @@ def connect(
             driver.open()
             driver.go_to_config()
         info = driver.device_info()
-        driver.configure_output(rate_hz)
+        driver.configure_output(rate_hz, mag_max_hz=mag_max_hz)
         if driver.baud != baud:
             driver.change_baudrate(baud)
         driver.go_to_measurement()

@@ -37,6 +37,12 @@ def _port_options(p: argparse.ArgumentParser, rate_default: int) -> None:
     )
     p.add_argument("--rate", type=int, default=rate_default, help=f"output rate, Hz (default {rate_default})")
     p.add_argument("--timeout", type=float, default=0.5, help="seconds allowed per reply (default 0.5)")
+    p.add_argument(
+        "--mag-max-hz",
+        type=int,
+        default=100,
+        help="magnetometer rate to ask at most (an MTi caps it at 100; the emulator can go higher)",
+    )
 
 
 # ------------------------------------------------------------------------------------------------ emulate
@@ -210,7 +216,12 @@ def _survey(args: argparse.Namespace) -> int:
             f"{args.cell_length}, {args.samples}"
         )
     driver, info = connect(
-        args.port, baud=args.baud, rate_hz=args.rate, timeout_s=args.timeout, device_baud=args.device_baud
+        args.port,
+        baud=args.baud,
+        rate_hz=args.rate,
+        timeout_s=args.timeout,
+        device_baud=args.device_baud,
+        mag_max_hz=args.mag_max_hz,
     )
     try:
         metadata = {
@@ -305,7 +316,12 @@ def _walk(args: argparse.Namespace) -> int:
     }
     try:
         driver, info = connect(
-            args.port, baud=args.baud, rate_hz=args.rate, timeout_s=args.timeout, device_baud=args.device_baud
+            args.port,
+            baud=args.baud,
+            rate_hz=args.rate,
+            timeout_s=args.timeout,
+            device_baud=args.device_baud,
+            mag_max_hz=args.mag_max_hz,
         )
         print(
             f"walk: recording {info.describe()} at {driver.rate_hz:g} Hz to {args.out}"
