@@ -367,7 +367,7 @@ class MtiDriver:
             except DeviceTimeout:
                 log.info("%s: GoToConfig try %d unanswered", self.port, attempt)
         for attempt in range(1, self.resets + 1):
-            log.warning(
+            log.info(
                 "%s: device ignores GoToConfig; sending Reset (%d of %d)", self.port, attempt, self.resets
             )
             self.send(codec.reset())

@@ -502,6 +502,16 @@ def read_walk_mcap(path: str | os.PathLike[str]) -> Walk:
     """
     p = Path(path)
     scan = _scan(p)
+    imu_channels = {cid for cid, ch in scan.channels.items() if ch.topic == IMU_TOPIC}
+    if not imu_channels:
+        if not scan.finished:
+            raise SessionError(
+                p, f"not a readable MCAP walk: it {scan.problem} and has no /imu channel before"
+            )
+        raise SessionError(p, "MCAP file has no /imu channel (not a magloc walk)")
+    messages = [m for m in scan.messages if m.channel_id in imu_channels]
+    if not messages:
+        raise SessionError(p, "MCAP walk holds no IMU sample (cut before its first flush?)")
     if not scan.finished:
         log.warning(
             "%s: recovered an unfinished MCAP walk (%s): %d messages up to its last flush",
@@ -509,12 +519,6 @@ def read_walk_mcap(path: str | os.PathLike[str]) -> Walk:
             scan.problem or "no footer",
             len(scan.messages),
         )
-    imu_channels = {cid for cid, ch in scan.channels.items() if ch.topic == IMU_TOPIC}
-    if not imu_channels:
-        raise SessionError(p, "MCAP file has no /imu channel (not a magloc walk)")
-    messages = [m for m in scan.messages if m.channel_id in imu_channels]
-    if not messages:
-        raise SessionError(p, "MCAP walk holds no IMU sample (cut before its first flush?)")
     n = len(messages)
     counter = np.empty(n, dtype=np.int64)
     stf = np.empty(n, dtype=np.int64)
