@@ -193,8 +193,9 @@ class StreamStats:
         Candidate frames whose extended length exceeded 2048 bytes.
     resyncs : int
         Runs of discarded bytes (each ends where a valid frame starts again, or at the end).
-    truncated_bytes : int
-        Bytes of an incomplete frame discarded at ``close`` (also counted in ``bytes_skipped``).
+    truncated : int
+        Candidate frames cut off by the end of the stream (only at ``close`` / ``split_stream``); their
+        first bytes are counted in ``bytes_skipped`` and the rest rescanned.
     """
 
     frames: int = 0
@@ -202,7 +203,7 @@ class StreamStats:
     checksum_errors: int = 0
     length_errors: int = 0
     resyncs: int = 0
-    truncated_bytes: int = 0
+    truncated: int = 0
 
 
 class _Scanner:
@@ -225,12 +226,13 @@ class _Scanner:
         buf: bytes | bytearray,
         pos: int,
         final: bool,
-        emit: Callable[[int, int, int, int], None],
+        emit: Callable[[int, int, int], None],
+        limit: int = -1,
     ) -> int:
-        """Find frames in ``buf[pos:]``; call ``emit(bid, mid, payload_start, payload_len)`` for each.
+        """Find frames in ``buf[pos:]``; call ``emit(frame_start, payload_start, payload_len)`` for each.
 
         Returns the position of the first byte not consumed (an incomplete candidate frame, unless
-        ``final``, in which case everything is consumed).
+        ``final``, in which case everything is consumed), or the end of the ``limit``-th frame emitted.
         """
         stats = self.stats
         raising = self.policy is ErrorPolicy.RAISE
@@ -275,7 +277,7 @@ class _Scanner:
                     break
                 if raising:
                     raise FrameError(f"truncated frame of {avail} bytes at stream offset {self.offset + i}")
-                stats.truncated_bytes += 1
+                stats.truncated += 1
                 self._skip(1)
                 i += 1
                 continue
@@ -286,10 +288,13 @@ class _Scanner:
                 self._skip(1)
                 i += 1
                 continue
-            emit(buf[i + 1], buf[i + 2], i + head, length)
+            emit(i, i + head, length)
             stats.frames += 1
             self.in_resync = False
             i = end
+            limit -= 1
+            if limit == 0:
+                break
         return i
 
 
@@ -350,8 +355,8 @@ class FrameSplitter:
         out: list[Frame] = []
         append = out.append
 
-        def emit(bid: int, mid: int, start: int, length: int) -> None:
-            append(Frame(bid, mid, bytes(buf[start : start + length])))
+        def emit(frame: int, start: int, length: int) -> None:
+            append(Frame(buf[frame + 1], buf[frame + 2], bytes(buf[start : start + length])))
 
         try:
             used = self._scanner.scan(buf, 0, False, emit)
@@ -367,8 +372,8 @@ class FrameSplitter:
         buf = self._buf
         out: list[Frame] = []
 
-        def emit(bid: int, mid: int, start: int, length: int) -> None:
-            out.append(Frame(bid, mid, bytes(buf[start : start + length])))
+        def emit(frame: int, start: int, length: int) -> None:
+            out.append(Frame(buf[frame + 1], buf[frame + 2], bytes(buf[start : start + length])))
 
         used = self._scanner.scan(buf, 0, True, emit)
         self._scanner.offset += used
@@ -385,8 +390,8 @@ def split_stream(
     append = out.append
     buf = bytes(data)
 
-    def emit(bid: int, mid: int, start: int, length: int) -> None:
-        append(Frame(bid, mid, buf[start : start + length]))
+    def emit(frame: int, start: int, length: int) -> None:
+        append(Frame(buf[frame + 1], buf[frame + 2], buf[start : start + length]))
 
     _Scanner(policy, stats).scan(buf, 0, True, emit)
     return out, stats
@@ -465,6 +470,8 @@ class _Layout:
     steps: tuple[_Step, ...]
     check: Callable[[bytes], Any] | None
     expected: Any
+    header_pos: tuple[int, ...]
+    expected_header: tuple[int, ...]
 
 
 def _compile_layout(key: tuple[tuple[int, int], ...]) -> _Layout:
@@ -525,7 +532,7 @@ def _compile_layout(key: tuple[tuple[int, int], ...]) -> _Layout:
     st = struct.Struct("".join(fmt))
     check = itemgetter(*header_pos) if len(header_pos) > 1 else None
     expected_hdr: Any = tuple(header_val) if len(header_pos) > 1 else None
-    return _Layout(key, st.unpack, tuple(steps), check, expected_hdr)
+    return _Layout(key, st.unpack, tuple(steps), check, expected_hdr, tuple(header_pos), tuple(header_val))
 
 
 def _walk_layout(payload: bytes) -> tuple[tuple[int, int], ...]:
@@ -766,45 +773,158 @@ class MTData2Batch:
         return self.fields["StatusWord"] if "StatusWord" in self.fields else self._get("StatusByte")
 
 
-def _batch_from_payloads(buf: bytes, starts: Sequence[int], lengths: Sequence[int]) -> MTData2Batch:
+def _hop(buf: bytes, pos: int, frame_starts: list[int], payload_starts: list[int], lengths: list[int]) -> int:
+    """Follow frame lengths from ``pos`` without checking checksums; stop at the first anomaly."""
+    n = len(buf)
+    add_frame = frame_starts.append
+    add_payload = payload_starts.append
+    add_length = lengths.append
+    while pos + 4 <= n and buf[pos] == PREAMBLE:
+        length = buf[pos + 3]
+        head = 4
+        if length == EXTENDED_LENGTH:
+            if pos + 6 > n:
+                break
+            length = (buf[pos + 4] << 8) | buf[pos + 5]
+            head = 6
+            if length > MAX_PAYLOAD:
+                break
+        end = pos + head + length + 1
+        if end > n:
+            break
+        add_frame(pos)
+        add_payload(pos + head)
+        add_length(length)
+        pos = end
+    return pos
+
+
+def _fast_frames(
+    buf: bytes, policy: ErrorPolicy, stats: StreamStats
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frames of a whole capture as arrays ``(frame_starts, payload_starts, lengths)``, int64.
+
+    Same frames and counters as ``split_stream``: runs of well-formed frames are followed by their
+    lengths and their checksums verified at once with numpy; at the first bad frame or junk the exact
+    scanner takes over until it has found the next good frame.
+    """
     import numpy as np
 
-    n = len(starts)
-    groups: dict[tuple[tuple[int, int], ...], list[int]] = {}
-    cache = _LayoutCache()
-    last: _Layout | None = None
-    for k in range(n):
-        a = starts[k]
-        payload = buf[a : a + lengths[k]]
-        if last is not None and len(last.key) and len(payload) == sum(3 + s for _, s in last.key):
-            if last.check is not None and last.check(payload) == last.expected:
-                groups[last.key].append(k)
-                continue
-        last = cache.get(payload)
-        groups.setdefault(last.key, []).append(k)
+    arr = np.frombuffer(buf, dtype=np.uint8)
+    scanner = _Scanner(policy, stats)
+    fs: list[np.ndarray] = []
+    ps: list[np.ndarray] = []
+    ls: list[np.ndarray] = []
+    n = len(buf)
+    pos = 0
+    found: list[tuple[int, int, int]] = []
 
+    def emit(frame: int, start: int, length: int) -> None:
+        found.append((frame, start, length))
+
+    while pos < n:
+        frame_starts: list[int] = []
+        payload_starts: list[int] = []
+        lengths: list[int] = []
+        stop = _hop(buf, pos, frame_starts, payload_starts, lengths)
+        if frame_starts:
+            f = np.asarray(frame_starts, dtype=np.int64)
+            p = np.asarray(payload_starts, dtype=np.int64)
+            ln = np.asarray(lengths, dtype=np.int64)
+            bounds = np.empty(2 * len(f), dtype=np.int64)
+            bounds[0::2] = f + 1
+            bounds[1::2] = p + ln + 1
+            if bounds[-1] == n:  # reduceat's last segment runs to the end of the array anyway
+                bounds = bounds[:-1]
+            sums = np.add.reduceat(arr, bounds, dtype=np.uint8)[0::2]  # uint8 arithmetic: sum mod 256
+            bad = np.flatnonzero(sums)
+            good = len(f) if bad.size == 0 else int(bad[0])
+            if good:
+                fs.append(f[:good])
+                ps.append(p[:good])
+                ls.append(ln[:good])
+                stats.frames += good
+                scanner.in_resync = False
+            if good < len(f):
+                stop = int(f[good])
+        if stop >= n:
+            break
+        # An anomaly at ``stop``: let the exact scanner resync and emit the next good frame.
+        found.clear()
+        pos = scanner.scan(buf, stop, True, emit, limit=1)
+        if found:
+            fs.append(np.asarray([found[0][0]], dtype=np.int64))
+            ps.append(np.asarray([found[0][1]], dtype=np.int64))
+            ls.append(np.asarray([found[0][2]], dtype=np.int64))
+    if not fs:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    return np.concatenate(fs), np.concatenate(ps), np.concatenate(ls)
+
+
+def _group_layouts(
+    arr: np.ndarray, buf: bytes, payload_starts: np.ndarray, lengths: np.ndarray
+) -> tuple[list[tuple[_Layout, np.ndarray]], int]:
+    """Group MTData2 payloads by layout, vectorized: per payload length, verify a candidate layout's
+    header bytes on all remaining payloads at once. Returns the groups and the number of malformed
+    payloads (packets not tiling the payload), which are left out."""
+    import numpy as np
+
+    groups: list[tuple[_Layout, np.ndarray]] = []
+    malformed = 0
+    cache = _LayoutCache()
+    for length in np.unique(lengths):
+        remaining = np.flatnonzero(lengths == length)
+        while remaining.size:
+            first = int(payload_starts[remaining[0]])
+            try:
+                layout = cache.get(buf[first : first + int(length)])
+            except FrameError:
+                malformed += 1
+                remaining = remaining[1:]
+                continue
+            if not layout.key:
+                match = np.ones(remaining.size, dtype=bool)
+            else:
+                pos = np.asarray(layout.header_pos, dtype=np.int64)
+                want = np.asarray(layout.expected_header, dtype=np.uint8)
+                hdr = arr[payload_starts[remaining][:, None] + pos[None, :]]
+                match = (hdr == want[None, :]).all(axis=1)
+            groups.append((layout, remaining[match]))
+            remaining = remaining[~match]
+    return groups, malformed
+
+
+def _batch_from_frames(buf: bytes, payload_starts: np.ndarray, lengths: np.ndarray) -> MTData2Batch:
+    import numpy as np
+
+    n = len(payload_starts)
     arr = np.frombuffer(buf, dtype=np.uint8)
     fields: dict[str, np.ndarray] = {}
     present: dict[str, np.ndarray] = {}
     unknown: dict[str, int] = {}
-    starts_arr = np.asarray(starts, dtype=np.int64)
-    for key, members in groups.items():
-        rows = starts_arr[np.asarray(members, dtype=np.int64)]
+    groups, malformed = _group_layouts(arr, buf, payload_starts, lengths)
+    if malformed:
+        unknown["malformed"] = malformed
+    for layout, members in groups:
+        rows = payload_starts[members]
         off = 0
         names_here: set[str] = set()
-        for data_id, size in key:
+        for data_id, size in layout.key:
             data_off = off + 3
             off += 3 + size
             dtype = DATA_IDS.get(data_id & DATA_ID_FULL_TYPE_MASK)
-            ok = dtype is not None and dtype.kind is not ValueKind.RECORD and dtype.name not in names_here
-            if ok:
-                assert dtype is not None
-                ok = _data_size(dtype, data_id) == size
-            if not ok or dtype is None:
+            if (
+                dtype is None
+                or dtype.kind is ValueKind.RECORD
+                or dtype.name in names_here
+                or _data_size(dtype, data_id) != size
+            ):
                 unknown[hex_key(data_id)] = unknown.get(hex_key(data_id), 0) + len(members)
                 continue
             names_here.add(dtype.name)
             raw = arr[rows[:, None] + np.arange(data_off, data_off + size)]
+            values: np.ndarray
             if dtype.kind is ValueKind.INTEGER:
                 values = raw.view(_NUMPY_INT[dtype.fmt])[:, 0].astype(np.int64)
                 if dtype.name not in fields:
@@ -829,9 +949,8 @@ def _batch_from_payloads(buf: bytes, starts: Sequence[int], lengths: Sequence[in
                     shape = (n,) if dtype.count == 1 else (n, dtype.count)
                     fields[dtype.name] = np.full(shape, np.nan)
                     present[dtype.name] = np.zeros(n, dtype=bool)
-            idx = np.asarray(members, dtype=np.int64)
-            fields[dtype.name][idx] = values
-            present[dtype.name][idx] = True
+            fields[dtype.name][members] = values
+            present[dtype.name][members] = True
     return MTData2Batch(n, fields, present, unknown)
 
 
@@ -840,24 +959,18 @@ def decode_mtdata2_stream(
 ) -> tuple[MTData2Batch, StreamStats]:
     """Split a capture and decode all its MTData2 frames into arrays (the recorder's fast path).
 
-    Frames are found exactly as by ``split_stream``; frames of one layout (the same sequence of
-    (id, size)) are decoded together with numpy. Other MIDs are counted in ``stats.frames`` only.
+    Frames and counters are exactly those of ``split_stream``; checksums are verified with numpy and
+    frames of one layout (the same sequence of (id, size)) are decoded together. Frames of other MIDs
+    are counted in ``stats.frames`` only. Malformed MTData2 payloads (a packet running past the end)
+    are skipped and counted under ``unknown["malformed"]``.
     """
+    import numpy as np
+
     stats = StreamStats()
     buf = bytes(data)
-    starts: list[int] = []
-    lengths: list[int] = []
-    add_start = starts.append
-    add_length = lengths.append
-    mtdata2 = int(MID.MTDATA2)
-
-    def emit(bid: int, mid: int, start: int, length: int) -> None:
-        if mid == mtdata2:
-            add_start(start)
-            add_length(length)
-
-    _Scanner(policy, stats).scan(buf, 0, True, emit)
-    return _batch_from_payloads(buf, starts, lengths), stats
+    frame_starts, payload_starts, lengths = _fast_frames(buf, policy, stats)
+    is_mtdata2 = np.frombuffer(buf, dtype=np.uint8)[frame_starts + 2] == MID.MTDATA2
+    return _batch_from_frames(buf, payload_starts[is_mtdata2], lengths[is_mtdata2]), stats
 
 
 # ========================================================================================= Legacy MTData
