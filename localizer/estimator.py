@@ -495,6 +495,8 @@ def localize(
         if not state.initialized:
             pending_alpha.append(len(results) - 1)
 
+    if s.track and state.initialized:
+        results = _backward_pass(results, prep, sig, s, state)
     state.alpha_final = state.alpha_hat
     if s.baseline_alpha and state.initialized:
         alpha_b, length = baseline_alpha(results, state.alpha_hat)
@@ -601,6 +603,62 @@ def baseline_alpha(
         return None, 0.0
     length = sum(alpha * (run[-1][0] - run[0][0]) for run in runs)
     return alpha, float(length)
+
+
+def _backward_pass(
+    results: list[SegmentResult],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+) -> list[SegmentResult]:
+    """Tracking, backwards: a segment rejected for its confidence that is followed by a fix, with no turn
+    between them, is searched again in that fix's direction with a prior placing its end at the fix's
+    start (the filter run backwards over the cells)."""
+    out = list(results)
+    for i in range(len(out) - 2, -1, -1):
+        r = out[i]
+        nxt = out[i + 1]
+        if r.located or r.match is None or not nxt.located or nxt.start_m is None or nxt.direction is None:
+            continue
+        if r.direction_change:
+            continue
+        seg = prep.segments[i]
+        sign = 1.0 if nxt.direction == "right" else -1.0
+        mu = nxt.start_m - sign * seg.length_m(state.alpha_hat)
+        bz = r.bz if r.bz is not None else np.array([0.0, 0.0, 1.0])
+        alphas = np.array(s.alpha_grid())
+        match = _run_search(sig, prep, seg, alphas, bz, s, (nxt.direction,), (mu, s.track_sigma_m))
+        if match is None or match.g > s.gamma4:
+            continue
+        out[i] = replace(
+            r,
+            located=True,
+            start_cell=int(sig.cell_of(match.start_m)),
+            end_cell=int(sig.cell_of(match.end_m)),
+            start_m=match.start_m,
+            end_m=match.end_m,
+            direction=match.direction,
+            alpha=match.alpha,
+            h=match.h * prep_scale(results),
+            g=match.g,
+            rejected_because=None,
+            method="tracking backwards",
+            f1=match.f1,
+            f2=match.f2,
+            n_points=match.n_points,
+            C=match.C,
+            match=match,
+        )
+    return out
+
+
+def prep_scale(results: list[SegmentResult]) -> float:
+    """The a.u. → walk-unit factor used for the results' h (recovered from a located segment)."""
+    for r in results:
+        if r.match is not None and r.h is not None and np.linalg.norm(r.match.h) > 0:
+            return float(np.linalg.norm(r.h) / np.linalg.norm(r.match.h))
+    return 1.0
 
 
 def _unplaced_spread(results: list[SegmentResult]) -> float:

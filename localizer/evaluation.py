@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class WalkEvaluation:
     h_hat: list[float] | None
     h_true: list[float] | None
 
-    def summary(self) -> dict[str, object]:
+    def summary(self) -> dict[str, Any]:
         located = [s for s in self.segments if s.located]
         with_truth = [s for s in located if s.true_start_cell is not None]
         within_1 = sum(

@@ -124,8 +124,10 @@ def confidence(f1: np.ndarray | float, f2: np.ndarray | float, s: LocalizerSetti
     """g = a₁ exp(b₁ f̄₁) + a₂ exp(b₂ f̄₁ / f̄₂), eq. (8)."""
     f1 = np.asarray(f1, dtype=np.float64)
     f2 = np.asarray(f2, dtype=np.float64)
+    # No candidate outside the neighbourhood of the best (a segment nearly as long as the corridor):
+    # f̄₂ = ∞ and the ratio is 0 — nothing competes with the best placement.
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(np.isfinite(f2) & (f2 > 0), f1 / f2, 1.0)
+        ratio = np.where(np.isinf(f2), 0.0, np.where(f2 > 0, f1 / f2, 1.0))
     return s.a1 * np.exp(s.b1 * f1) + s.a2 * np.exp(s.b2 * ratio)  # eq. (8)
 
 

@@ -193,9 +193,8 @@ class LocalizerSettings:
             refine_alpha=True,
             subcell=4,
             smooth_steps=1.0,
-            turn_detection="both",
+            turn_detection="gyro",
             turn_step_deg=30.0,
-            gamma2=0.6,
             bz_source="segment",
             level_magnetometer=True,
             fit="yaw",
@@ -205,7 +204,7 @@ class LocalizerSettings:
             step_min_peak=10.5,
             step_min_prominence=1.0,
             distance_alpha="final",
-            baseline_alpha=True,
+            baseline_alpha=False,
             joint_hard_iron=True,
         )
         return dataclasses.replace(base, **overrides).validate()

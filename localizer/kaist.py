@@ -1,0 +1,91 @@
+"""``magloc experiment kaist``: the KAIST N1 7th-floor corridor walks (real Android data, hand-held phone),
+imported from ``../shared/data/kaist-n1-7f`` and localized with the hand-held profile, both maps, with
+and without tracking, printed against the targets of the real-recordings issue."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from .errors import LocalizerError
+from .estimator import localize
+from .evaluation import evaluate
+from .settings import LocalizerSettings
+
+# The presets of docs/import.md: the corridor along y ≈ 21.1 (grid) / 20.65 (2017 map), x 8.4 … 71.4.
+GRID_PATH = (8.4, 21.1, 71.4, 21.1)
+MAP2017_PATH = (8.05, 20.65, 71.05, 20.65)
+EAST = ("walk-190107-east", 0.6, 62.3)
+WEST = ("walk-190107-west", 62.3, 0.6)
+TRUE_LENGTH_M = 61.7
+
+
+def kaist_experiment(data: str | None) -> Any:
+    from sessions.importers import import_survey_csv, import_walk_android
+
+    from .experiments import ExperimentResult, data_dir
+
+    root = data_dir(data) / "kaist-n1-7f"
+    if not root.is_dir():
+        raise LocalizerError(f"{root}: the KAIST recordings are not there (give --data DIR)")
+    grid, _ = import_survey_csv(root / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
+    map17, _ = import_survey_csv(
+        root / "corridor-map-1m-2017.csv", unit="uT", cell_length_m=1.0, path_xy=MAP2017_PATH
+    )
+    walks = []
+    for name, start, end in (EAST, WEST):
+        walk, _ = import_walk_android(root / name, unit="uT", start_at=start, end_at=end)
+        walks.append((name, walk))
+
+    lines = [
+        "KAIST N1 7F corridor, hand-held phone (profile handheld), G = 1 m; truth: the walks' known ends, "
+        "interpolated linearly in step count"
+    ]
+    rows: list[dict[str, Any]] = []
+    for map_name, survey in (("grid 0.5 m", grid), ("map 1 m 2017", map17)):
+        for seg_len, label in ((10_000.0, "whole walk"), (10.0, "10 m"), (22.0, "22 m")):
+            for track in (False, True):
+                if seg_len > 1000 and track:
+                    continue
+                settings = LocalizerSettings.handheld(segment_length_m=seg_len, track=track)
+                tot = dict(segments=0, located=0, within_2_m=0, direction_correct=0)
+                dist_errs = []
+                for name, walk in walks:
+                    loc = localize(survey, walk, settings, walk_name=name)
+                    ev = evaluate(walk, loc, name)
+                    sm = ev.summary()
+                    for k in tot:
+                        tot[k] += int(sm[k])  # type: ignore[call-overload]
+                    dist_errs.append(float(sm["distance_error_pct"] or 0.0))
+                    if seg_len > 1000 and ev.segments:
+                        first = ev.segments[0]
+                        err = first.start_error_m if first.start_error_m is not None else float("nan")
+                        lines.append(
+                            f"  {map_name:13} {label:10} {name}: {len(ev.segments)} segment(s), first "
+                            f"{'located' if first.located else 'not located'}, start error {err:+.2f} m, "
+                            f"direction {first.direction} (true {first.true_direction}), distance "
+                            f"{ev.total_distance_m:.1f} m ({sm['distance_error_pct']:+.2f} % of "
+                            f"{TRUE_LENGTH_M} m)"
+                        )
+                pct = 100.0 * tot["within_2_m"] / max(tot["segments"], 1)
+                lines.append(
+                    f"{map_name:13} {label:10} {'tracking' if track else 'independent':11}: "
+                    f"{tot['within_2_m']}/{tot['segments']} segments start within 2 m ({pct:.0f} %), "
+                    f"{tot['located']} located, {tot['direction_correct']} directions right; distance errors "
+                    + ", ".join(f"{e:+.2f} %" for e in dist_errs)
+                )
+                rows.append(
+                    {
+                        "map": map_name,
+                        "segment_length_m": seg_len,
+                        "track": track,
+                        **tot,
+                        "within_2_m_pct": pct,
+                        "distance_error_pct": dist_errs,
+                    }
+                )
+    lines.append(
+        "targets: whole walk right, start within 2 m, distance within 2 %; 10 m: >= 95 % within 2 m "
+        "with tracking, >= 85 % without (grid); >= 90 % with tracking on the 2017 map"
+    )
+    return ExperimentResult("\n".join(lines), {"runs": rows, "data": str(Path(root))})
