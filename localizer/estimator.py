@@ -355,7 +355,7 @@ def _direction_test(
     m_y: np.ndarray, z_mean: np.ndarray, C_right: np.ndarray, h: np.ndarray, bz: np.ndarray, gamma5: float
 ) -> str | None:
     """Eqs. (19)–(20) (with the sign of ĥ corrected): 'right', 'left' or None (undetermined)."""
-    turn = rotation_about(bz, math.pi)  # C(b_z, π), eq. (17)
+    turn = rotation_about(bz, math.pi)  # C(b_z, π), eq. (17); eqs. (15)–(18) with z_mean, y_mean
     e_right = float(np.linalg.norm(m_y - C_right @ z_mean - h))  # eq. (19)
     e_left = float(np.linalg.norm(m_y - turn @ C_right @ z_mean - h))  # eq. (20)
     if e_right <= min(gamma5, e_left):
@@ -410,7 +410,7 @@ def localize(
                 track = (state.last_end_m, sigma + _unplaced_spread(results))
             if not state.initialized:
                 method = "init (14)"
-                match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)
+                match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14)
             else:
                 C_ref = state.C_right if s.direction_reference == "last" else state.C_right_first
                 h_ref = state.h_hat if s.direction_reference == "last" else state.h_first
@@ -419,10 +419,10 @@ def localize(
                 direction = _direction_test(y_mean, z_mean, C_ref, h_ref, bz, s.gamma5)
                 if direction is not None:
                     method = "direction (19)/(20) + (21)"
-                    match = _run_search(sig, prep, seg, grid, bz, s, (direction,), track)
+                    match = _run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
                 else:
                     method = "fallback (14)"
-                    match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)
+                    match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
             if match is None:
                 reason = (
                     "no candidate passes the attitude gate (7)" if s.fit == "full" else "no candidate fits"
@@ -433,10 +433,11 @@ def localize(
         located = match is not None and reason is None
         if located:
             assert match is not None
+            # eqs. (16)–(17): keep Ĉ for walking right; a leftward fix is C(b_z, π) Ĉ
             C_right = match.C if match.direction == "right" else rotation_about(bz, math.pi) @ match.C
             if not state.initialized:
                 state.initialized = True
-                state.alpha_hat, state.h_hat, state.P = match.alpha, match.h.copy(), match.g
+                state.alpha_hat, state.h_hat, state.P = match.alpha, match.h.copy(), match.g  # Section 5.1
                 state.C_right = C_right
                 state.C_right_first, state.h_first = C_right, match.h.copy()
                 for i in pending_alpha:

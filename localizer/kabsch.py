@@ -72,9 +72,9 @@ def kabsch(
 def singular_trace(S: np.ndarray) -> np.ndarray:
     """max over rotations C of tr(Cᵀ S) = σ₁ + σ₂ + sign(det S) σ₃, for S of shape (..., 3, 3).
 
-    Closed form: the eigenvalues μ of the symmetric SᵀS (trigonometric solution of its characteristic
-    cubic), σ = √μ.  No iteration, no SVD; accurate to ~1e-7 relative on σ₃ in float64, plenty for the
-    cost of eq. (3).  Works on a contiguous component-major copy (nine arrays) for speed.
+    Closed form: σ₁² is the largest eigenvalue of the symmetric SᵀS (trigonometric solution of its
+    characteristic cubic); σ₂ ± σ₃ follows from the invariants tr SᵀS and det S.  No iteration, no SVD.
+    Works on a contiguous component-major copy (nine arrays) for speed.
     """
     S = np.asarray(S, dtype=np.float64)
     c = np.ascontiguousarray(np.moveaxis(S.reshape(S.shape[:-2] + (9,)), -1, 0))
@@ -86,7 +86,8 @@ def singular_trace(S: np.ndarray) -> np.ndarray:
     a01 = s00 * s01 + s10 * s11 + s20 * s21
     a02 = s00 * s02 + s10 * s12 + s20 * s22
     a12 = s01 * s02 + s11 * s12 + s21 * s22
-    q = (a00 + a11 + a22) / 3.0
+    trace = a00 + a11 + a22
+    q = trace / 3.0
     a00 -= q
     a11 -= q
     a22 -= q
@@ -96,16 +97,15 @@ def singular_trace(S: np.ndarray) -> np.ndarray:
     det_b = a00 * a11 * a22 + 2.0 * a01 * a02 * a12 - a00 * a12 * a12 - a11 * a02 * a02 - a22 * a01 * a01
     with np.errstate(invalid="ignore", divide="ignore"):
         r = det_b / (2.0 * p * p2)
-    r = np.nan_to_num(r, nan=0.0, posinf=1.0, neginf=-1.0)
-    np.clip(r, -1.0, 1.0, out=r)
-    phi = np.arccos(r) / 3.0
-    two_p = 2.0 * p
-    mu1 = q + two_p * np.cos(phi)
-    mu3 = q + two_p * np.cos(phi + 2.0 * np.pi / 3.0)
-    mu2 = 3.0 * q - mu1 - mu3
+    r = np.clip(np.nan_to_num(r, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+    mu1 = q + 2.0 * p * np.cos(np.arccos(r) / 3.0)  # largest eigenvalue of SᵀS: well conditioned
+    sig1 = np.sqrt(np.maximum(mu1, 0.0))
     det_s = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
-    sig3 = np.sqrt(np.maximum(mu3, 0.0))
-    return np.sqrt(np.maximum(mu1, 0.0)) + np.sqrt(np.maximum(mu2, 0.0)) + np.copysign(sig3, det_s)
+    # σ₂ + sign(det S) σ₃ from the invariants, not from the small roots (which lose half their digits
+    # near a double root): (σ₂ ± σ₃)² = (σ₂² + σ₃²) ± 2σ₂σ₃ = (tr SᵀS − σ₁²) + 2 det S / σ₁.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rest = np.where(sig1 > 0, trace - mu1 + 2.0 * det_s / sig1, 0.0)
+    return sig1 + np.sqrt(np.maximum(rest, 0.0))
 
 
 def kabsch_cost(e_a: np.ndarray, e_b: np.ndarray, S: np.ndarray) -> np.ndarray:

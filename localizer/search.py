@@ -147,7 +147,7 @@ def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """C(axis, angle), Rodrigues' formula; C(b_z, π) = 2 b_z b_zᵀ − I is eq. (17)'s turn-around."""
     a = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
     ax = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * ax + (1 - np.cos(angle)) * ax @ ax
+    return np.eye(3) + np.sin(angle) * ax + (1 - np.cos(angle)) * ax @ ax  # eq. (17): C(b_z, π)
 
 
 def _pad_rows(
@@ -379,4 +379,4 @@ def _gate_pairs(
     v = Vt[:, :, 2].copy()
     v[:, 2] *= np.where(np.linalg.det(S) < 0, -1.0, 1.0)  # diag(1, 1, det(U Vᵀ)) of Lemma 1
     Cez = np.einsum("kij,kj->ki", U, v)  # C e_z = U D Vᵀ e_z
-    return Cez @ bz > gamma1  # eq. (7)
+    return Cez @ bz > gamma1  # eq. (7), with cos θ = b_zᵀ C e_z of eq. (6)

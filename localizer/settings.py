@@ -127,7 +127,7 @@ class LocalizerSettings:
 
     def alpha_grid(self) -> list[float]:
         """The discretised α values of eq. (14): alpha_min, alpha_min + Δα, …, alpha_max."""
-        n = int(round((self.alpha_max - self.alpha_min) / self.alpha_step)) + 1
+        n = int(round((self.alpha_max - self.alpha_min) / self.alpha_step)) + 1  # eq. (11) bounds, (14) grid
         return [self.alpha_min + i * self.alpha_step for i in range(n)]
 
     def validate(self) -> LocalizerSettings:

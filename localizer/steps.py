@@ -92,7 +92,7 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
 
 def gravity_direction(acc_body: np.ndarray) -> np.ndarray:
     """b_z = y_a / ‖y_a‖ from accelerometer samples at rest, eqs. (4)–(5) (body frame, up)."""
-    mean = np.nanmean(np.asarray(acc_body, dtype=np.float64), axis=0)
+    mean = np.nanmean(np.asarray(acc_body, dtype=np.float64), axis=0)  # eq. (4): y_a,init ≈ C [0 0 g]ᵀ
     norm = float(np.linalg.norm(mean))
     if not np.isfinite(norm) or norm == 0:
         return np.array([0.0, 0.0, 1.0])
