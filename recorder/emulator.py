@@ -445,6 +445,7 @@ class MtiEmulator:
         self._block: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._block_pos = 0
         self._walk_started = False
+        self._vanished = False
 
     # --- pty plumbing
 
@@ -509,7 +510,8 @@ class MtiEmulator:
 
     @property
     def vanished(self) -> bool:
-        return self._master < 0 and self._stop.is_set()
+        """Whether the vanish fault closed the pseudo-terminal."""
+        return self._vanished
 
     # --- programmatic control
 
@@ -547,6 +549,7 @@ class MtiEmulator:
                 now = time.monotonic()
                 if self._vanish_due(now):
                     self._event("vanishing: closing the pseudo-terminal")
+                    self._vanished = True
                     self.close()
                     self._stop.set()
                     break
