@@ -87,11 +87,22 @@ def _mid_name(mid: int) -> str:
         return f"0x{mid:02X}"
 
 
+def _iso(t: dict[str, Any]) -> str:
+    date = f"{t['Year']:04d}-{t['Month']:02d}-{t['Day']:02d}"
+    return f"{date}T{t['Hour']:02d}:{t['Minute']:02d}:{t['Second']:02d}.{t['Nanoseconds']:09d}Z"
+
+
 def _text_line(index: int, mid: int, data: dict[str, Any]) -> str:
     parts = []
     for key, value in data.items():
         v = _jsonable(value)
-        if isinstance(v, list):
+        if key == "UtcTime" and isinstance(value, dict):
+            v = _iso(value)
+        elif key in ("StatusWord", "StatusByte") and isinstance(value, int):
+            v = f"0x{value:08X}" if key == "StatusWord" else f"0x{value:02X}"
+        elif isinstance(v, dict):
+            v = "{" + ",".join(f"{k}:{x}" for k, x in v.items()) + "}"
+        elif isinstance(v, list):
             v = "(" + ", ".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in v) + ")"
         elif isinstance(v, float):
             v = f"{v:.6g}"
@@ -112,6 +123,11 @@ def _dump(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise XbusError(f"cannot read {path}: {exc.strerror or exc}") from exc
     frames, stats = codec.split_stream(data, codec.ErrorPolicy.COUNT)
+    if stats.frames == 0 and data:
+        raise XbusError(
+            f"{path}: no Xbus frame in {len(data)} bytes ({stats.checksum_errors} bad checksums, "
+            f"{stats.length_errors} bad lengths)"
+        )
     out = sys.stdout
     for index, frame in enumerate(frames if args.limit is None else frames[: args.limit]):
         contents = frame_contents(frame.mid, frame.payload)
@@ -124,6 +140,4 @@ def _dump(args: argparse.Namespace) -> int:
         f"{stats.length_errors} bad lengths, {stats.bytes_skipped} bytes skipped, {stats.resyncs} resyncs",
         file=sys.stderr,
     )
-    if stats.frames == 0 and data:
-        raise XbusError(f"{path}: no Xbus frame in {len(data)} bytes")
     return 0
