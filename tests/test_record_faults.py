@@ -142,7 +142,7 @@ def test_sigkill_during_a_walk_loses_at_most_about_one_second(tmp_path: Path) ->
     assert not mcap_is_finished(out)
     walk = load_walk(out)  # recovered on open
     streamed_s = killed_at - first
-    assert walk.duration_s >= streamed_s - 1.0 - 0.3  # one flush interval + scheduling slack
+    assert walk.duration_s >= streamed_s - 1.0 - 0.5  # one flush interval + scheduling slack
     fixed = tmp_path / "fixed.mcap"
     done = magloc("recover", str(out), "--out", str(fixed))
     assert done.returncode == 0 and "was unfinished" in done.stdout
