@@ -290,7 +290,12 @@ def _segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) -
 
 
 def _resampled(prep: PreparedWalk, seg: Segment, alphas: np.ndarray, G: float) -> list[np.ndarray]:
-    return [sample_field(prep.time_s, prep.mag, resample_times(seg, prep.steps, a, G)) for a in alphas]
+    """The segment resampled every G metres for each α (Fig. 6), on the segment's own samples only."""
+    lo = max(0, int(np.searchsorted(prep.time_s, seg.t_start_s)) - 1)
+    hi = min(len(prep.time_s), int(np.searchsorted(prep.time_s, seg.t_end_s)) + 2)
+    t = prep.time_s[lo:hi]
+    mag = np.ascontiguousarray(prep.mag[lo:hi])
+    return [sample_field(t, mag, resample_times(seg, prep.steps, a, G)) for a in alphas]
 
 
 def _run_search(

@@ -157,4 +157,5 @@ def resample_times(segment: Segment, steps: Steps, alpha: float, cell_length_m: 
 
 def sample_field(time_s: np.ndarray, mag: np.ndarray, at_s: np.ndarray) -> np.ndarray:
     """Magnetometer vectors at the given times, linearly interpolated per axis, shape (len(at_s), 3)."""
-    return np.stack([np.interp(at_s, time_s, mag[:, i]) for i in range(3)], axis=1)
+    cols = np.ascontiguousarray(mag.T)
+    return np.stack([np.interp(at_s, time_s, cols[i]) for i in range(3)], axis=1)
