@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -502,3 +503,13 @@ def test_device_error_subtype() -> None:
     assert codec.parse_error(b"\x04")[1] == "message invalid or not implemented"
     with pytest.raises(FrameError):
         codec.parse_error(b"")
+
+
+def test_docs_data_id_table_matches_protocol() -> None:
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "xbus.md").read_text()
+    rows = {
+        line.split("|")[1].strip(): line.split("|")[2].strip()
+        for line in doc.splitlines()
+        if line.startswith("| 0x")
+    }
+    assert rows == {f"0x{did:04X}": t.name for did, t in DATA_IDS.items()}
