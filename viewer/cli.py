@@ -1,4 +1,4 @@
-"""Subcommands owned by the viewer package: ``view`` and ``demo``."""
+"""Subcommands owned by the viewer package: ``view`` and ``demo`` (docs/viewer.md, docs/demo.md)."""
 
 from __future__ import annotations
 
@@ -6,17 +6,54 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("view", help="browse a survey and walks (and their localization) in a web page")
+    p = sub.add_parser("view", help="inspect a survey, walks and their localization in a web page")
     p.add_argument("survey", help="survey file (HDF5)")
     p.add_argument("walks", nargs="*", help="walk files (HDF5 or MCAP)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback only)")
-    p.add_argument("--port", type=int, default=8080, help="port (0: any free port; taken: the next one)")
-    p.add_argument("--folder", help="folder whose session files the page may list")
-    p.add_argument("--follow", metavar="W.mcap", help="a growing MCAP walk to re-read every ~1.5 s")
+    p.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)"
+    )
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 = any free port)")
+    p.add_argument(
+        "--folder", help="folder the page's file picker lists (default $MAGLOC_RECORDINGS or ./recordings)"
+    )
+    p.add_argument("--follow", metavar="W.mcap", help="a walk being recorded: re-read it every ~1.5 s")
+    p.add_argument(
+        "--profile", choices=("belt", "paper", "handheld"), default="belt", help="localizer profile"
+    )
     p.set_defaults(func=_view)
+
+    d = sub.add_parser("demo", help="the whole tool with no hardware: emulate, record, localize, view")
+    d.add_argument("--out", help="recordings folder (default $MAGLOC_RECORDINGS or ./recordings)")
+    d.add_argument("--fast", action="store_true", help="a short non-interactive run (CI): small, no viewer")
+    d.add_argument("--no-view", action="store_true", help="do not start the viewer at the end")
+    d.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; 0 = any free port)")
+    d.add_argument(
+        "--simulated",
+        action="store_true",
+        help="make the sessions with the simulator, not through the emulator",
+    )
+    d.set_defaults(func=_demo)
 
 
 def _view(args: argparse.Namespace) -> int:
-    from .errors import ViewerError
+    from localizer.settings import LocalizerSettings
 
-    raise ViewerError("the viewer is not built yet")
+    from .app import run_view
+
+    return run_view(
+        args.survey,
+        args.walks,
+        host=args.host,
+        port=args.port,
+        folder=args.folder,
+        follow_path=args.follow,
+        settings=LocalizerSettings.for_profile(args.profile),
+    )
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    return run_demo(
+        out=args.out, fast=args.fast, view=not args.no_view, port=args.port, simulated=args.simulated
+    )

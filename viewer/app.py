@@ -1,0 +1,172 @@
+"""Starting and serving the viewer page (``magloc view``): the server, the URL, the error page, Ctrl-C.
+
+Policy for bad files given on the command line: a bad walk is listed on the page with its error (and one
+line on stderr); a bad survey leaves the server up with a page that shows the error and lets the user
+open a survey from the recordings folder.  Only a server that cannot start at all is a CLI error.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from . import model
+from .errors import ViewerError
+
+if TYPE_CHECKING:
+    import viser
+
+    from localizer.settings import LocalizerSettings
+
+    from .scene import ViewerState
+
+log = logging.getLogger(__name__)
+
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+def start_server(host: str = "127.0.0.1", port: int = 8080) -> viser.ViserServer:
+    """A viser server bound to ``host`` (loopback by default) with the share button hidden.
+
+    Port 0 asks the OS for a free port; a taken port is replaced by a later one; read the real one with
+    ``server.get_port()``.  Binding anything but loopback logs a warning: the page has no authentication.
+    """
+    import viser
+
+    if host not in LOOPBACK_HOSTS:
+        log.warning(
+            "binding %s: anyone who can reach this address can open the page (no authentication)", host
+        )
+    try:
+        server = viser.ViserServer(host=host, port=port, verbose=False)
+    except OSError as exc:
+        raise ViewerError(f"cannot serve on {host}:{port}: {exc}") from None
+    server.gui.configure_theme(show_share_button=False)
+    return server
+
+
+def url_of(server: viser.ViserServer, host: str) -> str:
+    shown = "127.0.0.1" if host in ("127.0.0.1", "localhost") else host
+    if ":" in shown:
+        shown = f"[{shown}]"
+    return f"http://{shown}:{server.get_port()}/"
+
+
+class SurveyErrorPage:
+    """What the page shows when the survey could not be read: the error and a survey picker."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        message: str,
+        folder: Path,
+        on_survey: Any,
+    ) -> None:
+        self.server = server
+        self.folder = folder
+        self._on_survey = on_survey
+        gui = server.gui
+        self.title = gui.add_markdown("### magloc view")
+        self.notice = gui.add_markdown(f"**⚠ {message}**")
+        names = [p.name for p in model.list_sessions(folder)]
+        self.help = gui.add_markdown(f"Open a survey from `{folder}` ({len(names)} session file(s)):")
+        self.dropdown = gui.add_dropdown(
+            "Survey", ["(choose a file)", *names], initial_value="(choose a file)"
+        )
+        self.button = gui.add_button("open survey")
+        self.button.on_click(lambda _: self.open(str(self.dropdown.value)))
+
+    def open(self, name: str) -> None:
+        listed = {p.name: p for p in model.list_sessions(self.folder)}
+        if name not in listed:
+            self.notice.content = f"**⚠ {name!r} is not a session file in {self.folder}**"
+            return
+        try:
+            model.load_survey_checked(listed[name])
+        except ViewerError as exc:
+            self.notice.content = f"**⚠ {exc}**"
+            log.error("%s", exc)
+            return
+        for h in (self.title, self.notice, self.help, self.dropdown, self.button):
+            h.remove()
+        self._on_survey(listed[name])
+
+
+def build_page(
+    server: viser.ViserServer,
+    survey_path: Path,
+    walk_paths: list[Path],
+    *,
+    folder: Path,
+    settings: LocalizerSettings | None = None,
+    on_state: Any = None,
+) -> ViewerState | None:
+    """The viewer state on ``server``, or the error page (and None) when the survey is bad."""
+    from .scene import ViewerState
+
+    def make(path: Path) -> ViewerState:
+        state = ViewerState(server, path, walk_paths, folder=folder, settings=settings)
+        if on_state is not None:
+            on_state(state)
+        return state
+
+    try:
+        return make(survey_path)
+    except ViewerError as exc:
+        log.error("%s", exc)
+        SurveyErrorPage(server, str(exc), folder, make)
+        return None
+
+
+def run_view(
+    survey: str,
+    walks: list[str],
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    folder: str | None = None,
+    follow_path: str | None = None,
+    settings: LocalizerSettings | None = None,
+    stop: threading.Event | None = None,
+    banner: str = "magloc view",
+) -> int:
+    """Serve the page until Ctrl-C / SIGTERM (or ``stop``); prints the URL first."""
+    from .follow import Follower
+
+    folder_path = model.recordings_folder(folder)
+    stop = stop or threading.Event()
+    server = start_server(host, port)
+    followers: list[Follower] = []
+
+    def on_state(state: ViewerState) -> None:
+        if follow_path is not None:
+            f = Follower(state, Path(follow_path))
+            f.start()
+            followers.append(f)
+
+    walk_paths = [Path(w) for w in walks]
+    state = build_page(
+        server, Path(survey), walk_paths, folder=folder_path, settings=settings, on_state=on_state
+    )
+    print(f"{banner}: serving {url_of(server, host)} (Ctrl-C to stop)", flush=True)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        print(f"{banner}: stopped", file=sys.stderr)
+    finally:
+        for f in followers:
+            f.stop()
+        if state is not None:
+            state.close()
+        server.stop()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    return 0

@@ -1,0 +1,270 @@
+"""What the viewer shows, computed without a browser: sessions, flags, segment geometry, positions.
+
+Nothing here imports viser; :mod:`viewer.scene` turns these arrays into scene nodes and plots.
+Positions are metres along the corridor from the outer edge of cell 1 (nav x); fields are in a.u.
+(the walk's values divided by ``Localization.scale``) unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sessions import Survey, Walk
+
+from .errors import ViewerError
+
+if TYPE_CHECKING:
+    from localizer.estimator import Localization, SegmentResult
+    from localizer.evaluation import WalkEvaluation
+    from localizer.search import Match
+    from localizer.settings import LocalizerSettings
+
+log = logging.getLogger(__name__)
+
+SESSION_SUFFIXES = (".h5", ".hdf5", ".mcap")
+"""File names the folder picker lists."""
+
+STD_FLAG_FACTOR = 3.0
+"""A cell whose largest per-axis std exceeds this many times the median is flagged."""
+COUNT_FLAG_FRACTION = 0.5
+"""A cell with fewer samples than this fraction of the median count is flagged."""
+
+
+def recordings_folder(folder: str | os.PathLike[str] | None = None) -> Path:
+    """``folder``, else ``$MAGLOC_RECORDINGS``, else ``./recordings`` under the working directory."""
+    if folder:
+        return Path(folder)
+    env = os.environ.get("MAGLOC_RECORDINGS")
+    return Path(env) if env else Path.cwd() / "recordings"
+
+
+def list_sessions(folder: Path) -> list[Path]:
+    """Session files directly inside ``folder`` (not below it), sorted by name; [] if it is missing."""
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in SESSION_SUFFIXES)
+
+
+@dataclass(frozen=True)
+class CellFlag:
+    """A suspicious survey cell (1-based ``cell``) and why."""
+
+    cell: int
+    reason: str
+
+
+def cell_flags(survey: Survey) -> list[CellFlag]:
+    """Missing cells, cells whose std is far above the median, cells with few samples."""
+    flags: list[CellFlag] = []
+    missing = set(survey.missing_cells)
+    for m in sorted(missing):
+        flags.append(CellFlag(m, "missing"))
+    ok = np.array([m not in missing for m in range(1, survey.n_cells + 1)])
+    if not ok.any():
+        return flags
+    std_max = np.nanmax(survey.std_nav, axis=1)
+    med_std = float(np.nanmedian(std_max[ok]))
+    med_count = float(np.median(survey.count[ok]))
+    for i in np.flatnonzero(ok):
+        m = int(i) + 1
+        if med_std > 0 and std_max[i] > STD_FLAG_FACTOR * med_std:
+            flags.append(
+                CellFlag(
+                    m, f"std {std_max[i]:.4g} > {STD_FLAG_FACTOR:g} x median {med_std:.4g} {survey.unit}"
+                )
+            )
+        if survey.count[i] < COUNT_FLAG_FRACTION * med_count:
+            flags.append(CellFlag(m, f"{int(survey.count[i])} samples < half the median {med_count:.0f}"))
+    return sorted(flags, key=lambda f: f.cell)
+
+
+def signature_au(survey: Survey) -> tuple[np.ndarray, np.ndarray, float]:
+    """The signature and its std divided by the mean ‖z_sig‖ when not already in a.u.
+
+    Returns
+    -------
+    z_nav, std_nav : ndarray, shape (N_cell, 3)
+        a.u. (NaN for missing cells).
+    scale : float
+        What the survey's values were divided by (1 for a.u.).
+    """
+    if survey.unit == "a.u.":
+        return survey.signature_nav, survey.std_nav, 1.0
+    norms = np.linalg.norm(survey.signature_nav, axis=1)
+    scale = float(np.nanmean(norms)) or 1.0
+    return survey.signature_nav / scale, survey.std_nav / scale, scale
+
+
+@dataclass
+class WalkEntry:
+    """One walk on the page: where it came from, what it holds, its localization (or why not)."""
+
+    name: str
+    path: Path
+    walk: Walk | None = None
+    loc: Localization | None = None
+    evaluation: WalkEvaluation | None = None
+    error: str = ""
+    notes: list[str] = field(default_factory=list)
+
+
+def load_walk_entry(path: Path) -> WalkEntry:
+    """Read a walk file; a bad file gives an entry with ``error`` set (never raises for the file)."""
+    from sessions import load_walk
+    from sessions.errors import MaglocError
+
+    entry = WalkEntry(name=path.name, path=path)
+    try:
+        entry.walk = load_walk(path)
+    except (MaglocError, OSError, ValueError, KeyError) as exc:
+        entry.error = f"{path}: cannot read the walk: {exc}"
+    return entry
+
+
+def load_survey_checked(path: Path) -> Survey:
+    """Read a survey or raise :class:`ViewerError` with the file and the reason."""
+    from sessions import load_survey
+    from sessions.errors import MaglocError
+
+    try:
+        return load_survey(path)
+    except (MaglocError, OSError, ValueError, KeyError) as exc:
+        text = str(exc)
+        raise ViewerError(text if str(path) in text else f"{path}: cannot read the survey: {text}") from None
+
+
+def localize_entry(survey: Survey, survey_name: str, entry: WalkEntry, settings: LocalizerSettings) -> None:
+    """Run the localizer (and the evaluation when the walk has truth) on ``entry`` in place."""
+    from localizer.estimator import localize
+    from localizer.evaluation import evaluate
+    from sessions.errors import MaglocError
+
+    entry.loc = entry.evaluation = None
+    if entry.walk is None:
+        return
+    try:
+        loc = localize(survey, entry.walk, settings, survey_name=survey_name, walk_name=entry.name)
+    except (MaglocError, ValueError) as exc:
+        entry.error = f"{entry.name}: the localizer failed: {exc}"
+        return
+    entry.error = ""
+    entry.loc = loc
+    if entry.walk.truth is not None:
+        entry.evaluation = evaluate(entry.walk, loc, entry.name)
+
+
+# ------------------------------------------------------------------------------------------ positions
+
+
+def estimated_position_m(loc: Localization, times_s: np.ndarray) -> np.ndarray:
+    """Where the walker was at ``times_s`` according to the located segments.
+
+    Inside a located segment the position moves from ``start_m`` to ``end_m`` in proportion to the step
+    lengths taken so far (steps of the segment, eq. (10)); between located segments it is interpolated
+    linearly in time from the end of one fix to the start of the next; before the first fix it holds
+    the first fix's start, after the last its end.  NaN everywhere when nothing is located.
+
+    Parameters
+    ----------
+    loc : localizer.estimator.Localization
+    times_s : ndarray, shape (T,)
+        Seconds from the walk's first sample.
+
+    Returns
+    -------
+    ndarray, shape (T,)
+        Metres from the edge of cell 1.
+    """
+    times_s = np.asarray(times_s, dtype=np.float64)
+    knots_t: list[float] = []
+    knots_x: list[float] = []
+    steps = loc.steps
+    for s in loc.segments:
+        if not s.located or s.start_m is None or s.end_m is None:
+            continue
+        inside = (steps.peak_time_s > s.t_start_s) & (steps.peak_time_s <= s.t_end_s)
+        lengths = np.asarray(steps.peak_norm)[inside]
+        times = np.asarray(steps.peak_time_s)[inside]
+        total = float(lengths.sum())
+        knots_t.append(float(s.t_start_s))
+        knots_x.append(float(s.start_m))
+        if total > 0:
+            frac = np.cumsum(lengths) / total
+            for t, f in zip(times, frac, strict=True):
+                if knots_t[-1] < t < s.t_end_s:
+                    knots_t.append(float(t))
+                    knots_x.append(float(s.start_m + f * (s.end_m - s.start_m)))
+        knots_t.append(max(float(s.t_end_s), knots_t[-1] + 1e-6))
+        knots_x.append(float(s.end_m))
+    if not knots_t:
+        return np.full(times_s.shape, np.nan)
+    return np.interp(times_s, np.array(knots_t), np.array(knots_x))
+
+
+def true_position_m(walk: Walk, times_s: np.ndarray) -> np.ndarray | None:
+    """The stored true position at ``times_s`` (trajectory truth only), else None."""
+    truth = walk.truth
+    if truth is None or truth.time_s is None or truth.position_m is None or truth.kind != "trajectory":
+        return None
+    if not np.all(np.isfinite(truth.position_m)):
+        return None
+    return truth.position_at(np.asarray(times_s, dtype=np.float64))
+
+
+def fit_overlay_nav(match: Match) -> tuple[np.ndarray, np.ndarray]:
+    """The measured segment mapped back to the nav frame through Ĉ and ĥ, and what it was matched to.
+
+    Returns
+    -------
+    y_nav, z_nav : ndarray, shape (n, 3)
+        ``(Cᵀ (y_body − h)ᵀ)ᵀ`` and the signature points ``z_nav``, both a.u., in walking order.
+    """
+    C = np.asarray(match.C)
+    h = np.asarray(match.h)
+    y = np.asarray(match.y_body)
+    return (C.T @ (y - h).T).T, np.asarray(match.z_nav)
+
+
+def segment_point_positions_m(seg: SegmentResult, n: int) -> np.ndarray:
+    """Positions (m) of a located segment's ``n`` resampled points, from its start to its end."""
+    if seg.start_m is None or seg.end_m is None:
+        return np.full(n, np.nan)
+    start, end = float(seg.start_m), float(seg.end_m)
+    return np.linspace(start, end, n) if n > 1 else np.array([start])
+
+
+def describe_segment(seg: SegmentResult, gamma4: float) -> str:
+    """A markdown paragraph: where, how far, g vs γ4, P, method, and why it was accepted or rejected."""
+    s = seg
+    lines = [f"**segment {s.index}** — t {s.t_start_s:.1f}–{s.t_end_s:.1f} s, {s.steps} steps"]
+    if s.located:
+        lines.append(
+            f"cells {s.start_cell} → {s.end_cell} ({s.direction}), "
+            f"{s.start_m:.2f} → {s.end_m:.2f} m, distance {s.distance_m:.1f} m"
+        )
+    else:
+        lines.append(f"not located ('?'), distance {s.distance_m:.1f} m")
+    g, P = s.g, s.P
+    g_text = "—" if g is None else f"{g:.3f}"
+    verdict = "accepted" if s.located else "rejected"
+    lines.append(f"g = {g_text} vs γ4 = {gamma4:g} → {verdict}; P = {'—' if P is None else f'{P:.3f}'}")
+    if s.alpha is not None:
+        lines.append(f"α* = {s.alpha:.4f}, α̂ = {s.alpha_hat:.4f}")
+    f1, f2 = s.f1, s.f2
+    if f1 is not None and f2 is not None:
+        lines.append(f"f̄1 = {f1:.2e}, f̄2 = {f2:.2e} a.u.², N_seg = {s.n_points}")
+    lines.append(f"method: {s.method or '—'}; cut: {s.cut_reason}")
+    if s.rejected_because:
+        lines.append(f"rejected because: {s.rejected_because}")
+    return "  \n".join(lines)
+
+
+def finite_or_nan(value: float | None) -> float:
+    return math.nan if value is None or not math.isfinite(value) else float(value)

@@ -1,0 +1,1039 @@
+"""The viewer's page: a :class:`ViewerState` that owns every scene node and GUI handle of one server.
+
+Scene layout (metres, nav frame: x along the corridor, z up):
+
+* the corridor floor at z = 0, cell boundaries of the matching grid, a label every few cells;
+* the survey signature as one arrow per cell starting at ``z = ARROW_Z_M`` (``ARROW_SCALE_M`` metres per
+  a.u.), flagged cells marked red on the floor;
+* one row per walk at ``z = ROW_Z0_M + i · ROW_DZ_M``: located segments as lines from their start to their
+  end (blue right, orange left; y offset grows with the segment's time order), '?' segments on a grey row
+  just below it, placed by time (x = t / duration · corridor length);
+* the selected segment: a yellow box over its cells, and its fit (measured points mapped back through Ĉ
+  and ĥ, red arrows, against the matched signature points, yellow arrows) above the corridor;
+* the walker (red ball) at the estimated position of the timeline's time, the truth (green) beside it.
+
+Every collection is one node (one ``add_arrows`` / ``add_line_segments``); updates go through handles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sessions import Survey
+
+from . import model
+from .errors import ViewerError
+
+if TYPE_CHECKING:
+    import viser
+
+    from localizer.estimator import Localization, SegmentResult
+    from localizer.settings import LocalizerSettings
+
+log = logging.getLogger(__name__)
+
+RIGHT_RGB = (31, 119, 180)
+"""Colour of segments walked right (towards increasing cells)."""
+LEFT_RGB = (255, 127, 14)
+"""Colour of segments walked left."""
+UNKNOWN_RGB = (150, 150, 150)
+"""Colour of '?' (not located) segments."""
+HIGHLIGHT_RGB = (255, 215, 0)
+FLAG_RGB = (214, 39, 40)
+SIGNATURE_RGB = (23, 190, 207)
+MEASURED_RGB = (214, 39, 40)
+WALKER_RGB = (220, 20, 60)
+TRUTH_RGB = (44, 160, 44)
+
+ARROW_SCALE_M = 4.0
+"""Arrow length in metres per a.u. of field."""
+ARROW_Z_M = 2.2
+ROW_Z0_M = 5.8
+ROW_DZ_M = 1.1
+UNKNOWN_DZ_M = -0.45
+CORRIDOR_WIDTH_M = 2.0
+TRACE_WINDOW_S = 10.0
+"""Half-width of the timeline's trace window."""
+PLAY_TICK_S = 0.1
+SPEEDS = ("1x", "2x", "5x", "10x", "30x")
+
+_NO_WALK = "(no walk)"
+_NONE_FILE = "(choose a file)"
+
+
+def _x_scale() -> dict[str, Any]:
+    return {"x": {"time": False}}
+
+
+def _discard(value: object) -> None:
+    """Button callbacks must return None."""
+
+
+def _xyz_series(x_label: str, solid: str, dashed: str) -> tuple[Any, ...]:
+    """uPlot series: x, then x/y/z solid (``solid.format(axis)``), then x/y/z dashed, same colours."""
+    colors = ("#1f77b4", "#2ca02c", "#d62728")
+    out: list[dict[str, Any]] = [{"label": x_label}]
+    out += [{"label": solid.format(a), "stroke": c, "width": 2} for a, c in zip("xyz", colors, strict=True)]
+    out += [
+        {"label": dashed.format(a), "stroke": c, "dash": (6.0, 4.0)}
+        for a, c in zip("xyz", colors, strict=True)
+    ]
+    return tuple(out)
+
+
+def _arrow_points(start: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    return np.stack([start, start + ARROW_SCALE_M * vec], axis=1)
+
+
+def _hidden_segment() -> np.ndarray:
+    return np.zeros((1, 2, 3), dtype=np.float64)
+
+
+class ViewerState:
+    """Everything one viewer page shows, and the handles to update it.
+
+    Parameters
+    ----------
+    server : viser.ViserServer
+    survey_path : Path
+        The survey (HDF5).  A bad one raises :class:`ViewerError`.
+    walk_paths : list of Path
+        Walks (HDF5 or MCAP); a bad one is listed with its error on the page.
+    folder : Path
+        The folder the file picker lists (and the only place it reads from).
+    settings : LocalizerSettings or None
+        Initial localizer settings (default: the belt profile).
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        survey_path: Path,
+        walk_paths: list[Path] | None = None,
+        *,
+        folder: Path | None = None,
+        settings: LocalizerSettings | None = None,
+        errors: list[str] | None = None,
+    ) -> None:
+        from localizer.settings import LocalizerSettings
+
+        self.server = server
+        self.lock = threading.RLock()
+        self.folder = folder if folder is not None else model.recordings_folder()
+        self.errors: list[str] = list(errors or [])
+        self.settings = settings or LocalizerSettings.belt()
+        self.profile = "belt"
+        self.survey_path = Path(survey_path)
+        self.survey: Survey = model.load_survey_checked(self.survey_path)
+        self.walks: list[model.WalkEntry] = []
+        self.selected_walk = 0
+        self.selected_segment: int | None = None
+        self.time_s = 0.0
+        self.playing = False
+        self._player: threading.Thread | None = None
+        self._stop = threading.Event()
+        self.last_run_s = 0.0
+        self._segment_labels: list[Any] = []
+        self._row_labels: list[Any] = []
+        self._cell_labels: list[Any] = []
+        self._suppress = False
+        self._build_static_scene()
+        self._build_gui()
+        for p in walk_paths or []:
+            self.add_walk_path(Path(p), refresh=False)
+        self.refresh()
+
+    # ------------------------------------------------------------------------------------ properties
+
+    @property
+    def corridor_length_m(self) -> float:
+        return self.survey.length_m
+
+    @property
+    def grid_cell_length_m(self) -> float:
+        """G of the matching grid: the settings' cell length, else the survey's."""
+        return float(self.settings.cell_length_m or self.survey.cell_length_m)
+
+    @property
+    def n_grid_cells(self) -> int:
+        """Cells of the matching grid drawn on the floor (the localizer's ``n_cells`` when it ran)."""
+        for e in self.walks:
+            if e.loc is not None:
+                return int(e.loc.n_cells)
+        return int(math.floor(self.corridor_length_m / self.grid_cell_length_m + 1e-9))
+
+    def entry(self) -> model.WalkEntry | None:
+        if 0 <= self.selected_walk < len(self.walks):
+            return self.walks[self.selected_walk]
+        return None
+
+    def localization(self) -> Localization | None:
+        e = self.entry()
+        return e.loc if e is not None else None
+
+    def segment(self) -> SegmentResult | None:
+        loc = self.localization()
+        if loc is None or self.selected_segment is None:
+            return None
+        for s in loc.segments:
+            if s.index == self.selected_segment:
+                return s
+        return None
+
+    # ------------------------------------------------------------------------------------ static scene
+
+    def _build_static_scene(self) -> None:
+        scene = self.server.scene
+        scene.set_up_direction("+z")
+        L = self.corridor_length_m
+        self.floor = scene.add_box(
+            "/corridor/floor",
+            color=(215, 215, 215),
+            dimensions=(L, CORRIDOR_WIDTH_M, 0.05),
+            position=(L / 2, 0.0, -0.025),
+        )
+        self.cell_lines = scene.add_line_segments(
+            "/corridor/cells", _hidden_segment(), (90, 90, 90), thickness=1.5, thickness_units="screen"
+        )
+        z, _, _ = model.signature_au(self.survey)
+        ok = np.all(np.isfinite(z), axis=1)
+        centres = self.survey.cell_centres_m()
+        self.arrow_cells = np.flatnonzero(ok) + 1
+        starts = np.stack([centres[ok], np.zeros(ok.sum()), np.full(ok.sum(), ARROW_Z_M)], axis=1)
+        self.flags = model.cell_flags(self.survey)
+        flagged = {f.cell for f in self.flags}
+        colors = np.array([FLAG_RGB if m in flagged else SIGNATURE_RGB for m in self.arrow_cells], np.uint8)
+        self.signature_arrows = scene.add_arrows(
+            "/signature/arrows",
+            _arrow_points(starts, z[ok]) if ok.any() else _hidden_segment(),
+            colors.reshape(-1, 3) if ok.any() else SIGNATURE_RGB,
+            shaft_radius=0.03,
+            head_radius=0.08,
+            head_length=0.15,
+        )
+        flag_x = np.array([(f.cell - 0.5) * self.survey.cell_length_m for f in self.flags])
+        self.flag_points = scene.add_point_cloud(
+            "/signature/flags",
+            np.stack([flag_x, np.zeros_like(flag_x), np.full_like(flag_x, 0.05)], 1)
+            if flag_x.size
+            else np.zeros((1, 3)),
+            FLAG_RGB,
+            point_size=0.4,
+            point_shape="diamond",
+            visible=bool(flag_x.size),
+        )
+        self.segment_lines = scene.add_line_segments(
+            "/segments/located", _hidden_segment(), RIGHT_RGB, thickness=6.0, thickness_units="screen"
+        )
+        self.unknown_lines = scene.add_line_segments(
+            "/segments/unknown", _hidden_segment(), UNKNOWN_RGB, thickness=6.0, thickness_units="screen"
+        )
+        self.highlight_box = scene.add_box(
+            "/selection/cells",
+            color=HIGHLIGHT_RGB,
+            dimensions=(1.0, CORRIDOR_WIDTH_M, 0.12),
+            opacity=0.55,
+            visible=False,
+        )
+        self.highlight_line = scene.add_line_segments(
+            "/selection/line", _hidden_segment(), HIGHLIGHT_RGB, thickness=12.0, thickness_units="screen"
+        )
+        self.highlight_line.visible = False
+        self.fit_measured = scene.add_arrows(
+            "/selection/fit_measured", _hidden_segment(), MEASURED_RGB, shaft_radius=0.025, visible=False
+        )
+        self.fit_matched = scene.add_arrows(
+            "/selection/fit_matched", _hidden_segment(), HIGHLIGHT_RGB, shaft_radius=0.025, visible=False
+        )
+        self.walker = scene.add_icosphere("/walker/estimate", radius=0.3, color=WALKER_RGB, visible=False)
+        self.truth_marker = scene.add_icosphere("/walker/truth", radius=0.22, color=TRUTH_RGB, visible=False)
+        self.server.initial_camera.position = (0.42 * L, -0.5 * L - 6.0, 0.2 * L + 6.0)
+        self.server.initial_camera.look_at = (0.42 * L, 0.0, 2.5)
+
+    def _draw_cells(self) -> None:
+        n = self.n_grid_cells
+        G = self.grid_cell_length_m
+        xs = np.arange(n + 1) * G
+        pts = np.zeros((n + 1, 2, 3))
+        pts[:, 0, 0] = pts[:, 1, 0] = xs
+        pts[:, 0, 1], pts[:, 1, 1] = -CORRIDOR_WIDTH_M / 2, CORRIDOR_WIDTH_M / 2
+        pts[:, :, 2] = 0.01
+        self.cell_lines.points = pts.astype(np.float32)
+        for h in self._cell_labels:
+            h.remove()
+        every = 1 if n <= 15 else 5 if n <= 80 else 10
+        numbers = [1] + [m for m in range(every, n + 1, every) if m != 1]
+        self._cell_labels = [
+            self.server.scene.add_label(
+                f"/corridor/labels/{m}",
+                str(m),
+                position=((m - 0.5) * G, -CORRIDOR_WIDTH_M / 2 - 0.4, 0.0),
+                anchor="center-center",
+            )
+            for m in numbers
+        ]
+        self.cell_label_numbers = numbers
+
+    # ------------------------------------------------------------------------------------------- GUI
+
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        gui.configure_theme(show_share_button=False, control_width="medium")
+        self.title_md = gui.add_markdown(self._title_text())
+        self.notice_md = gui.add_markdown("")
+
+        with gui.add_folder("Walk and segment"):
+            self.walk_dropdown = gui.add_dropdown("Walk", [_NO_WALK], initial_value=_NO_WALK)
+            self.walk_md = gui.add_markdown("")
+            self.segment_dropdown = gui.add_dropdown("Segment", ["(none)"], initial_value="(none)")
+            self.segment_md = gui.add_markdown("Select a segment to see its fit and diagnostics.")
+            self.fit_plot = gui.add_uplot(
+                data=(np.zeros(2), np.zeros(2)),
+                series=({"label": "point"}, {"label": "—"}),
+                scales=_x_scale(),
+                title="fit: measured mapped back (Ĉᵀ(y−ĥ)) vs signature, a.u.",
+                aspect=2.0,
+            )
+            self.segments_md = gui.add_markdown("")
+
+        with gui.add_folder("Timeline"):
+            self.time_slider = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.1, initial_value=0.0)
+            self.play_button = gui.add_button("Play")
+            self.speed_dropdown = gui.add_dropdown("Speed", SPEEDS, initial_value="5x")
+            self.time_md = gui.add_markdown("")
+            self.acc_plot = gui.add_uplot(
+                data=(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)),
+                series=({"label": "t (s)"}, {"label": "‖acc‖"}, {"label": "steps"}, {"label": "now"}),
+                scales=_x_scale(),
+                title="accelerometer norm, m/s² (steps marked)",
+                aspect=2.0,
+            )
+            self.mag_plot = gui.add_uplot(
+                data=(np.zeros(2),) * 5,
+                series=({"label": "t (s)"}, {"label": "x"}, {"label": "y"}, {"label": "z"}, {"label": "now"}),
+                scales=_x_scale(),
+                title="magnetometer (body frame)",
+                aspect=2.0,
+            )
+
+        with gui.add_folder("Signature"):
+            self.signature_md = gui.add_markdown(self._signature_text())
+            self._build_signature_plots()
+            self.view_top = gui.add_button("Camera: top view (x–y)")
+            self.view_side = gui.add_button("Camera: side view (x–z)")
+            self.view_reset = gui.add_button("Camera: overview")
+
+        with gui.add_folder("Convergence"):
+            self.alpha_plot = gui.add_uplot(
+                data=(np.zeros(2),) * 4,
+                series=({"label": "segment"}, {"label": "α*_k"}, {"label": "α̂_k"}, {"label": "α true"}),
+                scales=_x_scale(),
+                title="α*_k and α̂_k (Fig. 12)",
+                aspect=2.0,
+            )
+            self.h_plot = gui.add_uplot(
+                data=(np.zeros(2),) * 7,
+                series=(
+                    {"label": "segment"},
+                    {"label": "ĥx"},
+                    {"label": "ĥy"},
+                    {"label": "ĥz"},
+                    {"label": "hx true"},
+                    {"label": "hy true"},
+                    {"label": "hz true"},
+                ),
+                scales=_x_scale(),
+                title="ĥ_k components",
+                aspect=2.0,
+            )
+
+        with gui.add_folder("Re-run the localizer"):
+            from localizer.settings import PROFILES
+
+            s = self.settings
+            self.profile_dropdown = gui.add_dropdown("Profile", PROFILES, initial_value=self.profile)
+            self.g_number = gui.add_number(
+                "G (m, 0 = survey)", initial_value=float(s.cell_length_m or 0.0), min=0.0, step=0.001
+            )
+            self.alpha_min_number = gui.add_number("α min", initial_value=s.alpha_min, step=0.001)
+            self.alpha_max_number = gui.add_number("α max", initial_value=s.alpha_max, step=0.001)
+            self.gamma1_number = gui.add_number("γ1", initial_value=s.gamma1, step=0.01)
+            self.gamma2_number = gui.add_number("γ2 (a.u.)", initial_value=s.gamma2, step=0.01)
+            self.gamma4_number = gui.add_number("γ4", initial_value=s.gamma4, step=0.01)
+            self.track_checkbox = gui.add_checkbox("track", initial_value=s.track)
+            self.rerun_button = gui.add_button("re-run")
+            self.rerun_md = gui.add_markdown("")
+
+        with gui.add_folder("Session files"):
+            self.folder_md = gui.add_markdown("")
+            self.file_dropdown = gui.add_dropdown("File", [_NONE_FILE], initial_value=_NONE_FILE)
+            self.load_button = gui.add_button("open")
+            self.refresh_button = gui.add_button("refresh list")
+
+        self.walk_dropdown.on_update(lambda _: self._on_walk_chosen())
+        self.segment_dropdown.on_update(lambda _: self._on_segment_chosen())
+        self.time_slider.on_update(lambda _: self._on_slider())
+        self.play_button.on_click(lambda _: _discard(self.toggle_play()))
+        self.rerun_button.on_click(lambda _: self.rerun_from_gui())
+        self.load_button.on_click(lambda _: _discard(self.open_from_picker()))
+        self.refresh_button.on_click(lambda _: _discard(self.refresh_file_list()))
+        self.view_top.on_click(lambda ev: self._set_camera(ev.client, "top"))
+        self.view_side.on_click(lambda ev: self._set_camera(ev.client, "side"))
+        self.view_reset.on_click(lambda ev: self._set_camera(ev.client, "overview"))
+        self.refresh_file_list()
+
+    def _build_signature_plots(self) -> None:
+        gui = self.server.gui
+        z, std, _ = model.signature_au(self.survey)
+        ok = np.all(np.isfinite(z), axis=1)
+        cells = (np.arange(self.survey.n_cells) + 1.0)[ok]
+        zz, ss = z[ok], std[ok]
+        norm = np.linalg.norm(zz, axis=1)
+        sigma = np.linalg.norm(ss, axis=1)
+        if cells.size < 2:
+            cells, zz, norm, sigma = np.arange(2.0), np.zeros((2, 3)), np.zeros(2), np.zeros(2)
+        self.norm_plot = gui.add_uplot(
+            data=(cells, norm, norm + sigma, norm - sigma),
+            series=(
+                {"label": "cell"},
+                {"label": "‖z_sig‖", "stroke": "black", "width": 2},
+                {"label": "+σ", "stroke": "rgba(23,190,207,0.8)"},
+                {"label": "−σ", "stroke": "rgba(23,190,207,0.8)"},
+            ),
+            bands=({"series": (2, 3), "fill": "rgba(23,190,207,0.25)"},),
+            scales=_x_scale(),
+            title="‖z_sig,m‖ with ±‖σ‖ (Fig. 8), a.u.",
+            aspect=2.0,
+        )
+        self.xy_plot = gui.add_uplot(
+            data=(cells, zz[:, 0], zz[:, 1]),
+            series=(
+                {"label": "cell"},
+                {"label": "z_x", "stroke": "#1f77b4"},
+                {"label": "z_y", "stroke": "#2ca02c"},
+            ),
+            scales=_x_scale(),
+            title="x and y of z_sig (Fig. 9 left), a.u.",
+            aspect=2.0,
+        )
+        self.xz_plot = gui.add_uplot(
+            data=(cells, zz[:, 0], zz[:, 2]),
+            series=(
+                {"label": "cell"},
+                {"label": "z_x", "stroke": "#1f77b4"},
+                {"label": "z_z", "stroke": "#d62728"},
+            ),
+            scales=_x_scale(),
+            title="x and z of z_sig (Fig. 9 right), a.u.",
+            aspect=2.0,
+        )
+
+    def _set_camera(self, client: Any, view: str) -> None:
+        if client is None:
+            return
+        L = self.corridor_length_m
+        if view == "top":
+            client.camera.position = (L / 2, -0.01, 0.9 * L)
+        elif view == "side":
+            client.camera.position = (L / 2, -0.9 * L, ARROW_Z_M)
+        else:
+            client.camera.position = (0.42 * L, -0.5 * L - 6.0, 0.2 * L + 6.0)
+        client.camera.look_at = (L / 2, 0.0, ARROW_Z_M)
+
+    # ------------------------------------------------------------------------------------------ texts
+
+    def _title_text(self) -> str:
+        s = self.survey
+        return (
+            f"### magloc view\n**survey** `{self.survey_path.name}`: {s.corridor or 'corridor'}, "
+            f"{s.n_cells} cells of {s.cell_length_m:g} m ({s.length_m:.1f} m), {s.unit}"
+        )
+
+    def _signature_text(self) -> str:
+        if not self.flags:
+            return "No suspicious cells (none missing, std and counts near the median)."
+        lines = [f"**{len(self.flags)} flagged cell(s)** (red):"]
+        lines += [f"- cell {f.cell}: {f.reason}" for f in self.flags[:20]]
+        if len(self.flags) > 20:
+            lines.append(f"- … and {len(self.flags) - 20} more")
+        return "\n".join(lines)
+
+    def _notice_text(self) -> str:
+        errs = self.errors + [e.error for e in self.walks if e.error]
+        if not errs:
+            return ""
+        return "\n".join(f"**⚠ {e}**  " for e in errs)
+
+    def report_error(self, message: str) -> None:
+        """Show ``message`` on the page and log it (one line on stderr)."""
+        with self.lock:
+            log.error("%s", message)
+            self.errors.append(message)
+            self.notice_md.content = self._notice_text()
+
+    # ------------------------------------------------------------------------------------------ walks
+
+    def add_walk_path(self, path: Path, *, refresh: bool = True) -> model.WalkEntry:
+        """Read and localize a walk file; a bad file becomes an entry with its error shown."""
+        with self.lock:
+            entry = model.load_walk_entry(path)
+            if entry.error:
+                log.error("%s", entry.error)
+            else:
+                model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
+                if entry.error:
+                    log.error("%s", entry.error)
+            existing = [i for i, e in enumerate(self.walks) if e.path == entry.path]
+            if existing:
+                self.walks[existing[0]] = entry
+            else:
+                self.walks.append(entry)
+            if refresh:
+                self.refresh()
+            return entry
+
+    def replace_walk(self, index: int, walk: Any) -> None:
+        """Put a new reading of walk ``index`` (a growing file) in place, re-localize, redraw."""
+        with self.lock:
+            entry = self.walks[index]
+            entry.walk, entry.error = walk, ""
+            model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
+            self.refresh(keep_time=True)
+
+    def rerun(self, settings: LocalizerSettings, profile: str | None = None) -> float:
+        """Localize every walk again with ``settings``; returns the seconds it took."""
+        with self.lock:
+            t0 = time.monotonic()
+            self.settings = settings
+            if profile:
+                self.profile = profile
+            for e in self.walks:
+                if e.walk is not None:
+                    model.localize_entry(self.survey, self.survey_path.name, e, settings)
+            self.last_run_s = time.monotonic() - t0
+            self.refresh(keep_time=True)
+            return self.last_run_s
+
+    def settings_from_gui(self) -> tuple[LocalizerSettings, str]:
+        """The settings the re-run form describes (raises ViewerError for invalid values)."""
+        from localizer.errors import LocalizerError
+        from localizer.settings import LocalizerSettings
+
+        profile = str(self.profile_dropdown.value)
+        G = float(self.g_number.value)
+        overrides: dict[str, Any] = {
+            "cell_length_m": G if G > 0 else None,
+            "alpha_min": float(self.alpha_min_number.value),
+            "alpha_max": float(self.alpha_max_number.value),
+            "gamma1": float(self.gamma1_number.value),
+            "gamma2": float(self.gamma2_number.value),
+            "gamma4": float(self.gamma4_number.value),
+            "track": bool(self.track_checkbox.value),
+        }
+        try:
+            return LocalizerSettings.for_profile(profile, **overrides), profile
+        except LocalizerError as exc:
+            raise ViewerError(f"invalid settings: {exc}") from None
+
+    def rerun_from_gui(self) -> None:
+        try:
+            settings, profile = self.settings_from_gui()
+        except ViewerError as exc:
+            self.rerun_md.content = f"**⚠ {exc}**"
+            log.error("%s", exc)
+            return
+        self.rerun_md.content = "running…"
+        took = self.rerun(settings, profile)
+        self.rerun_md.content = f"re-ran {len(self.walks)} walk(s) with profile {profile} in {took:.2f} s"
+
+    # ------------------------------------------------------------------------------------ file picker
+
+    def refresh_file_list(self) -> list[str]:
+        names = [p.name for p in model.list_sessions(self.folder)]
+        self.file_dropdown.options = [_NONE_FILE, *names]
+        self.file_dropdown.value = _NONE_FILE  # type: ignore[misc]
+        where = f"`{self.folder}`"
+        self.folder_md.content = (
+            f"{len(names)} session file(s) in {where}"
+            if self.folder.is_dir()
+            else f"folder {where} not found"
+        )
+        return names
+
+    def open_from_picker(self, name: str | None = None) -> str:
+        """Open the picked file of the folder: a walk is added, a survey replaces the survey.
+
+        Only names listed in the folder right now are accepted (the browser never sends a path).
+        Returns a one-line status, also shown on the page.
+        """
+        from sessions import session_kind
+        from sessions.errors import MaglocError
+
+        name = str(self.file_dropdown.value) if name is None else name
+        listed = {p.name: p for p in model.list_sessions(self.folder)}
+        if name not in listed:
+            status = f"{name!r} is not a session file in {self.folder}"
+            self.folder_md.content = f"**⚠ {status}**"
+            return status
+        path = listed[name]
+        try:
+            kind = session_kind(path)
+        except MaglocError as exc:
+            self.report_error(str(exc))
+            return str(exc)
+        if kind == "survey":
+            try:
+                self.set_survey(path)
+            except ViewerError as exc:
+                self.report_error(str(exc))
+                return str(exc)
+            status = f"survey {name} opened"
+        else:
+            entry = self.add_walk_path(path)
+            self.selected_walk = self.walks.index(entry)
+            self.refresh()
+            status = f"walk {name} opened" + (f" with an error: {entry.error}" if entry.error else "")
+        self.folder_md.content = status
+        return status
+
+    def set_survey(self, path: Path) -> None:
+        """Replace the survey (rebuilds the scene) and re-localize every walk on it."""
+        with self.lock:
+            survey = model.load_survey_checked(path)
+            self.survey, self.survey_path = survey, Path(path)
+            self.server.scene.reset()
+            self._cell_labels, self._segment_labels, self._row_labels = [], [], []
+            self._build_static_scene()
+            self.title_md.content = self._title_text()
+            self.signature_md.content = self._signature_text()
+            z, std, _ = model.signature_au(survey)
+            for h in (self.norm_plot, self.xy_plot, self.xz_plot):
+                h.remove()
+            self._rebuild_signature_plot_data()
+            for e in self.walks:
+                if e.walk is not None:
+                    model.localize_entry(survey, path.name, e, self.settings)
+            self.refresh()
+
+    def _rebuild_signature_plot_data(self) -> None:
+        z, std, _ = model.signature_au(self.survey)
+        ok = np.all(np.isfinite(z), axis=1)
+        cells = (np.arange(self.survey.n_cells) + 1.0)[ok]
+        norm = np.linalg.norm(z[ok], axis=1)
+        sigma = np.linalg.norm(std[ok], axis=1)
+        if cells.size >= 2:
+            self.norm_plot = self._replot(self.norm_plot, (cells, norm, norm + sigma, norm - sigma))
+            self.xy_plot = self._replot(self.xy_plot, (cells, z[ok][:, 0], z[ok][:, 1]))
+            self.xz_plot = self._replot(self.xz_plot, (cells, z[ok][:, 0], z[ok][:, 2]))
+
+    @staticmethod
+    def _replot(handle: Any, data: tuple[np.ndarray, ...]) -> Any:
+        handle.data = data
+        handle.visible = True
+        return handle
+
+    # ------------------------------------------------------------------------------------------ redraw
+
+    def refresh(self, *, keep_time: bool = False) -> None:
+        """Redraw everything that depends on the walks and their localization."""
+        with self.lock:
+            self._suppress = True
+            try:
+                self._draw_cells()
+                self._draw_segments()
+                names = [e.name for e in self.walks] or [_NO_WALK]
+                self.walk_dropdown.options = names
+                if self.selected_walk >= len(self.walks):
+                    self.selected_walk = 0
+                self.walk_dropdown.value = names[self.selected_walk] if self.walks else _NO_WALK  # type: ignore[misc]
+                self.notice_md.content = self._notice_text()
+                self._refresh_walk(keep_time=keep_time)
+            finally:
+                self._suppress = False
+
+    def _draw_segments(self) -> None:
+        located: list[tuple[np.ndarray, tuple[int, int, int]]] = []
+        unknown: list[np.ndarray] = []
+        for h in self._segment_labels + self._row_labels:
+            h.remove()
+        self._segment_labels, self._row_labels = [], []
+        L = self.corridor_length_m
+        scene = self.server.scene
+        self.segment_nodes: list[tuple[int, int, str]] = []  # (walk, segment index, 'located'|'unknown')
+        for wi, e in enumerate(self.walks):
+            z_row = ROW_Z0_M + wi * ROW_DZ_M
+            self._row_labels.append(
+                scene.add_label(
+                    f"/segments/rows/{wi}",
+                    e.name + (" (error)" if e.error else ""),
+                    position=(-0.5, 0.0, z_row),
+                    anchor="center-right",
+                )
+            )
+            loc = e.loc
+            if loc is None or e.walk is None:
+                continue
+            n = max(len(loc.segments) - 1, 1)
+            duration = max(e.walk.duration_s, 1e-9)
+            for k, s in enumerate(loc.segments):
+                y = -0.9 + 1.8 * k / n
+                if s.located and s.start_m is not None and s.end_m is not None:
+                    pts = np.array([[s.start_m, y, z_row], [s.end_m, y, z_row]])
+                    located.append((pts, RIGHT_RGB if s.direction == "right" else LEFT_RGB))
+                    mid = (0.5 * (s.start_m + s.end_m), y, z_row + 0.15)
+                    text = f"{s.index}: {s.distance_m:.1f} m g {s.g:.2f}" if s.g is not None else str(s.index)
+                    kind = "located"
+                else:
+                    x0 = s.t_start_s / duration * L
+                    x1 = max(s.t_end_s / duration * L, x0 + 0.3)
+                    zq = z_row + UNKNOWN_DZ_M
+                    unknown.append(np.array([[x0, y, zq], [x1, y, zq]]))
+                    mid = (0.5 * (x0 + x1), y, zq - 0.1)
+                    text = f"{s.index}: ?"
+                    kind = "unknown"
+                self.segment_nodes.append((wi, s.index, kind))
+                self._segment_labels.append(
+                    scene.add_label(
+                        f"/segments/labels/{wi}_{s.index}",
+                        text,
+                        position=mid,
+                        anchor="bottom-center",
+                        font_screen_scale=0.8,
+                    )
+                )
+        if located:
+            self.segment_lines.points = np.stack([p for p, _ in located])
+            self.segment_lines.colors = np.stack(
+                [np.array([c, c], dtype=np.uint8) for _, c in located]
+            ).astype(np.uint8)
+            self.segment_lines.visible = True
+        else:
+            self.segment_lines.points = _hidden_segment()
+            self.segment_lines.visible = False
+        if unknown:
+            self.unknown_lines.points = np.stack(unknown)
+            self.unknown_lines.colors = np.full((len(unknown), 2, 3), UNKNOWN_RGB, dtype=np.uint8)
+            self.unknown_lines.visible = True
+        else:
+            self.unknown_lines.points = _hidden_segment()
+            self.unknown_lines.visible = False
+
+    def _refresh_walk(self, *, keep_time: bool) -> None:
+        e = self.entry()
+        loc = e.loc if e is not None else None
+        options = ["(none)"]
+        if loc is not None:
+            for s in loc.segments:
+                where = f"cells {s.start_cell}→{s.end_cell} {s.direction}" if s.located else "?"
+                options.append(f"{s.index}: {where}")
+        self.segment_dropdown.options = options
+        if loc is None or self.selected_segment not in {s.index for s in loc.segments}:
+            self.selected_segment = None
+        self.segment_dropdown.value = (  # type: ignore[misc]
+            options[[s.index for s in loc.segments].index(self.selected_segment) + 1]
+            if loc is not None and self.selected_segment is not None
+            else "(none)"
+        )
+        self.walk_md.content = self._walk_text(e)
+        self.segments_md.content = self._segments_table(loc)
+        self._draw_convergence(e)
+        duration = e.walk.duration_s if e is not None and e.walk is not None else 1.0
+        self.time_slider.max = max(duration, 0.1)
+        if not keep_time:
+            self.time_s = 0.0
+        self.time_s = min(self.time_s, duration)
+        self.time_slider.value = round(self.time_s, 1)  # type: ignore[misc]
+        self._draw_selection()
+        self._draw_time()
+
+    def _walk_text(self, e: model.WalkEntry | None) -> str:
+        if e is None:
+            return "No walk loaded: add walk files on the command line or open one under *Session files*."
+        if e.walk is None or e.loc is None:
+            return f"**{e.name}**: {e.error or 'not localized'}"
+        w, loc = e.walk, e.loc
+        located = sum(1 for s in loc.segments if s.located)
+        h = loc.state.h_final * loc.scale
+        text = (
+            f"**{e.name}**: {w.n_samples} samples, {w.duration_s:.1f} s at {w.sample_rate_hz:g} Hz; "
+            f"{loc.steps.count} steps; {located}/{len(loc.segments)} segments located; "
+            f"distance {loc.total_distance_m:.1f} m; α̂ {model.finite_or_nan(loc.state.alpha_final):.4f}; "
+            f"ĥ [{h[0]:+.3f} {h[1]:+.3f} {h[2]:+.3f}] {loc.unit}; grid {loc.n_cells} cells of "
+            f"{loc.cell_length_m:g} m"
+        )
+        ev = e.evaluation
+        if ev is not None:
+            summ = ev.summary()
+            true_d = ev.true_total_distance_m
+            text += (
+                f"  \ntruth: distance {true_d:.1f} m; within 1 cell {summ['within_1_cell']}/{summ['located']}"
+                if true_d is not None
+                else ""
+            )
+            if ev.alpha_true is not None:
+                text += f"; α true {ev.alpha_true:.4f}"
+        return text
+
+    @staticmethod
+    def _segments_table(loc: Localization | None) -> str:
+        if loc is None:
+            return ""
+        rows = ["| # | cells | dir | dist m | g | P |", "|---|---|---|---|---|---|"]
+        for s in loc.segments:
+            cells = f"{s.start_cell}→{s.end_cell}" if s.located else "?"
+            g = "—" if s.g is None else f"{s.g:.2f}"
+            P = "—" if s.P is None else f"{s.P:.2f}"
+            rows.append(f"| {s.index} | {cells} | {s.direction or '—'} | {s.distance_m:.1f} | {g} | {P} |")
+        return "\n".join(rows)
+
+    def _draw_convergence(self, e: model.WalkEntry | None) -> None:
+        loc = e.loc if e is not None else None
+        if loc is None or not loc.segments:
+            return
+        k = np.array([s.index for s in loc.segments], dtype=np.float64)
+        a_star = np.array([model.finite_or_nan(s.alpha) for s in loc.segments])
+        a_hat = np.array([model.finite_or_nan(s.alpha_hat) for s in loc.segments])
+        truth = e.walk.truth if e is not None and e.walk is not None else None
+        a_true = np.full(k.shape, truth.alpha if truth is not None and truth.alpha is not None else np.nan)
+        self.alpha_plot.data = (k, a_star, a_hat, a_true)
+        self.alpha_plot.series = (
+            {"label": "segment"},
+            {"label": "α*_k", "stroke": "#1f77b4", "points": {"show": True, "size": 8}, "width": 0},
+            {"label": "α̂_k", "stroke": "#d62728", "width": 2},
+            {"label": "α true", "stroke": "#2ca02c", "dash": (6.0, 4.0)},
+        )
+        h_hat = np.array([s.h_hat for s in loc.segments], dtype=np.float64)
+        h_true = (
+            np.asarray(truth.hard_iron_body, dtype=np.float64)
+            if truth is not None and truth.hard_iron_body is not None
+            else np.full(3, np.nan)
+        )
+        self.h_plot.data = (
+            k,
+            *(h_hat[:, i] for i in range(3)),
+            *(np.full(k.shape, h_true[i]) for i in range(3)),
+        )
+        self.h_plot.series = _xyz_series("segment", "ĥ{}", "h{} true")
+        self.h_plot.title = f"ĥ_k components, {loc.unit} (truth dashed)"
+
+    # -------------------------------------------------------------------------------------- selection
+
+    def _on_walk_chosen(self) -> None:
+        if self._suppress:
+            return
+        names = [e.name for e in self.walks]
+        value = str(self.walk_dropdown.value)
+        if value in names:
+            self.select_walk(names.index(value))
+
+    def select_walk(self, index: int) -> None:
+        with self.lock:
+            if not 0 <= index < len(self.walks):
+                raise ViewerError(f"walk {index} does not exist (have {len(self.walks)})")
+            self.selected_walk = index
+            self.selected_segment = None
+            self._suppress = True
+            try:
+                self._refresh_walk(keep_time=False)
+            finally:
+                self._suppress = False
+
+    def _on_segment_chosen(self) -> None:
+        if self._suppress:
+            return
+        value = str(self.segment_dropdown.value)
+        index = None if value == "(none)" else int(value.split(":", 1)[0])
+        self.select_segment(index)
+
+    def select_segment(self, index: int | None) -> None:
+        """Highlight segment ``index`` of the selected walk (None = no selection) and show its fit."""
+        with self.lock:
+            loc = self.localization()
+            if index is not None and (loc is None or index not in {s.index for s in loc.segments}):
+                raise ViewerError(f"segment {index} does not exist in this walk")
+            self.selected_segment = index
+            self._draw_selection()
+
+    def _draw_selection(self) -> None:
+        s = self.segment()
+        loc = self.localization()
+        if s is None or loc is None:
+            self.highlight_box.visible = False
+            self.highlight_line.visible = False
+            self.fit_measured.visible = self.fit_matched.visible = False
+            self.segment_md.content = "Select a segment to see its fit and diagnostics."
+            return
+        self.segment_md.content = model.describe_segment(s, loc.settings.gamma4)
+        z_row = ROW_Z0_M + self.selected_walk * ROW_DZ_M
+        if s.located and s.start_cell is not None and s.end_cell is not None:
+            G = loc.cell_length_m
+            lo, hi = min(s.start_cell, s.end_cell), max(s.start_cell, s.end_cell)
+            self.highlight_box.dimensions = ((hi - lo + 1) * G, CORRIDOR_WIDTH_M + 0.2, 0.12)
+            self.highlight_box.position = (0.5 * (lo - 1 + hi) * G, 0.0, 0.06)
+            self.highlight_box.visible = True
+            assert s.start_m is not None and s.end_m is not None
+            self.highlight_line.points = np.array([[[s.start_m, 0.0, z_row], [s.end_m, 0.0, z_row]]])
+            self.highlight_line.visible = True
+        else:
+            self.highlight_box.visible = False
+            self.highlight_line.visible = False
+        match = s.match
+        if s.located and match is not None:
+            y_nav, z_nav = model.fit_overlay_nav(match)
+            xs = model.segment_point_positions_m(s, y_nav.shape[0])
+            starts = np.stack([xs, np.full_like(xs, 0.35), np.full_like(xs, ARROW_Z_M)], axis=1)
+            self.fit_measured.points = _arrow_points(starts, y_nav)
+            matched_starts = starts.copy()
+            matched_starts[:, 1] = -0.35
+            self.fit_matched.points = _arrow_points(matched_starts, z_nav)
+            self.fit_measured.visible = self.fit_matched.visible = True
+            idx = np.arange(1.0, y_nav.shape[0] + 1)
+            self.fit_plot.data = (idx, *(y_nav[:, i] for i in range(3)), *(z_nav[:, i] for i in range(3)))
+            self.fit_plot.series = _xyz_series("point", "meas {}", "sig {}")
+        else:
+            self.fit_measured.visible = self.fit_matched.visible = False
+
+    # ----------------------------------------------------------------------------------------- timeline
+
+    def _on_slider(self) -> None:
+        if self._suppress:
+            return
+        self.set_time(float(self.time_slider.value), from_slider=True)
+
+    def set_time(self, t_s: float, *, from_slider: bool = False) -> None:
+        """Move the timeline to ``t_s`` seconds: the walker, the truth marker and the trace cursor."""
+        with self.lock:
+            e = self.entry()
+            duration = e.walk.duration_s if e is not None and e.walk is not None else 0.0
+            self.time_s = float(min(max(t_s, 0.0), duration))
+            if not from_slider:
+                self._suppress = True
+                try:
+                    self.time_slider.value = round(self.time_s, 1)  # type: ignore[misc]
+                finally:
+                    self._suppress = False
+            self._draw_time()
+
+    def walker_position_m(self) -> tuple[float | None, float | None]:
+        """(estimated, true) position at the timeline's time, metres (None when unknown)."""
+        e = self.entry()
+        if e is None or e.walk is None:
+            return None, None
+        est = None
+        if e.loc is not None:
+            x = float(model.estimated_position_m(e.loc, np.array([self.time_s]))[0])
+            est = x if math.isfinite(x) else None
+        tru = model.true_position_m(e.walk, np.array([self.time_s]))
+        return est, (float(tru[0]) if tru is not None else None)
+
+    def _draw_time(self) -> None:
+        e = self.entry()
+        est, tru = self.walker_position_m()
+        if est is not None:
+            self.walker.position = (est, 0.0, 0.3)
+        self.walker.visible = est is not None
+        if tru is not None:
+            self.truth_marker.position = (tru, 0.6, 0.22)
+        self.truth_marker.visible = tru is not None
+        G = self.grid_cell_length_m
+        parts = [f"t = {self.time_s:.1f} s"]
+        if est is not None:
+            parts.append(f"estimate {est:.1f} m (cell {int(est // G) + 1})")
+        else:
+            parts.append("no estimate yet")
+        if tru is not None:
+            parts.append(f"truth {tru:.1f} m (cell {int(tru // G) + 1})")
+        self.time_md.content = " · ".join(parts)
+        if e is None or e.walk is None:
+            return
+        self._draw_traces(e)
+
+    def _draw_traces(self, e: model.WalkEntry) -> None:
+        from localizer.steps import acc_norm
+
+        w = e.walk
+        assert w is not None
+        t = w.time_s - w.time_s[0]
+        lo, hi = np.searchsorted(t, [self.time_s - TRACE_WINDOW_S, self.time_s + TRACE_WINDOW_S])
+        stride = max(1, int((hi - lo) // 1500))
+        sl = slice(lo, max(hi, lo + 2), stride)
+        tt = t[sl]
+        if tt.size < 2:
+            return
+        norm = acc_norm(w.acc_body[sl])
+        steps = np.full(tt.shape, np.nan)
+        if e.loc is not None and e.loc.steps.count:
+            pt = np.asarray(e.loc.steps.peak_time_s)
+            inside = pt[(pt >= tt[0]) & (pt <= tt[-1])]
+            j = np.clip(np.searchsorted(tt, inside), 0, tt.size - 1)
+            steps[j] = norm[j]
+        now = np.full(tt.shape, np.nan)
+        jn = int(np.clip(np.searchsorted(tt, self.time_s), 0, tt.size - 1))
+        now[jn] = norm[jn]
+        self.acc_plot.data = (tt, norm, steps, now)
+        self.acc_plot.series = (
+            {"label": "t (s)"},
+            {"label": "‖acc‖", "stroke": "#555555"},
+            {"label": "steps", "stroke": "#1f77b4", "width": 0, "points": {"show": True, "size": 7}},
+            {"label": "now", "stroke": "#d62728", "width": 0, "points": {"show": True, "size": 12}},
+        )
+        mag = w.mag_body[sl]
+        now_m = np.full(tt.shape, np.nan)
+        now_m[jn] = mag[jn, 0]
+        self.mag_plot.data = (tt, mag[:, 0], mag[:, 1], mag[:, 2], now_m)
+        self.mag_plot.series = (
+            {"label": "t (s)"},
+            {"label": "x", "stroke": "#1f77b4"},
+            {"label": "y", "stroke": "#2ca02c"},
+            {"label": "z", "stroke": "#d62728"},
+            {"label": "now", "stroke": "#000000", "width": 0, "points": {"show": True, "size": 12}},
+        )
+        self.mag_plot.title = f"magnetometer (body frame), {w.mag_unit}"
+
+    def toggle_play(self) -> bool:
+        """Start or stop replaying the selected walk; returns whether it now plays."""
+        with self.lock:
+            self.playing = not self.playing
+            self.play_button.label = "Pause" if self.playing else "Play"
+            if self.playing and (self._player is None or not self._player.is_alive()):
+                e = self.entry()
+                if e is not None and e.walk is not None and self.time_s >= e.walk.duration_s - 1e-6:
+                    self.set_time(0.0)
+                self._player = threading.Thread(target=self._play_loop, name="viewer-player", daemon=True)
+                self._player.start()
+            return self.playing
+
+    def _play_loop(self) -> None:
+        last = time.monotonic()
+        while self.playing and not self._stop.is_set():
+            time.sleep(PLAY_TICK_S)
+            now = time.monotonic()
+            speed = float(str(self.speed_dropdown.value).rstrip("x"))
+            e = self.entry()
+            if e is None or e.walk is None:
+                break
+            self.set_time(self.time_s + speed * (now - last))
+            last = now
+            if self.time_s >= e.walk.duration_s:
+                break
+        with self.lock:
+            self.playing = False
+            self.play_button.label = "Play"
+
+    def close(self) -> None:
+        self._stop.set()
+        self.playing = False
+
+
+def settings_summary(settings: LocalizerSettings) -> str:
+    d = dataclasses.asdict(settings)
+    keys = ("cell_length_m", "alpha_min", "alpha_max", "gamma1", "gamma2", "gamma4", "track")
+    return ", ".join(f"{k}={d[k]}" for k in keys)
