@@ -38,11 +38,23 @@ def _survey(n: int = 5) -> Survey:
 def _walk(with_truth: bool = True) -> Walk:
     rng = np.random.default_rng(2)
     n = 50
-    truth = WalkTruth(time_s=np.arange(n) * 0.01, position_m=np.linspace(0, 1, n), alpha=0.04,
-                      hard_iron_body=np.array([0.1, -0.2, 0.3]), R_body_nav=np.eye(3), mounting="belt")
-    return Walk(time_s=np.arange(n) * 0.01, acc_body=rng.normal(size=(n, 3)), mag_body=rng.normal(size=(n, 3)),
-                gyr_body=rng.normal(size=(n, 3)), gaps=np.array([[10, 2]]), labels={"person": "A"},
-                truth=truth if with_truth else None)
+    truth = WalkTruth(
+        time_s=np.arange(n) * 0.01,
+        position_m=np.linspace(0, 1, n),
+        alpha=0.04,
+        hard_iron_body=np.array([0.1, -0.2, 0.3]),
+        R_body_nav=np.eye(3),
+        mounting="belt",
+    )
+    return Walk(
+        time_s=np.arange(n) * 0.01,
+        acc_body=rng.normal(size=(n, 3)),
+        mag_body=rng.normal(size=(n, 3)),
+        gyr_body=rng.normal(size=(n, 3)),
+        gaps=np.array([[10, 2]]),
+        labels={"person": "A"},
+        truth=truth if with_truth else None,
+    )
 
 
 def test_survey_round_trip(tmp_path):
