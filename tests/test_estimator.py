@@ -1,0 +1,314 @@
+"""The estimator (Section 5): direction determination (16)–(20), fusion (22), ``localize`` end to end
+on simulated walks, and bad inputs."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from conftest import ONE_WAY, ROUND_TRIP, G, person_for
+from scipy.spatial.transform import Rotation
+
+from localizer.errors import LocalizerError
+from localizer.estimator import _direction_test, localize
+from localizer.evaluation import evaluate
+from localizer.search import rotation_about
+from localizer.settings import LocalizerSettings
+from sessions.errors import MaglocError
+from sessions.model import Walk
+
+E_Z = np.array([0.0, 0.0, 1.0])
+
+
+# ---------------------------------------------------------------------------------- C(b_z, π), (17)
+
+
+def test_rotation_about_bz_by_pi_is_a_half_turn() -> None:
+    rng = np.random.default_rng(0)
+    for bz in rng.normal(size=(10, 3)):
+        b = bz / np.linalg.norm(bz)
+        R = rotation_about(bz, math.pi)
+        np.testing.assert_allclose(R, 2.0 * np.outer(b, b) - np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        np.testing.assert_allclose(R @ b, b, atol=1e-12)
+        v = np.cross(b, rng.normal(size=3))
+        np.testing.assert_allclose(R @ v, -v, atol=1e-12)
+        np.testing.assert_allclose(R, Rotation.from_rotvec(math.pi * b).as_matrix(), atol=1e-12)
+
+
+def test_rotation_about_any_angle_matches_scipy() -> None:
+    rng = np.random.default_rng(1)
+    for axis, angle in zip(rng.normal(size=(10, 3)), rng.uniform(-4, 4, 10), strict=True):
+        want = Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
+        np.testing.assert_allclose(rotation_about(axis, float(angle)), want, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- direction (19)–(20)
+
+
+def _reference(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A belt-like C_right (b_z = C e_z), h and a mean signature with a large horizontal part."""
+    rng = np.random.default_rng(seed)
+    C = Rotation.from_rotvec(rng.normal(0.0, 1.0, 3)).as_matrix()
+    return C, rng.normal(0.0, 0.3, 3), C @ E_Z, np.array([0.35, 0.2, -0.5])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_direction_right_left_and_undetermined(seed: int) -> None:
+    C, h, bz, z_mean = _reference(seed)
+    gamma5 = 0.25
+    turn = rotation_about(bz, math.pi)
+    rng = np.random.default_rng(10 + seed)
+    small = rng.normal(0.0, 0.02, 3)
+    assert _direction_test(C @ z_mean + h + small, z_mean, C, h, bz, gamma5) == "right"  # (19)
+    assert _direction_test(turn @ C @ z_mean + h + small, z_mean, C, h, bz, gamma5) == "left"  # (20)
+    # far from both: neither (19) nor (20) holds
+    off = 2.0 * gamma5 * np.cross(bz, C @ z_mean) / np.linalg.norm(np.cross(bz, C @ z_mean))
+    assert _direction_test(C @ z_mean + h + off + 0.4 * bz, z_mean, C, h, bz, gamma5) is None
+
+
+def test_direction_needs_the_match_within_gamma5() -> None:
+    """The mean lies nearer the 'right' prediction than the 'left' one but more than γ5 from it."""
+    C, h, bz, z_mean = _reference(5)
+    right = C @ z_mean + h
+    left = rotation_about(bz, math.pi) @ C @ z_mean + h
+    towards_right = right + 0.3 * (right - left) / np.linalg.norm(right - left)  # 0.3 from right
+    assert _direction_test(towards_right, z_mean, C, h, bz, 0.25) is None
+    assert _direction_test(towards_right, z_mean, C, h, bz, 0.35) == "right"
+
+
+def test_direction_uses_the_sign_of_h_as_in_eq_1() -> None:
+    """y = C z + h: the residual is y − C z − h (the paper prints + ĥ, a sign slip)."""
+    C, h, bz, z_mean = _reference(6)
+    h = np.array([0.5, -0.4, 0.3])
+    assert _direction_test(C @ z_mean + h, z_mean, C, h, bz, 0.1) == "right"
+
+
+# ------------------------------------------------------------------------------------- fusion (22)
+
+
+@pytest.mark.parametrize("profile", ["paper", "belt"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_fusion_follows_eq_22(world, walk_factory, profile: str, seed: int) -> None:
+    """From the per-segment α*, h*, g of the result: the first located segment initialises α̂, ĥ,
+    P = g; each later one fuses by (22); unlocated segments leave the state alone."""
+    walk = walk_factory(seed, ROUND_TRIP)
+    loc = localize(world.survey, walk, LocalizerSettings.for_profile(profile))
+    located = [r for r in loc.segments if r.located]
+    assert len(located) >= 3
+    alpha = P = math.nan
+    h = np.full(3, np.nan)
+    initialised = False
+    for r in loc.segments:
+        if r.located:
+            assert r.alpha is not None and r.h is not None and r.g is not None
+            if not initialised:
+                alpha, h, P, initialised = r.alpha, r.h.copy(), r.g, True
+            else:
+                g = r.g
+                alpha = (g * alpha + P * r.alpha) / (P + g)
+                h = (g * h + P * r.h) / (P + g)
+                P = P * g / (P + g)
+        if not initialised:
+            assert r.P is None and math.isnan(r.alpha_hat)
+            continue
+        assert r.alpha_hat == pytest.approx(alpha, rel=1e-12)
+        np.testing.assert_allclose(r.h_hat, h, rtol=1e-12, atol=1e-15)
+        assert r.P == pytest.approx(P, rel=1e-12)
+    assert P < min(r.g for r in located if r.g is not None)  # fusing shrinks P
+    assert loc.state.alpha_hat == pytest.approx(alpha)
+
+
+# ------------------------------------------------------------------------------------- end to end
+
+
+def _check_cells_and_directions(walk: Walk, loc) -> dict[str, Any]:
+    ev = evaluate(walk, loc)
+    for s in ev.segments:
+        if s.located:
+            assert s.start_cell is not None and s.true_start_cell is not None
+            assert abs(s.start_cell - s.true_start_cell) <= 1, s
+            assert s.direction == s.true_direction, s
+    return ev.summary()
+
+
+# Tolerances from 12 seeds (persons A–I, 30 cells, docs figures in the report): the belt profile's
+# worst |α̂ − α| / α was 5.5 % one way and 4.4 % on the round trip, its worst |ĥ − h| 0.081 a.u. one way
+# and 0.013 a.u. on the round trip (the joint fit over both directions pins h).  The paper profile
+# (cell-centre starts, α on the 0.002 grid, no refinements): 22 % and 0.32 a.u.
+BELT_ALPHA_REL = {ONE_WAY: 0.08, ROUND_TRIP: 0.07}
+BELT_H_ERR = {ONE_WAY: 0.12, ROUND_TRIP: 0.03}
+PAPER_ALPHA_REL = 0.25
+PAPER_H_ERR = 0.35
+
+
+@pytest.mark.parametrize("route", [ONE_WAY, ROUND_TRIP])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_belt_profile_end_to_end(world, walk_factory, route: str, seed: int) -> None:
+    walk = walk_factory(seed, route)
+    loc = localize(world.survey, walk, LocalizerSettings.belt())
+    summary = _check_cells_and_directions(walk, loc)
+    legs = route.count(",") + 1
+    assert summary["located"] >= 2 * legs
+    assert loc.segments[0].located  # starts from rest at the corridor's end
+    truth = walk.truth
+    assert abs(loc.state.alpha_final - truth.alpha) <= BELT_ALPHA_REL[route] * truth.alpha
+    assert np.linalg.norm(loc.state.h_final - truth.hard_iron_body) <= BELT_H_ERR[route]
+    assert abs(summary["distance_error_pct"]) < 100 * BELT_ALPHA_REL[route]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_paper_profile_end_to_end_one_way(world, walk_factory, seed: int) -> None:
+    walk = walk_factory(seed, ONE_WAY)
+    loc = localize(world.survey, walk, LocalizerSettings.paper())
+    summary = _check_cells_and_directions(walk, loc)
+    assert summary["located"] >= 2
+    truth = walk.truth
+    assert abs(loc.state.alpha_final - truth.alpha) <= PAPER_ALPHA_REL * truth.alpha
+    assert np.linalg.norm(loc.state.h_final - truth.hard_iron_body) <= PAPER_H_ERR
+
+
+def test_belt_round_trip_directions(world, walk_factory) -> None:
+    """1→30 then 30→1: located segments say right before the turn and left after it."""
+    walk = walk_factory(1, ROUND_TRIP)
+    loc = localize(world.survey, walk, LocalizerSettings.belt())
+    t_turn = walk.truth.time_s[np.argmax(walk.truth.position_m)]
+    dirs = [(r.t_end_s < t_turn, r.direction) for r in loc.segments if r.located]
+    assert ("right" in {d for before, d in dirs if before}) and (
+        "left" in {d for before, d in dirs if not before}
+    )
+    assert all((d == "right") == before for before, d in dirs)
+
+
+# ----------------------------------------------------------------------------------------- bad input
+
+
+def test_standing_walk_is_refused(world, standing_walk) -> None:
+    with pytest.raises(LocalizerError, match="no walking steps detected") as info:
+        localize(world.survey, standing_walk)
+    assert isinstance(info.value, MaglocError)
+    assert "step threshold 11.0" in str(info.value)
+
+
+def test_walk_shorter_than_one_cell(world, walk_factory) -> None:
+    """Standing, then two steps (~1.3 m): every segment is '?' for being too short."""
+    walk = walk_factory(0, ONE_WAY)
+    k = int(round(walk.truth.step_times_s[1] * walk.sample_rate_hz)) + 30
+    short = Walk(
+        time_s=walk.time_s[:k],
+        acc_body=walk.acc_body[:k],
+        mag_body=walk.mag_body[:k],
+        gyr_body=walk.gyr_body[:k],
+    )
+    assert walk.truth.position_at(short.time_s[-1]) < G
+    for profile in ("paper", "belt"):
+        loc = localize(world.survey, short, LocalizerSettings.for_profile(profile))
+        assert loc.segments
+        for r in loc.segments:
+            assert not r.located and r.start_cell is None
+            assert r.rejected_because is not None and r.rejected_because.startswith("too short")
+
+
+@pytest.mark.parametrize("profile", ["paper", "belt"])
+def test_nan_samples_still_localize(world, walk_factory, profile: str) -> None:
+    walk = walk_factory(2, ROUND_TRIP)
+    rng = np.random.default_rng(3)
+    acc, mag, gyr = walk.acc_body.copy(), walk.mag_body.copy(), walk.gyr_body.copy()
+    rows = rng.choice(walk.n_samples, walk.n_samples // 100, replace=False)
+    acc[rows] = np.nan
+    mag[rng.choice(walk.n_samples, walk.n_samples // 100, replace=False)] = np.nan
+    mag[3000:3004, 1] = np.nan
+    gyr[rows[:20]] = np.nan
+    holed = dataclasses.replace(walk, acc_body=acc, mag_body=mag, gyr_body=gyr)
+    loc = localize(world.survey, holed, LocalizerSettings.for_profile(profile))
+    clean = localize(world.survey, walk, LocalizerSettings.for_profile(profile))
+    assert sum(r.located for r in loc.segments) >= sum(r.located for r in clean.segments) - 1
+    if profile == "belt":
+        _check_cells_and_directions(holed, loc)
+    assert np.all(np.isfinite([r.distance_m for r in loc.segments]))
+
+
+@pytest.mark.parametrize("profile", ["paper", "belt"])
+@pytest.mark.parametrize("missing", [[10], [14, 15], [1]])
+def test_segments_are_never_placed_over_missing_cells(world, walk_factory, profile: str, missing) -> None:
+    survey = world.survey
+    z = survey.signature_nav.copy()
+    count = survey.count.copy()
+    for c in missing:
+        z[c - 1] = np.nan
+        count[c - 1] = 0
+    holed = dataclasses.replace(survey, signature_nav=z, count=count)
+    assert holed.missing_cells == missing
+    loc = localize(holed, walk_factory(0, ROUND_TRIP), LocalizerSettings.for_profile(profile))
+    for r in loc.segments:
+        if not r.located:
+            continue
+        assert r.start_m is not None and r.end_m is not None
+        lo, hi = min(r.start_m, r.end_m), max(r.start_m, r.end_m)
+        for c in missing:
+            # the signature is NaN from the centre of cell c − 1 to the centre of cell c + 1 (exclusive)
+            assert hi <= (c - 1.5) * G + 1e-9 or lo >= (c + 0.5) * G - 1e-9, (r.index, lo, hi, c)
+
+
+def test_survey_with_no_cells_is_refused(world, walk_factory) -> None:
+    survey = world.survey
+    empty = dataclasses.replace(
+        survey, signature_nav=np.full_like(survey.signature_nav, np.nan), count=np.zeros_like(survey.count)
+    )
+    with pytest.raises(LocalizerError, match="no surveyed cell"):
+        localize(empty, walk_factory(0, ONE_WAY))
+
+
+def test_mismatched_units_are_refused(world, walk_factory) -> None:
+    walk = walk_factory(0, ONE_WAY)
+    in_ut = dataclasses.replace(walk, mag_body=walk.mag_body * 49.0, mag_unit="uT")
+    with pytest.raises(LocalizerError, match=r"mismatched units: the survey is in a\.u\. and the walk in uT"):
+        localize(world.survey, in_ut)
+
+
+def _in_microtesla(world, walk: Walk, factor: float = 49.0):
+    s = world.survey
+    survey = dataclasses.replace(
+        s, signature_nav=s.signature_nav * factor, std_nav=s.std_nav * factor, unit="uT"
+    )
+    return survey, dataclasses.replace(walk, mag_body=walk.mag_body * factor, mag_unit="uT")
+
+
+def _cells(loc) -> list[tuple[int | None, str | None]]:
+    return [(r.start_cell, r.direction) for r in loc.segments]
+
+
+def test_microtesla_data_give_the_same_cells_belt(world, walk_factory) -> None:
+    walk = walk_factory(0, ROUND_TRIP)
+    survey_ut, walk_ut = _in_microtesla(world, walk)
+    s = LocalizerSettings.belt()
+    loc_au = localize(world.survey, walk, s)
+    loc_ut = localize(survey_ut, walk_ut, s)
+    assert _cells(loc_ut) == _cells(loc_au)
+    assert loc_ut.unit == "uT"
+    # h is reported in the walk's unit
+    np.testing.assert_allclose(loc_ut.state.h_final * loc_ut.scale / 49.0, loc_au.state.h_final, atol=0.01)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="bug: localizer/units.py field_scale divides µT data by the survey's mean |z_sig| (0.65 a.u. "
+    "here) but uses a.u. data as they are, so the same data in µT meet gamma2/gamma5/g 1.5x tighter: "
+    "with the paper profile's eq. (12) cuts the walk falls apart into short '?' segments",
+)
+def test_microtesla_data_give_the_same_cells_paper(world, walk_factory) -> None:
+    walk = walk_factory(0, ONE_WAY)
+    survey_ut, walk_ut = _in_microtesla(world, walk)
+    s = LocalizerSettings.paper()
+    assert _cells(localize(survey_ut, walk_ut, s)) == _cells(localize(world.survey, walk, s))
+
+
+def test_person_parameters_are_in_the_profiles_range() -> None:
+    """The paper's persons (the simulator's truth) lie inside α_min … α_max of Table 2."""
+    s = LocalizerSettings.paper()
+    for seed in range(9):
+        assert s.alpha_min <= person_for(seed).alpha <= s.alpha_max
