@@ -1,0 +1,219 @@
+"""The viewer's scene and GUI state, server side (no browser): what nodes exist and how they change."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from localizer.settings import LocalizerSettings
+from sessions import Survey, load_walk, save_survey, save_walk, synthetic
+from viewer import model
+from viewer.follow import Follower
+from viewer.scene import LEFT_RGB, RIGHT_RGB, ROW_Z0_M, UNKNOWN_RGB, ViewerState
+
+CELLS = 32
+G = 1.495
+MISSING_CELL = 32
+"""Beyond the walked cells: the localizer never places a segment over a missing cell."""
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
+    folder = tmp_path_factory.mktemp("rec")
+    field = synthetic.make_corridor(CELLS * G, seed=3)
+    survey = synthetic.simulate_survey(field, n_cells=CELLS, cell_length_m=G, samples=200, seed=3)
+    sig, std, count = survey.signature_nav.copy(), survey.std_nav.copy(), survey.count.copy()
+    sig[MISSING_CELL - 1] = np.nan
+    count[MISSING_CELL - 1] = 0
+    survey = dataclasses.replace(survey, signature_nav=sig, std_nav=std, count=count)
+    save_survey(survey, folder / "survey.h5")
+    person = synthetic.random_person(4, "P")
+    walk = synthetic.simulate_walk(
+        field, person, route=synthetic.parse_route("1-30,30-12"), cell_length_m=G, seed=4
+    )
+    save_walk(walk, folder / "walk.h5")
+    (folder / "broken.h5").write_bytes(b"not an hdf5 file at all")
+    return folder / "survey.h5", folder / "walk.h5", folder / "broken.h5"
+
+
+@pytest.fixture()
+def state(sessions: tuple[Path, Path, Path]) -> Iterator[ViewerState]:
+    import viser
+
+    survey_path, walk_path, _ = sessions
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    st = ViewerState(server, survey_path, [walk_path], folder=survey_path.parent)
+    yield st
+    st.close()
+    server.stop()
+
+
+def test_corridor_cells_and_one_arrow_per_surveyed_cell(state: ViewerState) -> None:
+    assert state.n_grid_cells == CELLS
+    assert state.cell_lines.points.shape == (CELLS + 1, 2, 3)  # boundaries of CELLS cells
+    assert state.signature_arrows.points.shape == (CELLS - 1, 2, 3)  # the missing cell has no arrow
+    assert MISSING_CELL not in set(state.arrow_cells.tolist())
+    assert 1 in state.cell_label_numbers and len(state.cell_label_numbers) < CELLS
+
+
+def test_missing_cell_is_flagged(state: ViewerState) -> None:
+    assert [f.cell for f in state.flags if f.reason == "missing"] == [MISSING_CELL]
+    assert state.flag_points.visible
+    assert f"cell {MISSING_CELL}: missing" in state.signature_md.content
+
+
+def test_segments_coloured_by_direction_and_unknown_apart(state: ViewerState) -> None:
+    loc = state.localization()
+    assert loc is not None
+    located = [s for s in loc.segments if s.located]
+    unknown = [s for s in loc.segments if not s.located]
+    assert located, "the simulated walk should have located segments"
+    assert state.segment_lines.points.shape[0] == len(located)
+    colors = state.segment_lines.colors.reshape(len(located), 2, 3)
+    for s, c in zip(located, colors, strict=True):
+        want = RIGHT_RGB if s.direction == "right" else LEFT_RGB
+        assert tuple(c[0]) == want
+    assert RIGHT_RGB != LEFT_RGB
+    pts = state.segment_lines.points
+    np.testing.assert_allclose(pts[:, :, 2], ROW_Z0_M)  # the first walk's row
+    np.testing.assert_allclose(
+        np.asarray(pts[:, 0, 0], float), np.array([s.start_m for s in located], float), atol=1e-5
+    )
+    if unknown:
+        assert state.unknown_lines.visible
+        assert state.unknown_lines.points.shape[0] == len(unknown)
+        assert np.all(state.unknown_lines.points[:, :, 2] < ROW_Z0_M)  # a row of its own
+        assert tuple(state.unknown_lines.colors.reshape(-1, 3)[0]) == UNKNOWN_RGB
+
+
+def test_selecting_a_segment_highlights_its_cells_and_shows_the_fit(state: ViewerState) -> None:
+    loc = state.localization()
+    assert loc is not None
+    located = [s for s in loc.segments if s.located]
+    assert not state.highlight_box.visible
+    first = located[0]
+    state.select_segment(first.index)
+    assert state.highlight_box.visible and state.fit_measured.visible
+    lo, hi = sorted((first.start_cell or 0, first.end_cell or 0))
+    assert state.highlight_box.position[0] == pytest.approx(0.5 * (lo - 1 + hi) * G, abs=1e-5)
+    assert state.fit_measured.points.shape[0] == first.match.n_points if first.match else 0
+    assert "accepted" in state.segment_md.content and "γ4" in state.segment_md.content
+    before = tuple(state.highlight_box.position)
+    state.select_segment(located[-1].index)
+    assert tuple(state.highlight_box.position) != before or located[-1].start_cell == first.start_cell
+    state.select_segment(None)
+    assert not state.highlight_box.visible and not state.fit_measured.visible
+
+
+def test_fit_overlay_maps_the_measured_points_back_onto_the_signature(state: ViewerState) -> None:
+    loc = state.localization()
+    assert loc is not None
+    s = next(s for s in loc.segments if s.located and s.match is not None)
+    assert s.match is not None
+    y_nav, z_nav = model.fit_overlay_nav(s.match)
+    # the walk's magnetometer noise is 0.005 a.u. per axis; a good fit leaves residuals of a few times it
+    rms = float(np.sqrt(np.mean((y_nav - z_nav) ** 2)))
+    assert rms < 0.05
+
+
+def test_timeline_moves_the_walker_marker(state: ViewerState) -> None:
+    e = state.entry()
+    assert e is not None and e.walk is not None and e.loc is not None
+    first = next(s for s in e.loc.segments if s.located)
+    t1 = first.t_start_s + 0.2 * (first.t_end_s - first.t_start_s)
+    t2 = first.t_start_s + 0.8 * (first.t_end_s - first.t_start_s)
+    state.set_time(t1)
+    x1 = float(state.walker.position[0])
+    state.set_time(t2)
+    x2 = float(state.walker.position[0])
+    assert state.walker.visible and x2 != x1
+    assert (x2 > x1) == (first.direction == "right")
+    assert state.time_slider.value == pytest.approx(round(t2, 1))
+    truth = model.true_position_m(e.walk, np.array([t2]))
+    assert truth is not None and state.truth_marker.visible
+    assert float(state.truth_marker.position[0]) == pytest.approx(float(truth[0]), abs=1e-4)
+    # the estimate is within a few cells of the truth on a located segment
+    assert abs(x2 - float(truth[0])) < 4 * G
+
+
+def test_rerun_with_another_cell_length_changes_the_grid(state: ViewerState) -> None:
+    before = state.n_grid_cells
+    state.rerun(LocalizerSettings.belt(cell_length_m=2 * G))
+    assert state.n_grid_cells == CELLS // 2 != before
+    assert state.cell_lines.points.shape[0] == CELLS // 2 + 1
+    assert f"grid {CELLS // 2} cells" in state.walk_md.content
+
+
+def test_rerun_form_builds_settings_and_rejects_bad_values(state: ViewerState) -> None:
+    state.g_number.value = 0.0  # type: ignore[misc]
+    state.gamma4_number.value = 0.5  # type: ignore[misc]
+    settings, profile = state.settings_from_gui()
+    assert settings.gamma4 == 0.5 and settings.cell_length_m is None and profile == "belt"
+    state.alpha_min_number.value = 0.06  # type: ignore[misc]
+    state.rerun_from_gui()
+    assert "invalid settings" in state.rerun_md.content and "0.06" in state.rerun_md.content
+
+
+def test_bad_walk_file_is_reported_on_the_page(state: ViewerState, sessions: tuple[Path, Path, Path]) -> None:
+    _, _, broken = sessions
+    entry = state.add_walk_path(broken)
+    assert entry.error and str(broken) in entry.error
+    assert str(broken) in state.notice_md.content
+    assert len(state.walks) == 2 and state.walks[0].loc is not None  # the good walk is still there
+
+
+def test_picker_lists_the_folder_only_and_refuses_other_names(
+    state: ViewerState, sessions: tuple[Path, Path, Path]
+) -> None:
+    names = state.refresh_file_list()
+    assert names == ["broken.h5", "survey.h5", "walk.h5"]
+    status = state.open_from_picker("../../etc/passwd")
+    assert "not a session file" in status
+    assert len(state.walks) == 1
+    status = state.open_from_picker("walk.h5")
+    assert "walk walk.h5 opened" in status
+
+
+def test_cell_flags_for_high_std_and_low_count() -> None:
+    n = 10
+    sig = np.tile([0.3, 0.1, -0.5], (n, 1))
+    std = np.full((n, 3), 0.004)
+    std[3] = 0.05
+    count = np.full(n, 1000)
+    count[5] = 100
+    survey = Survey("c", 1.0, sig, std, count)
+    flags = {f.cell: f.reason for f in model.cell_flags(survey)}
+    assert set(flags) == {4, 6}
+    assert "std" in flags[4] and "samples" in flags[6]
+
+
+def test_follower_adds_then_replaces_a_growing_walk(
+    state: ViewerState, sessions: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    _, walk_path, _ = sessions
+    full = load_walk(walk_path)
+    growing = tmp_path / "growing.h5"
+    half = full.n_samples // 2
+
+    def cut(n: int) -> None:
+        part = dataclasses.replace(
+            full, time_s=full.time_s[:n], acc_body=full.acc_body[:n], mag_body=full.mag_body[:n],
+            gyr_body=None if full.gyr_body is None else full.gyr_body[:n], truth=None,
+        )  # fmt: skip
+        save_walk(part, growing)
+
+    follower = Follower(state, growing, interval_s=0.1)
+    assert not follower.poll()  # not there yet
+    cut(half)
+    assert follower.poll()
+    n_walks = len(state.walks)
+    assert state.entry() is not None and state.entry().walk.n_samples == half  # type: ignore[union-attr]
+    assert not follower.poll()  # unchanged
+    cut(full.n_samples)
+    assert follower.poll()
+    assert len(state.walks) == n_walks
+    assert state.entry().walk.n_samples == full.n_samples  # type: ignore[union-attr]
