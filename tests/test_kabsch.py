@@ -198,12 +198,8 @@ def test_singular_trace_on_rank_deficient_matrices(rank: int) -> None:
     np.testing.assert_allclose(singular_trace(S), _svd_trace(S), rtol=1e-6, atol=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: singular_trace loses ~1e-4 relative accuracy on rank-1 S (the double zero eigenvalue "
-    "of SᵀS from the trigonometric formula has an error ~√ε·σ₁², and its square root ~1e-4·σ₁)",
-)
 def test_singular_trace_on_rank_one_matrices() -> None:
+    """σ₂ = σ₃ = 0: a double root of the cubic, where the trigonometric formula alone lost ~1e-4."""
     S = _rank_deficient(1)
     np.testing.assert_allclose(singular_trace(S), _svd_trace(S), rtol=1e-6, atol=1e-9)
 
@@ -248,11 +244,6 @@ def test_kabsch_cost_equals_the_residual_of_the_fit(weighted: bool) -> None:
         assert cost == pytest.approx(float(f), rel=1e-6, abs=1e-10)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: singular_trace / kabsch_cost on one unbatched (3, 3) S raise TypeError "
-    "(np.clip(r, ..., out=r) on a 0-d numpy scalar, localizer/kabsch.py)",
-)
 def test_kabsch_cost_accepts_a_single_matrix() -> None:
     rng = np.random.default_rng(18)
     a, b = _random_problem(rng, (), 8, noise=0.4)
