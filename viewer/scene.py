@@ -46,7 +46,8 @@ LEFT_RGB = (255, 127, 14)
 """Colour of segments walked left."""
 UNKNOWN_RGB = (150, 150, 150)
 """Colour of '?' (not located) segments."""
-HIGHLIGHT_RGB = (255, 215, 0)
+HIGHLIGHT_RGB = (214, 0, 200)
+"""Magenta: the selected segment's cells and its matched signature points."""
 FLAG_RGB = (214, 39, 40)
 SIGNATURE_RGB = (23, 190, 207)
 MEASURED_RGB = (214, 39, 40)
@@ -253,8 +254,8 @@ class ViewerState:
         self.fit_matched = scene.add_arrows(
             "/selection/fit_matched", _hidden_segment(), HIGHLIGHT_RGB, shaft_radius=0.025, visible=False
         )
-        self.walker = scene.add_icosphere("/walker/estimate", radius=0.3, color=WALKER_RGB, visible=False)
-        self.truth_marker = scene.add_icosphere("/walker/truth", radius=0.22, color=TRUTH_RGB, visible=False)
+        self.walker = scene.add_icosphere("/walker/estimate", radius=0.6, color=WALKER_RGB, visible=False)
+        self.truth_marker = scene.add_icosphere("/walker/truth", radius=0.45, color=TRUTH_RGB, visible=False)
         self.server.initial_camera.position = (0.42 * L, -0.5 * L - 6.0, 0.2 * L + 6.0)
         self.server.initial_camera.look_at = (0.42 * L, 0.0, 2.5)
 
@@ -938,10 +939,10 @@ class ViewerState:
         e = self.entry()
         est, tru = self.walker_position_m()
         if est is not None:
-            self.walker.position = (est, 0.0, 0.3)
+            self.walker.position = (est, 0.0, 0.6)
         self.walker.visible = est is not None
         if tru is not None:
-            self.truth_marker.position = (tru, 0.6, 0.22)
+            self.truth_marker.position = (tru, 1.2, 0.45)
         self.truth_marker.visible = tru is not None
         G = self.grid_cell_length_m
         parts = [f"t = {self.time_s:.1f} s"]

@@ -1,0 +1,218 @@
+"""``magloc view`` end to end in Debian's Chromium driven by Playwright (recipe: viewer-and-storage.md).
+
+Also: the default bind is loopback only, and bad session files give a message on the page and one line
+in the terminal while the server stays up.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from sessions import save_survey, save_walk, synthetic
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = Path("/usr/bin/chromium")
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+]
+CELLS, G = 30, 1.495
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("recordings")
+    field = synthetic.make_corridor(CELLS * G, seed=5)
+    save_survey(
+        synthetic.simulate_survey(field, n_cells=CELLS, cell_length_m=G, samples=200, seed=5),
+        folder / "survey.h5",
+    )
+    walk = synthetic.simulate_walk(
+        field,
+        synthetic.random_person(6, "P"),
+        route=synthetic.parse_route("1-30,30-10"),
+        cell_length_m=G,
+        seed=6,
+    )
+    save_walk(walk, folder / "walk.h5")
+    (folder / "broken.h5").write_bytes(b"this is not a session")
+    return folder
+
+
+class ViewProcess:
+    """``magloc view`` in a subprocess; the port is read from its "serving" line."""
+
+    def __init__(self, args: list[str]) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "magloc_cli", "view", *args, "--port", "0"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+        )
+        assert self.proc.stdout is not None
+        deadline = time.monotonic() + 60
+        self.port = 0
+        self.stderr = ""
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if not line:
+                break
+            m = re.search(r"serving http://127\.0\.0\.1:(\d+)/", line)
+            if m:
+                self.port = int(m.group(1))
+                break
+        if not self.port:
+            self.stop()
+            pytest.fail(f"magloc view did not start: {self.stderr}")
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> str:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            _, err = self.proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            _, err = self.proc.communicate()
+        self.stderr = err or ""
+        return self.stderr
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} not found (CI installs Debian's chromium)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("playwright is not installed (pip install playwright; never 'playwright install')")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def _canvas_image(page: Any) -> np.ndarray:
+    from PIL import Image
+
+    png = page.locator("canvas").first.screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+
+
+def _open(browser: Any, port: int, wait_text: str) -> Any:
+    page = browser.new_page(viewport={"width": 1440, "height": 860})
+    page.goto(f"http://127.0.0.1:{port}/")
+    page.wait_for_selector("canvas", state="visible", timeout=30000)
+    page.get_by_text(wait_text).first.wait_for(timeout=30000)
+    return page
+
+
+def test_page_shows_scene_plots_selection_and_timeline(browser: Any, sessions: Path) -> None:
+    pytest.importorskip("PIL", reason="Pillow is needed to read canvas screenshots")
+    view = ViewProcess(
+        [
+            str(sessions / "survey.h5"),
+            str(sessions / "walk.h5"),
+            str(sessions / "broken.h5"),
+            "--folder",
+            str(sessions),
+        ]
+    )
+    try:
+        page = _open(browser, view.port, "segments located")
+        time.sleep(2.0)  # let SwiftShader draw the scene
+        before = _canvas_image(page)
+        colours = np.unique(before.reshape(-1, 3) // 16, axis=0).shape[0]
+        assert before.std() > 5.0 and colours >= 8, (before.std(), colours)
+        assert page.get_by_text("broken.h5").count() >= 1  # the bad walk is explained on the page
+        assert page.get_by_text(f"{CELLS} cells of {G} m").count() >= 1
+        assert page.locator(".uplot canvas").count() >= 8  # fit, traces ×2, Fig. 8, Fig. 9 ×2, α, ĥ
+        page.get_by_role("combobox", name="Segment").click()
+        page.get_by_role("option", name=re.compile(r"^1: cells")).click()
+        page.get_by_text("vs γ4").first.wait_for(timeout=15000)
+        time.sleep(1.5)
+        selected = _canvas_image(page)
+        assert np.abs(selected - before).mean() > 0.05  # the highlight and the fit arrows appeared
+        assert page.get_by_text("t = 0.0 s").count() >= 1
+        slider_id = page.get_by_text("Time (s)", exact=True).first.get_attribute("for")
+        number = page.locator(f"[id='{slider_id}']").locator("xpath=..").locator("input").last
+        number.fill("40")
+        number.press("Enter")
+        page.get_by_text(re.compile(r"t = 40\.0 s · estimate")).first.wait_for(timeout=15000)
+        time.sleep(1.0)
+        moved = _canvas_image(page)
+        assert np.abs(moved - selected).mean() > 0.01  # the walker moved
+        close = page.get_by_role("button", name=re.compile("close", re.I))
+        if close.count():
+            close.first.click()  # the "Software WebGL rendering detected" toast
+            time.sleep(0.5)
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "viewer.png"))
+        assert view.alive()
+    finally:
+        err = view.stop()
+    assert "broken.h5" in err  # one line in the terminal too
+
+
+def test_bad_survey_keeps_the_server_up_with_the_error_on_the_page(browser: Any, sessions: Path) -> None:
+    view = ViewProcess([str(sessions / "broken.h5"), "--folder", str(sessions)])
+    try:
+        page = _open(browser, view.port, "open survey")
+        assert page.get_by_text("broken.h5").count() >= 1
+        assert view.alive()
+    finally:
+        err = view.stop()
+    lines = [ln for ln in err.splitlines() if "broken.h5" in ln]
+    assert len(lines) == 1, err
+
+
+def _non_loopback_address() -> str | None:
+    candidates = set()
+    try:
+        candidates.add(socket.gethostbyname(socket.gethostname()))
+    except OSError:
+        pass
+    if shutil.which("ip"):
+        out = subprocess.run(["ip", "-4", "-o", "addr"], capture_output=True, text=True).stdout
+        candidates.update(re.findall(r"inet (\d+\.\d+\.\d+\.\d+)", out))
+    usable = sorted(a for a in candidates if not a.startswith("127."))
+    return usable[0] if usable else None
+
+
+def test_default_bind_is_loopback_only(sessions: Path) -> None:
+    address = _non_loopback_address()
+    if address is None:
+        pytest.skip("this machine has no non-loopback IPv4 address to test the bind against")
+    view = ViewProcess([str(sessions / "survey.h5")])
+    try:
+        with socket.create_connection(("127.0.0.1", view.port), timeout=5):
+            pass
+        with pytest.raises(OSError):
+            with socket.create_connection((address, view.port), timeout=5):
+                pass
+    finally:
+        view.stop()
