@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import sys
 import typing
@@ -47,6 +48,12 @@ def add_settings_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _field_doc(name: str) -> str:
+    return _field_docs().get(name, "")
+
+
+@functools.cache
+def _field_docs() -> dict[str, str]:
+    """The first line of each settings field's docstring (parsed once), for --help."""
     import ast
     import inspect
 
@@ -54,13 +61,14 @@ def _field_doc(name: str) -> str:
 
     tree = ast.parse(inspect.getsource(mod.LocalizerSettings))
     body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
     for i, node in enumerate(body):
-        if isinstance(node, ast.AnnAssign) and getattr(node.target, "id", None) == name and i + 1 < len(body):
+        if isinstance(node, ast.AnnAssign) and i + 1 < len(body):
             nxt = body[i + 1]
             value = getattr(nxt, "value", None)
             if isinstance(nxt, ast.Expr) and isinstance(value, ast.Constant):
-                return str(value.value).split("\n")[0].replace("%", "%%")
-    return ""
+                docs[str(getattr(node.target, "id", ""))] = str(value.value).split("\n")[0].replace("%", "%%")
+    return docs
 
 
 def _parse_bool(text: str) -> bool:

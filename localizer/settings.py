@@ -1,11 +1,11 @@
 """The localizer's settings: the paper's Table 2 as defaults, profiles, and loading from a config file.
 
-Units.  Every magnetic threshold (γ2, γ5, the f-scale inside g) is in **a.u.**, the field divided by
-the earth-field magnitude: data in a.u. (an Xsens MTi) are used as they are, data in µT or nT are divided
-by the mean ‖z_sig,m‖ of the survey before any comparison (see :func:`localizer.units.field_scale`), so
-γ2 = 0.2 means "a fifth of the local field" whatever the sensor's unit.  f of eq. (3) is the *weighted
-mean* squared residual (weights summing to 1) in a.u.², so it is comparable across α (the number of
-points of a segment changes with α) and across segment lengths.
+Units.  Every magnetic threshold (γ2, γ5, the f-scale inside g) is in **a.u.** (Xsens arbitrary units,
+the field over the earth-field strength at calibration): data in a.u. (an Xsens MTi) are used as they are,
+data in µT or nT are converted with Xsens' definition 1 a.u. = 49 µT before any comparison (see
+:func:`localizer.units.field_scale`), so a threshold means the same field whatever the sensor's unit.
+f of eq. (3) is the *weighted mean* squared residual (weights summing to 1) in a.u.², so it is
+comparable across α (the number of points of a segment changes with α) and across segment lengths.
 """
 
 from __future__ import annotations
@@ -220,6 +220,30 @@ def field_names() -> list[str]:
     return [f.name for f in fields(LocalizerSettings)]
 
 
+def _type_name(kind: object) -> str:
+    return {bool: "yes/no (a boolean)", int: "an integer", float: "a number", str: "a string"}.get(
+        kind,
+        str(kind),  # type: ignore[call-overload]
+    )
+
+
+def _check_value(source: Path, name: str, value: Any) -> Any:
+    """A config value of the field's type (int where a float is expected is fine), else LocalizerError."""
+    import typing
+
+    hint = typing.get_type_hints(LocalizerSettings)[name]
+    args = typing.get_args(hint)
+    optional = type(None) in args
+    kind = next((a for a in args if a is not type(None)), hint) if args else hint
+    if value is None and optional:
+        return None
+    if kind is float and isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    if kind in (int, str, bool) and type(value) is kind:
+        return value
+    raise LocalizerError(f"{source}: setting {name} must be {_type_name(kind)}, got {value!r}")
+
+
 def load_config(path: str | Path) -> dict[str, Any]:
     """Read settings overrides from a TOML (``[localizer]`` table or top level) or JSON file."""
     p = Path(path)
@@ -239,4 +263,8 @@ def load_config(path: str | Path) -> dict[str, Any]:
     unknown = sorted(set(data) - known)
     if unknown:
         raise LocalizerError(f"{p}: unknown setting(s) {', '.join(unknown)}")
-    return data
+    if "profile" in data and data["profile"] not in PROFILES:
+        raise LocalizerError(
+            f"{p}: unknown profile {data['profile']!r}; expected one of {', '.join(PROFILES)}"
+        )
+    return {k: (v if k == "profile" else _check_value(p, k, v)) for k, v in data.items()}

@@ -294,12 +294,6 @@ def test_microtesla_data_give_the_same_cells_belt(world, walk_factory) -> None:
     np.testing.assert_allclose(loc_ut.state.h_final * loc_ut.scale / 49.0, loc_au.state.h_final, atol=0.01)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: localizer/units.py field_scale divides µT data by the survey's mean |z_sig| (0.65 a.u. "
-    "here) but uses a.u. data as they are, so the same data in µT meet gamma2/gamma5/g 1.5x tighter: "
-    "with the paper profile's eq. (12) cuts the walk falls apart into short '?' segments",
-)
 def test_microtesla_data_give_the_same_cells_paper(world, walk_factory) -> None:
     walk = walk_factory(0, ONE_WAY)
     survey_ut, walk_ut = _in_microtesla(world, walk)

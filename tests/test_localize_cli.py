@@ -237,11 +237,6 @@ def test_bad_config_is_one_line_and_exit_2(
     _assert_one_line_error(code, out, err, "localize", fragment)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason='bug: localizer/settings.py load_config does not check value types: gamma4 = "high" or '
-    "subcell = 2.5 reach the algorithm and end in a TypeError traceback instead of exit 2",
-)
 @pytest.mark.parametrize(
     "text", ['gamma4 = "high"\n', "subcell = 2.5\n"], ids=["str for float", "float for int"]
 )
