@@ -34,6 +34,50 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     d.set_defaults(func=_demo)
 
+    _extend_walk(sub)
+
+
+def _extend_walk(sub: argparse._SubParsersAction) -> None:
+    """Give the recorder's ``magloc walk`` a ``--view SURVEY`` option: the page follows the MCAP being
+    written (the viewer extends the recorder's command; the recorder never imports the viewer)."""
+    walk = sub.choices.get("walk")
+    if walk is None:
+        return
+    walk.add_argument(
+        "--view", metavar="SURVEY", help="follow the recording live in the browser against SURVEY"
+    )
+    walk.add_argument(
+        "--view-port", type=int, default=8080, help="viewer port for --view (0 = any free port)"
+    )
+    record = walk.get_default("func")
+
+    def walk_with_view(args: argparse.Namespace) -> int:
+        if not args.view:
+            return int(record(args) or 0)
+        import threading
+
+        from sessions import load_survey
+
+        from .app import start_server
+        from .follow import follow
+
+        load_survey(args.view)  # a bad survey is one clear line before anything is recorded
+        server = start_server(port=args.view_port)
+        print(f"viewer: http://127.0.0.1:{server.get_port()}/ (following {args.out})", flush=True)
+        stop = threading.Event()
+        thread = threading.Thread(
+            target=follow, args=(args.view, args.out, server), kwargs={"stop": stop}, daemon=True
+        )
+        thread.start()
+        try:
+            return int(record(args) or 0)
+        finally:
+            stop.set()
+            thread.join(timeout=5)
+            server.stop()
+
+    walk.set_defaults(func=walk_with_view)
+
 
 def _view(args: argparse.Namespace) -> int:
     from localizer.settings import LocalizerSettings
