@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kabsch import kabsch, kabsch_cost, yaw_fit, yaw_fit_cost
+from .kabsch import kabsch_cost, yaw_fit_cost
 from .settings import LocalizerSettings
 
 DIRECTIONS = ("right", "left")
@@ -202,11 +202,21 @@ def _costs(
 
 
 def _fit_one(sig: Signature, y_corridor: np.ndarray, first: int, fit: str) -> tuple[np.ndarray, np.ndarray]:
-    """C and h of Lemma 1 (or the yaw-only fit) for one candidate."""
+    """C and h of Lemma 1 (or the yaw-only fit) for one candidate, uniform weights."""
     n = len(y_corridor)
     z = sig.z_nav[first + np.arange(n) * sig.subcell]
-    C, h, _ = (kabsch if fit == "full" else yaw_fit)(y_corridor, z)
-    return C, h
+    y_bar = y_corridor.mean(axis=0)
+    z_bar = z.mean(axis=0)
+    S = (y_corridor - y_bar).T @ (z - z_bar) / n  # Σ wᵢ ỹᵢ z̃ᵢᵀ
+    if fit == "full":
+        U, _, Vt = np.linalg.svd(S)
+        D = np.diag([1.0, 1.0, -1.0 if np.linalg.det(U @ Vt) < 0 else 1.0])
+        C = U @ D @ Vt  # Lemma 1, transpose fixed
+    else:
+        psi = np.arctan2(S[1, 0] - S[0, 1], S[0, 0] + S[1, 1])
+        c, s_ = np.cos(psi), np.sin(psi)
+        C = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    return C, y_bar - C @ z_bar
 
 
 def search(
