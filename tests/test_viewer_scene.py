@@ -109,6 +109,87 @@ def test_selecting_a_segment_highlights_its_cells_and_shows_the_fit(state: Viewe
     assert not state.highlight_box.visible and not state.fit_measured.visible
 
 
+@dataclasses.dataclass(frozen=True)
+class _Click:
+    """What viser passes to a scene node's click callback (only the field the viewer reads)."""
+
+    instance_index: int | None
+
+
+def _click(state: ViewerState, instance: int | None) -> None:
+    """Fire the pick node's click callbacks as viser does when the browser reports a click."""
+    assert state.pick_node is not None
+    callbacks = [entry.callback for entry in state.pick_node._impl.click_cb]
+    assert callbacks, "the segment bars have no click callback"
+    for cb in callbacks:
+        cb(_Click(instance))
+
+
+def test_every_segment_has_a_clickable_bar_on_its_line(state: ViewerState) -> None:
+    loc = state.localization()
+    assert loc is not None and state.pick_node is not None
+    assert len(state.pick_targets) == len(loc.segments)
+    positions = np.asarray(state.pick_node.batched_positions)
+    assert positions.shape == (len(loc.segments), 3)
+    lines = np.concatenate([state.segment_lines.points, state.unknown_lines.points]).reshape(-1, 6)
+    ends = np.array([[*t.start, *t.end] for t in state.pick_targets])
+    np.testing.assert_allclose(np.sort(ends, axis=0), np.sort(lines, axis=0), atol=1e-4)  # one bar per line
+    np.testing.assert_allclose(positions, 0.5 * (ends[:, :3] + ends[:, 3:]), atol=1e-4)  # centred on it
+
+
+def test_clicking_a_segment_selects_it_like_the_dropdown(state: ViewerState) -> None:
+    loc = state.localization()
+    assert loc is not None
+    by_index = {s.index: s for s in loc.segments}
+    i = next(i for i, t in enumerate(state.pick_targets) if by_index[t.segment].located)
+    target = state.pick_targets[i]
+    seg = by_index[target.segment]
+    _click(state, i)
+    assert state.selected_segment == seg.index
+    assert str(state.segment_dropdown.value).startswith(f"{seg.index}: cells {seg.start_cell}")
+    assert state.highlight_box.visible and state.fit_measured.visible
+    assert f"**segment {seg.index}**" in state.segment_md.content
+    assert state.selection_label.visible and "accepted" in state.selection_label.text
+    np.testing.assert_allclose(state.highlight_line.points[0], [target.start, target.end], atol=1e-5)
+    # the same segment chosen in the dropdown gives the same highlight
+    box = tuple(state.highlight_box.position)
+    state.select_segment(None)
+    state.segment_dropdown.value = state._segment_option(loc, seg.index)  # type: ignore[misc]
+    state._on_segment_chosen()
+    assert state.selected_segment == seg.index and tuple(state.highlight_box.position) == box
+
+
+def test_clicking_a_question_mark_segment_shows_why_it_was_rejected(state: ViewerState) -> None:
+    loc = state.localization()
+    assert loc is not None
+    by_index = {s.index: s for s in loc.segments}
+    unknown = [i for i, t in enumerate(state.pick_targets) if not by_index[t.segment].located]
+    if not unknown:
+        pytest.skip("this simulated walk has no '?' segment")
+    _click(state, unknown[0])
+    assert state.selected_segment == state.pick_targets[unknown[0]].segment
+    assert not state.highlight_box.visible and state.highlight_line.visible
+    assert "rejected" in state.selection_label.text and "rejected" in state.segment_md.content
+
+
+def test_click_on_another_walks_segment_switches_walk_and_a_stale_click_is_ignored(
+    state: ViewerState, sessions: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    _, walk_path, _ = sessions
+    second = tmp_path / "second.h5"
+    second.write_bytes(walk_path.read_bytes())
+    state.add_walk_path(second)
+    assert state.selected_walk == 0
+    i = next(i for i, t in enumerate(state.pick_targets) if t.walk == 1)
+    _click(state, i)
+    assert state.selected_walk == 1 and state.walk_dropdown.value == "second.h5"
+    assert state.selected_segment == state.pick_targets[i].segment
+    before = state.selected_segment
+    _click(state, len(state.pick_targets) + 5)  # a click that raced a redraw
+    _click(state, None)
+    assert state.selected_segment == before
+
+
 def test_fit_overlay_maps_the_measured_points_back_onto_the_signature(state: ViewerState) -> None:
     loc = state.localization()
     assert loc is not None

@@ -61,6 +61,9 @@ ROW_Z0_M = 5.8
 ROW_DZ_M = 1.1
 UNKNOWN_DZ_M = -0.45
 CORRIDOR_WIDTH_M = 2.0
+PICK_BAR_M = 0.28
+"""Thickness of a segment's clickable bar (a thin box around its line), metres."""
+PICK_OPACITY = 0.45
 TRACE_WINDOW_S = 10.0
 """Half-width of the timeline's trace window."""
 PLAY_TICK_S = 0.1
@@ -96,6 +99,27 @@ def _arrow_points(start: np.ndarray, vec: np.ndarray) -> np.ndarray:
 
 def _hidden_segment() -> np.ndarray:
     return np.zeros((1, 2, 3), dtype=np.float64)
+
+
+def _unit_box() -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (8, 3) and triangles (12, 3) of the cube [-0.5, 0.5]³ (scaled per instance)."""
+    v = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)], np.float32)
+    quads = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
+    faces = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], np.uint32)
+    return v, faces
+
+
+@dataclasses.dataclass(frozen=True)
+class PickTarget:
+    """One clickable segment bar: instance ``i`` of the pick node is segment ``segment`` of walk ``walk``.
+
+    ``start``/``end`` are the bar's ends in the scene (nav frame, metres).
+    """
+
+    walk: int
+    segment: int
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
 
 
 class ViewerState:
@@ -145,6 +169,8 @@ class ViewerState:
         self._segment_labels: list[Any] = []
         self._row_labels: list[Any] = []
         self._cell_labels: list[Any] = []
+        self.pick_targets: list[PickTarget] = []
+        self.pick_node: Any = None
         self._suppress = False
         self._build_static_scene()
         self._build_gui()
@@ -248,6 +274,9 @@ class ViewerState:
             "/selection/line", _hidden_segment(), HIGHLIGHT_RGB, thickness=12.0, thickness_units="screen"
         )
         self.highlight_line.visible = False
+        self.selection_label = scene.add_label(
+            "/selection/label", "", position=(0.0, 0.0, ROW_Z0_M), anchor="bottom-center", visible=False
+        )
         self.fit_measured = scene.add_arrows(
             "/selection/fit_measured", _hidden_segment(), MEASURED_RGB, shaft_radius=0.025, visible=False
         )
@@ -612,6 +641,7 @@ class ViewerState:
             self.survey, self.survey_path = survey, Path(path)
             self.server.scene.reset()
             self._cell_labels, self._segment_labels, self._row_labels = [], [], []
+            self.pick_node, self.pick_targets = None, []
             self._build_static_scene()
             self.title_md.content = self._title_text()
             self.signature_md.content = self._signature_text()
@@ -669,6 +699,8 @@ class ViewerState:
         L = self.corridor_length_m
         scene = self.server.scene
         self.segment_nodes: list[tuple[int, int, str]] = []  # (walk, segment index, 'located'|'unknown')
+        targets: list[PickTarget] = []
+        target_rgb: list[tuple[int, int, int]] = []
         for wi, e in enumerate(self.walks):
             z_row = ROW_Z0_M + wi * ROW_DZ_M
             self._row_labels.append(
@@ -688,7 +720,8 @@ class ViewerState:
                 y = -0.9 + 1.8 * k / n
                 if s.located and s.start_m is not None and s.end_m is not None:
                     pts = np.array([[s.start_m, y, z_row], [s.end_m, y, z_row]])
-                    located.append((pts, RIGHT_RGB if s.direction == "right" else LEFT_RGB))
+                    rgb = RIGHT_RGB if s.direction == "right" else LEFT_RGB
+                    located.append((pts, rgb))
                     mid = (0.5 * (s.start_m + s.end_m), y, z_row + 0.15)
                     text = f"{s.index}: {s.distance_m:.1f} m g {s.g:.2f}" if s.g is not None else str(s.index)
                     kind = "located"
@@ -696,11 +729,15 @@ class ViewerState:
                     x0 = s.t_start_s / duration * L
                     x1 = max(s.t_end_s / duration * L, x0 + 0.3)
                     zq = z_row + UNKNOWN_DZ_M
-                    unknown.append(np.array([[x0, y, zq], [x1, y, zq]]))
+                    pts = np.array([[x0, y, zq], [x1, y, zq]])
+                    unknown.append(pts)
+                    rgb = UNKNOWN_RGB
                     mid = (0.5 * (x0 + x1), y, zq - 0.1)
                     text = f"{s.index}: ?"
                     kind = "unknown"
                 self.segment_nodes.append((wi, s.index, kind))
+                targets.append(PickTarget(wi, s.index, tuple(pts[0].tolist()), tuple(pts[1].tolist())))  # type: ignore[arg-type]
+                target_rgb.append(rgb)
                 self._segment_labels.append(
                     scene.add_label(
                         f"/segments/labels/{wi}_{s.index}",
@@ -727,22 +764,78 @@ class ViewerState:
             self.unknown_lines.points = _hidden_segment()
             self.unknown_lines.visible = False
 
+        self._draw_pick_bars(targets, target_rgb)
+
+    def _draw_pick_bars(self, targets: list[PickTarget], rgb: list[tuple[int, int, int]]) -> None:
+        """One batched-mesh node of thin boxes, one instance per segment, whose click selects it.
+
+        A single node keeps walks with hundreds of segments light; the browser reports which instance
+        was clicked (``instance_index``), which :attr:`pick_targets` maps back to (walk, segment).
+        """
+        if self.pick_node is not None:
+            self.pick_node.remove()
+            self.pick_node = None
+        self.pick_targets = targets
+        if not targets:
+            return
+        a = np.array([t.start for t in targets], dtype=np.float64)
+        b = np.array([t.end for t in targets], dtype=np.float64)
+        scales = np.stack(
+            [np.maximum(np.abs(b[:, 0] - a[:, 0]), PICK_BAR_M), np.full(len(a), PICK_BAR_M),
+             np.full(len(a), PICK_BAR_M)], axis=1,
+        )  # fmt: skip
+        vertices, faces = _unit_box()
+        self.pick_node = self.server.scene.add_batched_meshes_simple(
+            "/segments/pick",
+            vertices,
+            faces,
+            batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(a), 1)),
+            batched_positions=0.5 * (a + b),
+            batched_scales=scales,
+            batched_colors=np.array(rgb, dtype=np.uint8),
+            opacity=PICK_OPACITY,
+            lod="off",
+            side="double",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        self.pick_node.on_click(self._on_pick)
+
+    def _on_pick(self, event: Any) -> None:
+        self.pick(event.instance_index)
+
+    def pick_target(self, walk: int, segment: int) -> PickTarget | None:
+        """The clickable bar of segment ``segment`` of walk ``walk`` (None if it is not drawn)."""
+        for t in self.pick_targets:
+            if t.walk == walk and t.segment == segment:
+                return t
+        return None
+
+    def pick(self, instance: int | None) -> PickTarget | None:
+        """Select the segment of pick-bar ``instance`` (what a click in the 3-D view does).
+
+        Switches to the segment's walk when it is not the selected one; an unknown instance (a click
+        that raced a redraw) is ignored and returns None.
+        """
+        with self.lock:
+            if instance is None or not 0 <= instance < len(self.pick_targets):
+                return None
+            target = self.pick_targets[instance]
+            if target.walk != self.selected_walk:
+                self.select_walk(target.walk)
+            self.select_segment(target.segment)
+            return target
+
     def _refresh_walk(self, *, keep_time: bool) -> None:
         e = self.entry()
         loc = e.loc if e is not None else None
         options = ["(none)"]
         if loc is not None:
-            for s in loc.segments:
-                where = f"cells {s.start_cell}→{s.end_cell} {s.direction}" if s.located else "?"
-                options.append(f"{s.index}: {where}")
+            options += [self._segment_option(loc, s.index) for s in loc.segments]
         self.segment_dropdown.options = options
         if loc is None or self.selected_segment not in {s.index for s in loc.segments}:
             self.selected_segment = None
-        self.segment_dropdown.value = (  # type: ignore[misc]
-            options[[s.index for s in loc.segments].index(self.selected_segment) + 1]
-            if loc is not None and self.selected_segment is not None
-            else "(none)"
-        )
+        self.segment_dropdown.value = self._segment_option(loc, self.selected_segment)  # type: ignore[misc]
         self.walk_md.content = self._walk_text(e)
         self.segments_md.content = self._segments_table(loc)
         self._draw_convergence(e)
@@ -843,6 +936,7 @@ class ViewerState:
             self.selected_segment = None
             self._suppress = True
             try:
+                self.walk_dropdown.value = self.walks[index].name  # type: ignore[misc]
                 self._refresh_walk(keep_time=False)
             finally:
                 self._suppress = False
@@ -861,31 +955,52 @@ class ViewerState:
             if index is not None and (loc is None or index not in {s.index for s in loc.segments}):
                 raise ViewerError(f"segment {index} does not exist in this walk")
             self.selected_segment = index
+            self._suppress = True
+            try:
+                self.segment_dropdown.value = self._segment_option(loc, index)  # type: ignore[misc]
+            finally:
+                self._suppress = False
             self._draw_selection()
+
+    @staticmethod
+    def _segment_option(loc: Localization | None, index: int | None) -> str:
+        """The segment dropdown's entry for segment ``index`` ("(none)" for no selection)."""
+        if loc is None or index is None:
+            return "(none)"
+        for s in loc.segments:
+            if s.index == index:
+                where = f"cells {s.start_cell}→{s.end_cell} {s.direction}" if s.located else "?"
+                return f"{s.index}: {where}"
+        return "(none)"
 
     def _draw_selection(self) -> None:
         s = self.segment()
         loc = self.localization()
         if s is None or loc is None:
             self.highlight_box.visible = False
-            self.highlight_line.visible = False
+            self.highlight_line.visible = self.selection_label.visible = False
             self.fit_measured.visible = self.fit_matched.visible = False
             self.segment_md.content = "Select a segment to see its fit and diagnostics."
             return
         self.segment_md.content = model.describe_segment(s, loc.settings.gamma4)
-        z_row = ROW_Z0_M + self.selected_walk * ROW_DZ_M
         if s.located and s.start_cell is not None and s.end_cell is not None:
             G = loc.cell_length_m
             lo, hi = min(s.start_cell, s.end_cell), max(s.start_cell, s.end_cell)
             self.highlight_box.dimensions = ((hi - lo + 1) * G, CORRIDOR_WIDTH_M + 0.2, 0.12)
             self.highlight_box.position = (0.5 * (lo - 1 + hi) * G, 0.0, 0.06)
             self.highlight_box.visible = True
-            assert s.start_m is not None and s.end_m is not None
-            self.highlight_line.points = np.array([[[s.start_m, 0.0, z_row], [s.end_m, 0.0, z_row]]])
-            self.highlight_line.visible = True
         else:
             self.highlight_box.visible = False
-            self.highlight_line.visible = False
+        target = self.pick_target(self.selected_walk, s.index)
+        if target is not None:
+            self.highlight_line.points = np.array([[target.start, target.end]], dtype=np.float64)
+            self.highlight_line.visible = True
+            mid = 0.5 * (np.asarray(target.start) + np.asarray(target.end))
+            self.selection_label.text = _selection_caption(s, loc.settings.gamma4)
+            self.selection_label.position = (float(mid[0]), float(mid[1]), float(mid[2]) + 0.45)
+            self.selection_label.visible = True
+        else:
+            self.highlight_line.visible = self.selection_label.visible = False
         match = s.match
         if s.located and match is not None:
             y_nav, z_nav = model.fit_overlay_nav(match)
@@ -1032,6 +1147,15 @@ class ViewerState:
     def close(self) -> None:
         self._stop.set()
         self.playing = False
+
+
+def _selection_caption(seg: SegmentResult, gamma4: float) -> str:
+    """The selected segment's one-line caption in the 3-D view: where, g vs γ4, the verdict."""
+    g = "—" if seg.g is None else f"{seg.g:.2f}"
+    if seg.located:
+        return f"▶ {seg.index}: cells {seg.start_cell}→{seg.end_cell} · g {g} vs γ4 {gamma4:g} → accepted"
+    why = f": {seg.rejected_because}" if seg.rejected_because else ""
+    return f"▶ {seg.index}: ? · g {g} vs γ4 {gamma4:g} → rejected{why}"
 
 
 def settings_summary(settings: LocalizerSettings) -> str:
