@@ -391,7 +391,7 @@ def localize(
     G = s.cell_length_m or survey.cell_length_m
     if not math.isclose(G, survey.cell_length_m):
         z = resample_signature(z, survey.cell_length_m, G)
-    sig = prepare_signature(z, G, s.subcell)
+    sig = prepare_signature(z, G, s.subcell, s.edge_cells)
     z_mean = np.nanmean(z, axis=0)
     prep = prepare_walk(walk, scale, s)
     grid = np.array(s.alpha_grid())
@@ -618,17 +618,23 @@ def _backward_pass(
     s: LocalizerSettings,
     state: EstimatorState,
 ) -> list[SegmentResult]:
-    """Tracking, backwards: a segment rejected for its confidence that is followed by a fix, with no turn
-    between them, is searched again in that fix's direction with a prior placing its end at the fix's
-    start (the filter run backwards over the cells)."""
+    """Tracking, backwards: a segment followed by a fix, with no turn between them, that was rejected for
+    its confidence — or located where it does not end near that fix's start (more than 3 σ away: a wrong
+    fix) — is searched again in the fix's direction with a prior placing its end at the fix's start (the
+    filter run backwards over the cells).  The new placement replaces the old one if its g passes γ4."""
     out = list(results)
     for i in range(len(out) - 2, -1, -1):
         r = out[i]
         nxt = out[i + 1]
-        if r.located or r.match is None or not nxt.located or nxt.start_m is None or nxt.direction is None:
+        if r.match is None or not nxt.located or nxt.start_m is None or nxt.direction is None:
             continue
         if r.direction_change:
             continue
+        if r.located:
+            if r.end_m is None or r.direction != nxt.direction:
+                continue
+            if abs(r.end_m - nxt.start_m) <= 3.0 * s.track_sigma_m:
+                continue  # consistent with the next fix
         seg = prep.segments[i]
         sign = 1.0 if nxt.direction == "right" else -1.0
         mu = nxt.start_m - sign * seg.length_m(state.alpha_hat)

@@ -24,6 +24,8 @@ class SegmentTruth:
     true_direction: str | None
     distance_m: float
     true_distance_m: float | None
+    locatable: bool = True
+    """False for a '?' segment too short to be located (fewer than min_points points)."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,7 @@ class WalkEvaluation:
             h_err = float(np.linalg.norm(np.subtract(self.h_hat, self.h_true)))
         return {
             "segments": len(self.segments),
+            "locatable": sum(1 for s in self.segments if s.locatable),
             "located": len(located),
             "within_1_cell": within_1,
             "within_2_m": within_2m,
@@ -121,9 +124,19 @@ def evaluate(walk: Walk, loc: Localization, name: str = "") -> WalkEvaluation:
             true_total += t_dist
             if s.located and s.start_m is not None:
                 err = float(s.start_m - p0)
+        too_short = bool(s.rejected_because and s.rejected_because.startswith("too short"))
         out.append(
             SegmentTruth(
-                s.index, s.located, s.start_cell, t_cell, err, s.direction, t_dir, s.distance_m, t_dist
+                s.index,
+                s.located,
+                s.start_cell,
+                t_cell,
+                err,
+                s.direction,
+                t_dir,
+                s.distance_m,
+                t_dist,
+                not too_short,
             )
         )
     truth = walk.truth

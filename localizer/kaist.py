@@ -48,7 +48,7 @@ def kaist_experiment(data: str | None) -> Any:
                 if seg_len > 1000 and track:
                     continue
                 settings = LocalizerSettings.handheld(segment_length_m=seg_len, track=track)
-                tot = dict(segments=0, located=0, within_2_m=0, direction_correct=0)
+                tot = dict(segments=0, locatable=0, located=0, within_2_m=0, direction_correct=0)
                 dist_errs = []
                 for name, walk in walks:
                     loc = localize(survey, walk, settings, walk_name=name)
@@ -68,9 +68,11 @@ def kaist_experiment(data: str | None) -> Any:
                             f"{TRUE_LENGTH_M} m)"
                         )
                 pct = 100.0 * tot["within_2_m"] / max(tot["segments"], 1)
+                pct_loc = 100.0 * tot["within_2_m"] / max(tot["locatable"], 1)
                 lines.append(
                     f"{map_name:13} {label:10} {'tracking' if track else 'independent':11}: "
-                    f"{tot['within_2_m']}/{tot['segments']} segments start within 2 m ({pct:.0f} %), "
+                    f"{tot['within_2_m']}/{tot['segments']} segments start within 2 m ({pct:.0f} %; "
+                    f"{pct_loc:.0f} % of the {tot['locatable']} long enough to locate), "
                     f"{tot['located']} located, {tot['direction_correct']} directions right; distance errors "
                     + ", ".join(f"{e:+.2f} %" for e in dist_errs)
                 )

@@ -55,9 +55,11 @@ class Signature:
         return np.clip(cell, 1, self.n_cells)
 
 
-def prepare_signature(z_cells: np.ndarray, cell_length_m: float, subcell: int = 1) -> Signature:
+def prepare_signature(
+    z_cells: np.ndarray, cell_length_m: float, subcell: int = 1, edge_cells: float = 0.5
+) -> Signature:
     """Interpolate the per-cell signature (N, 3) to ``subcell`` samples per cell (Fig. 13's linear rule);
-    for subcell > 1 also hold the end values over the outer half cells."""
+    for subcell > 1 also hold the end values over ``edge_cells`` of a cell beyond the outer centres."""
     z_cells = np.asarray(z_cells, dtype=np.float64)
     n = z_cells.shape[0]
     if subcell == 1 or n < 2:
@@ -66,7 +68,7 @@ def prepare_signature(z_cells: np.ndarray, cell_length_m: float, subcell: int = 
     lo = np.minimum(np.floor(k).astype(int), n - 2)
     frac = (k - lo)[:, None]
     z = (1 - frac) * z_cells[lo] + frac * z_cells[lo + 1]  # NaN spreads to neighbours of a missing cell
-    lead = subcell // 2
+    lead = int(round(edge_cells * subcell))
     z = np.vstack([np.repeat(z[:1], lead, axis=0), z, np.repeat(z[-1:], lead, axis=0)])
     return Signature(z, cell_length_m, subcell, n, lead)
 
@@ -261,7 +263,8 @@ def search(
         finite = f[np.isfinite(f)]
         if finite.size:
             f_min = max(float(finite.min()), 1e-12)
-            f = f + (f_min / (3.0 * row_n))[:, None] * _prior_by_first_index(prior, rows, row_n, sig.subcell)
+            n_eff = np.maximum(row_n * settings.track_independence, 1.0)
+            f = f + (f_min / (3.0 * n_eff))[:, None] * _prior_by_first_index(prior, rows, row_n, sig.subcell)
     excl = max(1, int(np.ceil(settings.exclusion_m / sig.cell_length_m * sig.subcell)))
     best, p1, f1, f2 = _best_gated(sig, f, Ywr, bz, excl, settings)
     if best < 0:

@@ -85,6 +85,10 @@ class LocalizerSettings:
     subcell: int = 1
     """Candidate start positions per cell: 1 = the paper (cell centres only); k > 1 also tries k-1 offsets
     in between, on the signature interpolated linearly between cell centres."""
+    edge_cells: float = 0.0
+    """With subcell > 1: how far (in cells) beyond the first and last cell centre a segment may start or
+    end, over the end cells' values held constant (0.5 = to the corridor's ends; 0 = the centres, which
+    measured better: a held value matches anything and pulls whole-corridor segments long)."""
     refine_alpha: bool = False
     """Refine α between grid points (a local search at alpha_step / 10) instead of stopping at the grid."""
     smooth_steps: float = 0.0
@@ -116,6 +120,10 @@ class LocalizerSettings:
     """Use the previous fix to predict where the next segment starts (a filter over cells)."""
     track_sigma_m: float = 2.0
     """Standard deviation of the predicted start position, metres, plus 5 % of the distance walked."""
+    track_independence: float = 0.25
+    """Fraction of a segment's points counted as independent when the prior meets the cost: residuals
+    of neighbouring points are correlated (the field's own correlation over 1–3 m), so fewer than N_seg
+    carry independent evidence; smaller = a stronger prior."""
 
     def resolved_gamma3(self) -> float:
         """γ3 in summed m/s² (eq. (13))."""
