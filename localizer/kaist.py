@@ -57,6 +57,12 @@ def kaist_experiment(data: str | None) -> Any:
                     for k in tot:
                         tot[k] += int(sm[k])  # type: ignore[call-overload]
                     dist_errs.append(float(sm["distance_error_pct"] or 0.0))
+                    for r, t in zip(loc.segments, ev.segments, strict=True):
+                        if r.method.startswith("tracking backwards"):
+                            lines.append(
+                                f"  {map_name:13} {label:10} {name} segment {r.index}: {r.method} -> cell "
+                                f"{r.start_cell} (true {t.true_start_cell}, error {t.start_error_m:+.1f} m)"
+                            )
                     if seg_len > 1000 and ev.segments:
                         first = ev.segments[0]
                         err = first.start_error_m if first.start_error_m is not None else float("nan")
