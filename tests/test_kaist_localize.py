@@ -1,0 +1,67 @@
+"""End to end on real data nobody on this team made: import the KAIST N1 corridor maps and the two Android
+walks, localize them with the hand-held profile, and check the issue's direction and start figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from localizer.estimator import localize
+from localizer.evaluation import evaluate
+from localizer.kaist import EAST, GRID_PATH, MAP2017_PATH, TRUE_LENGTH_M, WEST
+from localizer.settings import LocalizerSettings
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kaist-n1-7f"
+
+
+@pytest.fixture(scope="module")
+def kaist():
+    if not DATA.is_dir():
+        pytest.skip(
+            f"../shared/data not found: {DATA} is absent (the KAIST recordings live beside the project)"
+        )
+    from sessions.importers import import_survey_csv, import_walk_android
+
+    grid, _ = import_survey_csv(DATA / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
+    map17, _ = import_survey_csv(
+        DATA / "corridor-map-1m-2017.csv", unit="uT", cell_length_m=1.0, path_xy=MAP2017_PATH
+    )
+    walks = [
+        import_walk_android(DATA / name, unit="uT", start_at=a, end_at=b)[0] for name, a, b in (EAST, WEST)
+    ]
+    return {"grid": grid, "2017": map17}, walks
+
+
+def _run(survey, walks, **settings):
+    evs = [evaluate(w, localize(survey, w, LocalizerSettings.handheld(**settings))) for w in walks]
+    segs = [s for ev in evs for s in ev.segments]
+    return evs, segs
+
+
+@pytest.mark.parametrize("map_name", ["grid", "2017"])
+def test_whole_walk_as_one_segment(kaist, map_name) -> None:
+    maps, walks = kaist
+    evs, _ = _run(maps[map_name], walks, segment_length_m=10_000.0)
+    for ev in evs:
+        first = ev.segments[0]
+        assert first.located and first.direction == first.true_direction
+        assert first.start_error_m is not None and abs(first.start_error_m) <= 2.0
+    if map_name == "grid":
+        for ev in evs:
+            assert abs(ev.total_distance_m - TRUE_LENGTH_M) <= 0.02 * TRUE_LENGTH_M
+
+
+@pytest.mark.parametrize(
+    ("map_name", "track", "share"),
+    [("grid", True, 0.95), ("grid", False, 0.85), ("2017", True, 0.90)],
+)
+def test_ten_metre_segments_start_within_two_metres(kaist, map_name, track, share) -> None:
+    maps, walks = kaist
+    _, segs = _run(maps[map_name], walks, segment_length_m=10.0, track=track)
+    locatable = [s for s in segs if s.locatable]
+    within = [s for s in locatable if s.start_error_m is not None and abs(s.start_error_m) <= 2.0]
+    assert len(locatable) >= 8
+    assert len(within) >= share * len(locatable), [(s.index, s.start_error_m) for s in segs]
+    located = [s for s in segs if s.located]
+    assert all(s.direction == s.true_direction for s in located)
