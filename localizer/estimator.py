@@ -502,7 +502,7 @@ def localize(
             pending_alpha.append(len(results) - 1)
 
     if s.track and state.initialized:
-        results = _backward_pass(results, prep, sig, s, state)
+        results = _backward_pass(results, prep, sig, s, state, scale)
     state.alpha_final = state.alpha_hat
     if s.baseline_alpha and state.initialized:
         alpha_b, length = baseline_alpha(results, state.alpha_hat)
@@ -617,6 +617,7 @@ def _backward_pass(
     sig: Signature,
     s: LocalizerSettings,
     state: EstimatorState,
+    scale: float,
 ) -> list[SegmentResult]:
     """Tracking, backwards: a segment followed by a fix, with no turn between them, that was rejected for
     its confidence — or located where it does not end near that fix's start (more than 3 σ away: a wrong
@@ -652,7 +653,7 @@ def _backward_pass(
             end_m=match.end_m,
             direction=match.direction,
             alpha=match.alpha,
-            h=match.h * prep_scale(results),
+            h=match.h * scale,
             g=match.g,
             rejected_because=None,
             method="tracking backwards",
@@ -663,14 +664,6 @@ def _backward_pass(
             match=match,
         )
     return out
-
-
-def prep_scale(results: list[SegmentResult]) -> float:
-    """The a.u. → walk-unit factor used for the results' h (recovered from a located segment)."""
-    for r in results:
-        if r.match is not None and r.h is not None and np.linalg.norm(r.match.h) > 0:
-            return float(np.linalg.norm(r.h) / np.linalg.norm(r.match.h))
-    return 1.0
 
 
 def _unplaced_spread(results: list[SegmentResult]) -> float:
