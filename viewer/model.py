@@ -268,3 +268,46 @@ def describe_segment(seg: SegmentResult, gamma4: float) -> str:
 
 def finite_or_nan(value: float | None) -> float:
     return math.nan if value is None or not math.isfinite(value) else float(value)
+
+
+MAX_FIG9_VECTORS = 200
+"""At most this many cells are drawn as vectors in the Fig. 9 views (every k-th cell beyond it)."""
+
+
+def fig9_vectors(z_nav: np.ndarray, axes: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paper's Fig. 9 as plot data: each cell's vector drawn from the origin in one plane.
+
+    The plot shares one sorted x array; vector ``k`` is its own series that is NaN everywhere except at
+    x = 0 (value 0) and at x = its first component (value its second), so a line joins the origin to
+    the vector's tip and nothing else (uPlot skips the NaN points).
+
+    Parameters
+    ----------
+    z_nav : ndarray, shape (N_cell, 3)
+        The signature, a.u. (NaN rows = missing cells, left out).
+    axes : (int, int)
+        The plane: (0, 1) for x–y (Fig. 9 left), (0, 2) for x–z (right).
+
+    Returns
+    -------
+    x : ndarray, shape (X,)
+        Sorted first components and 0.
+    y : ndarray, shape (K, X)
+        One row per drawn vector.
+    cells : ndarray of int, shape (K,)
+        The 1-based cell of each row.
+    """
+    z = np.asarray(z_nav, dtype=np.float64)
+    if z.ndim != 2 or z.shape[1] != 3:
+        raise ViewerError(f"Expected `z_nav` to have shape (N, 3), got {z.shape}")
+    ok = np.flatnonzero(np.all(np.isfinite(z), axis=1))
+    if ok.size > MAX_FIG9_VECTORS:
+        ok = ok[:: int(math.ceil(ok.size / MAX_FIG9_VECTORS))]
+    a, b = z[ok, axes[0]], z[ok, axes[1]]
+    a = np.where(a == 0.0, 1e-9, a)  # a vector along the second axis still leaves the origin
+    x = np.unique(np.concatenate([[0.0], a]))
+    y = np.full((ok.size, x.size), np.nan)
+    rows = np.arange(ok.size)
+    y[rows, np.searchsorted(x, 0.0)] = 0.0
+    y[rows, np.searchsorted(x, a)] = b
+    return x, y, ok + 1

@@ -67,6 +67,8 @@ PICK_OPACITY = 0.45
 TRACE_WINDOW_S = 10.0
 """Half-width of the timeline's trace window."""
 PLAY_TICK_S = 0.1
+OVERVIEW_AIM = 0.63
+"""Where along the corridor (fraction of its length) the first view aims."""
 SPEEDS = ("1x", "2x", "5x", "10x", "30x")
 
 _NO_WALK = "(no walk)"
@@ -91,6 +93,24 @@ def _xyz_series(x_label: str, solid: str, dashed: str) -> tuple[Any, ...]:
         for a, c in zip("xyz", colors, strict=True)
     ]
     return tuple(out)
+
+
+def overview_camera(length_m: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The first view: (position, look_at) in front of the corridor, seen slightly from above.
+
+    The camera aims at ``OVERVIEW_AIM`` of the corridor's length, right of its middle, so the corridor
+    and its rows sit left of the GUI panel (which covers the right ~23 % of a 1440-pixel window).
+    """
+    L = length_m
+    x = OVERVIEW_AIM * L
+    return (x, -0.48 * L - 6.0, 0.18 * L + 5.0), (x, 0.0, 2.8)
+
+
+def _ramp(f: float) -> str:
+    """A CSS colour from blue (f = 0) to red (f = 1)."""
+    f = min(max(f, 0.0), 1.0)
+    r, g, b = (31 + f * (214 - 31), 119 + f * (39 - 119), 180 + f * (40 - 180))
+    return f"rgb({r:.0f},{g:.0f},{b:.0f})"
 
 
 def _arrow_points(start: np.ndarray, vec: np.ndarray) -> np.ndarray:
@@ -285,8 +305,9 @@ class ViewerState:
         )
         self.walker = scene.add_icosphere("/walker/estimate", radius=0.6, color=WALKER_RGB, visible=False)
         self.truth_marker = scene.add_icosphere("/walker/truth", radius=0.45, color=TRUTH_RGB, visible=False)
-        self.server.initial_camera.position = (0.42 * L, -0.5 * L - 6.0, 0.2 * L + 6.0)
-        self.server.initial_camera.look_at = (0.42 * L, 0.0, 2.5)
+        position, look_at = overview_camera(L)
+        self.server.initial_camera.position = position
+        self.server.initial_camera.look_at = look_at
 
     def _draw_cells(self) -> None:
         n = self.n_grid_cells
@@ -354,7 +375,8 @@ class ViewerState:
                 aspect=2.0,
             )
 
-        with gui.add_folder("Signature"):
+        self.signature_folder = gui.add_folder("Signature")
+        with self.signature_folder:
             self.signature_md = gui.add_markdown(self._signature_text())
             self._build_signature_plots()
             self.view_top = gui.add_button("Camera: top view (x–y)")
@@ -451,7 +473,7 @@ class ViewerState:
                 {"label": "z_y", "stroke": "#2ca02c"},
             ),
             scales=_x_scale(),
-            title="x and y of z_sig (Fig. 9 left), a.u.",
+            title="x and y of z_sig per cell, a.u.",
             aspect=2.0,
         )
         self.xz_plot = gui.add_uplot(
@@ -462,9 +484,43 @@ class ViewerState:
                 {"label": "z_z", "stroke": "#d62728"},
             ),
             scales=_x_scale(),
-            title="x and z of z_sig (Fig. 9 right), a.u.",
+            title="x and z of z_sig per cell, a.u.",
             aspect=2.0,
         )
+        self.fig9_plots = self._add_fig9_plots()
+
+    def _add_fig9_plots(self) -> tuple[Any, Any]:
+        """Fig. 9 of the paper: every cell's vector from the origin in the x–y and in the x–z plane.
+
+        One line per cell, coloured from blue (cell 1) to red (the last cell); both axes share one
+        range so the planes are drawn to scale.
+        """
+        z, _, _ = model.signature_au(self.survey)
+        finite = z[np.all(np.isfinite(z), axis=1)]
+        out = []
+        for axes, name, side in (((0, 1), "x–y", "left"), ((0, 2), "x–z", "right")):
+            x, y, cells = model.fig9_vectors(z, axes)
+            r = 1.1 * float(np.max(np.abs(finite[:, list(axes)]))) if finite.size else 1.0
+            n = max(self.survey.n_cells - 1, 1)
+            series: list[Any] = [{"label": f"z_{'xyz'[axes[0]]}"}]
+            series += [
+                {"label": f"cell {m}", "stroke": _ramp((m - 1) / n), "width": 1.5, "spanGaps": True}
+                for m in cells
+            ]
+            if y.shape[0] == 0:
+                x, y = np.array([0.0, 1.0]), np.full((1, 2), np.nan)
+                series.append({"label": "—"})
+            out.append(
+                self.server.gui.add_uplot(
+                    data=(x, *y),
+                    series=tuple(series),
+                    scales={"x": {"time": False, "range": (-r, r)}, "y": {"range": (-r, r)}},
+                    legend={"show": False},
+                    title=f"z_sig,m as vectors, {name} plane (Fig. 9 {side}), a.u.; cell 1 blue → red",
+                    aspect=1.0,
+                )
+            )
+        return out[0], out[1]
 
     def _set_camera(self, client: Any, view: str) -> None:
         if client is None:
@@ -475,7 +531,8 @@ class ViewerState:
         elif view == "side":
             client.camera.position = (L / 2, -0.9 * L, ARROW_Z_M)
         else:
-            client.camera.position = (0.42 * L, -0.5 * L - 6.0, 0.2 * L + 6.0)
+            client.camera.position, client.camera.look_at = overview_camera(L)
+            return
         client.camera.look_at = (L / 2, 0.0, ARROW_Z_M)
 
     # ------------------------------------------------------------------------------------------ texts
@@ -645,10 +702,14 @@ class ViewerState:
             self._build_static_scene()
             self.title_md.content = self._title_text()
             self.signature_md.content = self._signature_text()
-            z, std, _ = model.signature_au(survey)
-            for h in (self.norm_plot, self.xy_plot, self.xz_plot):
-                h.remove()
             self._rebuild_signature_plot_data()
+            orders = [h.order for h in self.fig9_plots]
+            for h in self.fig9_plots:
+                h.remove()
+            with self.signature_folder:
+                self.fig9_plots = self._add_fig9_plots()
+            for h, order in zip(self.fig9_plots, orders, strict=True):
+                h.order = order
             for e in self.walks:
                 if e.walk is not None:
                     model.localize_entry(survey, path.name, e, self.settings)
@@ -997,7 +1058,7 @@ class ViewerState:
             self.highlight_line.visible = True
             mid = 0.5 * (np.asarray(target.start) + np.asarray(target.end))
             self.selection_label.text = _selection_caption(s, loc.settings.gamma4)
-            self.selection_label.position = (float(mid[0]), float(mid[1]), float(mid[2]) + 0.45)
+            self.selection_label.position = (float(mid[0]), float(mid[1]), float(mid[2]) + 0.7)
             self.selection_label.visible = True
         else:
             self.highlight_line.visible = self.selection_label.visible = False
