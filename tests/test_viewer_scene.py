@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,8 +13,9 @@ import pytest
 from localizer.settings import LocalizerSettings
 from sessions import Survey, load_walk, save_survey, save_walk, synthetic
 from viewer import model
+from viewer.errors import ViewerError
 from viewer.follow import Follower
-from viewer.scene import LEFT_RGB, RIGHT_RGB, ROW_Z0_M, UNKNOWN_RGB, ViewerState
+from viewer.scene import LEFT_RGB, PLAY_TICK_S, RIGHT_RGB, ROW_Z0_M, UNKNOWN_RGB, ViewerState
 
 CELLS = 32
 G = 1.495
@@ -221,6 +223,24 @@ def test_timeline_moves_the_walker_marker(state: ViewerState) -> None:
     assert abs(x2 - float(truth[0])) < 4 * G
 
 
+def test_play_animates_the_timeline_and_pause_stops_it(state: ViewerState) -> None:
+    state.speed_dropdown.value = "30x"  # type: ignore[misc]
+    state.set_time(0.0)
+    assert state.toggle_play() and state.play_button.label == "Pause"
+    deadline = time.monotonic() + 20.0
+    while state.time_s < 3.0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert state.time_s >= 3.0, "the player did not move the time"
+    with state.lock:  # the player moves the time and then the slider, under the lock
+        assert state.time_slider.value == pytest.approx(round(state.time_s, 1), abs=0.051)
+    assert not state.toggle_play() and state.play_button.label == "Play"
+    assert state._player is not None
+    state._player.join(timeout=5.0)
+    stopped = state.time_s
+    time.sleep(3 * PLAY_TICK_S)
+    assert state.time_s == stopped
+
+
 def test_rerun_with_another_cell_length_changes_the_grid(state: ViewerState) -> None:
     before = state.n_grid_cells
     state.rerun(LocalizerSettings.belt(cell_length_m=2 * G))
@@ -257,6 +277,41 @@ def test_picker_lists_the_folder_only_and_refuses_other_names(
     assert len(state.walks) == 1
     status = state.open_from_picker("walk.h5")
     assert "walk walk.h5 opened" in status
+
+
+def test_fig9_vectors_join_the_origin_to_each_cells_vector() -> None:
+    rng = np.random.default_rng(9)
+    z = rng.normal(size=(12, 3))
+    z[4] = np.nan
+    z[7, 0] = 0.0  # a vector along y still leaves the origin
+    for axes in ((0, 1), (0, 2)):
+        x, y, cells = model.fig9_vectors(z, axes)
+        assert np.all(np.diff(x) > 0)
+        assert cells.tolist() == [m for m in range(1, 13) if m != 5]
+        for row, m in zip(y, cells, strict=True):
+            finite = np.flatnonzero(np.isfinite(row))
+            assert finite.size == 2
+            tips = {float(x[j]): float(row[j]) for j in finite}
+            assert tips.pop(0.0) == 0.0
+            ((tx, ty),) = tips.items()
+            assert tx == pytest.approx(z[m - 1, axes[0]], abs=1e-8) and ty == z[m - 1, axes[1]]
+    with pytest.raises(ViewerError, match=r"shape \(N, 3\), got \(4,\)"):
+        model.fig9_vectors(np.zeros(4), (0, 1))
+
+
+def test_fig9_plots_draw_one_vector_per_surveyed_cell(state: ViewerState) -> None:
+    for plot in state.fig9_plots:
+        assert len(plot.data) == 1 + (CELLS - 1) == len(plot.series)  # x, then the cells but the missing one
+        assert "Fig. 9" in (plot.title or "")
+
+
+def test_opening_a_survey_from_the_picker_rebuilds_the_page(state: ViewerState) -> None:
+    before = [p.order for p in state.fig9_plots]
+    status = state.open_from_picker("survey.h5")
+    assert status == "survey survey.h5 opened"
+    assert [p.order for p in state.fig9_plots] == before
+    assert state.signature_arrows.points.shape == (CELLS - 1, 2, 3)
+    assert state.walks[0].loc is not None and state.pick_targets
 
 
 def test_cell_flags_for_high_std_and_low_count() -> None:
