@@ -353,3 +353,88 @@ def test_follower_adds_then_replaces_a_growing_walk(
     assert follower.poll()
     assert len(state.walks) == n_walks
     assert state.entry().walk.n_samples == full.n_samples  # type: ignore[union-attr]
+
+
+def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
+    sessions: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    """``viewer.follow.follow`` against ``McapWalkWriter`` writing in a thread (the recorder's writer).
+
+    The writer streams the simulated walk faster than real time in 4-s batches, flushing on its own
+    timer; two thirds in, it waits (bounded) until the page shows a located segment, then writes the
+    rest and finishes.  What the page showed while the file was unfinished is recorded and checked.
+    """
+    import threading
+
+    import viser
+
+    from sessions.mcap_walk import McapWalkWriter, mcap_is_finished
+    from viewer.follow import follow
+
+    survey_path, walk_path, _ = sessions
+    full = load_walk(walk_path)
+    mcap_path = tmp_path / "live.mcap"
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    states: list[ViewerState] = []
+    stop, writer_done = threading.Event(), threading.Event()
+    seen: list[tuple[int, int]] = []  # (samples, located segments) shown while the writer was running
+
+    def shown() -> tuple[int, int]:
+        if not states:
+            return 0, 0
+        with states[0].lock:  # what the page shows between two redraws
+            e = states[0].entry()
+            if e is None or e.walk is None:
+                return 0, 0
+            located = sum(s.located for s in e.loc.segments) if e.loc is not None else 0
+            return e.walk.n_samples, located
+
+    def write() -> None:
+        batch = 400  # 4 s of the 100-Hz walk per batch
+        ticks = np.round((full.time_s - full.time_s[0]) * 1e4).astype(np.int64)  # 0.1-ms device ticks
+        with McapWalkWriter(
+            mcap_path, device="simulated", labels={}, mag_unit=full.mag_unit, sample_rate_hz=100.0,
+            flush_interval_s=0.25,
+        ) as writer:  # fmt: skip
+            for i0 in range(0, full.n_samples, batch):
+                sl = slice(i0, i0 + batch)
+                gyr = None if full.gyr_body is None else full.gyr_body[sl]
+                counter = np.arange(full.n_samples)[sl] % 65536
+                writer.add_samples(counter, ticks[sl], full.acc_body[sl], gyr, full.mag_body[sl])
+                time.sleep(0.3)
+                if i0 <= 2 * full.n_samples // 3 < i0 + batch:
+                    deadline = time.monotonic() + 30.0
+                    while shown()[1] == 0 and time.monotonic() < deadline:
+                        time.sleep(0.05)
+        writer_done.set()
+
+    follower_thread = threading.Thread(
+        target=follow,
+        args=(survey_path, mcap_path, server),
+        kwargs={"interval_s": 0.2, "stop": stop, "on_state": states.append},
+        daemon=True,
+    )
+    follower_thread.start()
+    writer_thread = threading.Thread(target=write, daemon=True)
+    writer_thread.start()
+    try:
+        deadline = time.monotonic() + 60.0
+        while not writer_done.is_set() and time.monotonic() < deadline:
+            now = shown()
+            if not writer_done.is_set() and (not seen or seen[-1] != now):
+                seen.append(now)
+            time.sleep(0.05)
+        writer_thread.join(timeout=10.0)
+        assert writer_done.is_set(), "the writer did not finish"
+        assert mcap_is_finished(mcap_path)
+        grew = sorted({n for n, _ in seen if n > 0})
+        assert len(grew) >= 2 and grew[0] < full.n_samples, seen  # samples appeared batch by batch
+        assert any(k > 0 and n < full.n_samples for n, k in seen), seen  # located before the end
+        deadline = time.monotonic() + 20.0
+        while shown()[0] < full.n_samples and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert shown()[0] == full.n_samples  # the finished file, all of it
+    finally:
+        stop.set()
+        follower_thread.join(timeout=10.0)
+        server.stop()

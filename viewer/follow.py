@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     import viser
 
     from .scene import ViewerState
@@ -98,16 +100,20 @@ def follow(
     *,
     interval_s: float = FOLLOW_INTERVAL_S,
     stop: threading.Event | None = None,
+    on_state: Callable[[ViewerState], None] | None = None,
 ) -> None:
     """Show ``survey_path`` on ``server`` and follow the growing walk ``mcap_path`` until ``stop`` is set.
 
-    Blocks; run it in a thread beside a recorder (``magloc walk --view``).
+    Blocks; run it in a thread beside a recorder (``magloc walk --view``).  ``on_state`` is called
+    with the page's :class:`~viewer.scene.ViewerState` once it is built (to watch or drive it).
     """
     from .model import recordings_folder
     from .scene import ViewerState
 
     state = ViewerState(server, Path(survey_path), [], folder=recordings_folder())
     follower = Follower(state, Path(mcap_path), interval_s=interval_s)
+    if on_state is not None:
+        on_state(state)
     stop = stop or threading.Event()
     try:
         while not stop.is_set():
