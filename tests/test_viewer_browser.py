@@ -131,6 +131,80 @@ def _open(browser: Any, port: int, wait_text: str) -> Any:
     return page
 
 
+def _dismiss_notifications(page: Any) -> None:
+    """Close the "Software WebGL rendering detected" toast (SwiftShader) so it covers nothing.
+
+    It appears a moment after the first frame: wait for it briefly, press its close button, and hide
+    the notification layer with CSS in this page only, in case another one arrives.
+    """
+    toast = page.locator(".mantine-Notification-root[role=alert]")
+    try:
+        toast.first.wait_for(state="visible", timeout=5000)
+    except Exception:  # no toast on this renderer: nothing to close
+        pass
+    for i in range(toast.count()):
+        close = toast.nth(i).locator("button.mantine-Notification-closeButton")
+        if close.count():
+            close.first.click()
+    page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+    time.sleep(0.5)
+
+
+def _screen_position(camera: Any, point: np.ndarray, box: dict[str, float]) -> tuple[float, float]:
+    """Page pixels of the world ``point`` (nav frame, m) in a canvas ``box``, seen by a viser camera.
+
+    viser's camera frame is OpenCV's (x right, y down, z forward); ``wxyz`` rotates it into the world.
+    """
+    from scipy.spatial.transform import Rotation
+
+    w, x, y, z = np.asarray(camera.wxyz, dtype=np.float64)
+    R_world_camera = Rotation.from_quat([x, y, z, w]).as_matrix()
+    p = R_world_camera.T @ (np.asarray(point, dtype=np.float64) - np.asarray(camera.position))
+    assert p[2] > 0, f"{point} is behind the camera"
+    tan_half = np.tan(camera.fov / 2)  # vertical field of view
+    u = 0.5 + p[0] / p[2] / (2 * tan_half * camera.aspect)
+    v = 0.5 + p[1] / p[2] / (2 * tan_half)
+    return box["x"] + u * box["width"], box["y"] + v * box["height"]
+
+
+def test_clicking_a_segment_in_the_3d_view_selects_it(browser: Any, sessions: Path) -> None:
+    """A real click at a segment bar's projected screen position selects it (server in this process)."""
+    import viser
+
+    from viewer.scene import ViewerState
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    state = ViewerState(server, sessions / "survey.h5", [sessions / "walk.h5"], folder=sessions)
+    try:
+        page = _open(browser, server.get_port(), "segments located")
+        _dismiss_notifications(page)
+        deadline = time.monotonic() + 20
+        while not server.get_clients() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        (client,) = server.get_clients().values()
+        loc = state.localization()
+        assert loc is not None
+        by_index = {s.index: s for s in loc.segments}
+        chosen = [t for t in state.pick_targets if by_index[t.segment].located][-1]
+        assert state.selected_segment is None
+        box = page.locator("canvas").first.bounding_box()
+        middle = 0.5 * (np.asarray(chosen.start) + np.asarray(chosen.end))
+        page.mouse.click(*_screen_position(client.camera, middle, box))
+        page.get_by_text(f"segment {chosen.segment}", exact=False).first.wait_for(timeout=15000)
+        assert state.selected_segment == chosen.segment
+        assert state.highlight_box.visible
+        seg = by_index[chosen.segment]
+        combobox = page.get_by_role("combobox", name="Segment")
+        assert combobox.input_value().startswith(f"{seg.index}: cells {seg.start_cell}")
+        # a click on empty floor far from every bar changes nothing
+        page.mouse.click(box["x"] + 20, box["y"] + box["height"] - 20)
+        time.sleep(1.0)
+        assert state.selected_segment == chosen.segment
+    finally:
+        state.close()
+        server.stop()
+
+
 def test_page_shows_scene_plots_selection_and_timeline(browser: Any, sessions: Path) -> None:
     pytest.importorskip("PIL", reason="Pillow is needed to read canvas screenshots")
     view = ViewProcess(
@@ -150,7 +224,9 @@ def test_page_shows_scene_plots_selection_and_timeline(browser: Any, sessions: P
         assert before.std() > 5.0 and colours >= 8, (before.std(), colours)
         assert page.get_by_text("broken.h5").count() >= 1  # the bad walk is explained on the page
         assert page.get_by_text(f"{CELLS} cells of {G} m").count() >= 1
-        assert page.locator(".uplot canvas").count() >= 8  # fit, traces ×2, Fig. 8, Fig. 9 ×2, α, ĥ
+        # fit, traces ×2, Fig. 8, components ×2, Fig. 9 vector fans ×2, α, ĥ
+        assert page.locator(".uplot canvas").count() >= 10
+        assert page.get_by_text("x–y plane (Fig. 9 left)").count() >= 1
         page.get_by_role("combobox", name="Segment").click()
         page.get_by_role("option", name=re.compile(r"^1: cells")).click()
         page.get_by_text("vs γ4").first.wait_for(timeout=15000)
@@ -166,10 +242,8 @@ def test_page_shows_scene_plots_selection_and_timeline(browser: Any, sessions: P
         time.sleep(1.0)
         moved = _canvas_image(page)
         assert np.abs(moved - selected).mean() > 0.01  # the walker moved
-        close = page.get_by_role("button", name=re.compile("close", re.I))
-        if close.count():
-            close.first.click()  # the "Software WebGL rendering detected" toast
-            time.sleep(0.5)
+        _dismiss_notifications(page)
+        assert page.locator(".mantine-Notification-root").filter(visible=True).count() == 0
         ARTIFACTS.mkdir(exist_ok=True)
         page.screenshot(path=str(ARTIFACTS / "viewer.png"))
         assert view.alive()
