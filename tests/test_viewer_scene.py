@@ -344,8 +344,13 @@ def test_follower_adds_then_replaces_a_growing_walk(
 
     follower = Follower(state, growing, interval_s=0.1)
     assert not follower.poll()  # not there yet
+    assert "following growing.h5: waiting for the file" in state.notice_md.content
+    growing.write_bytes(b"half a header")
+    assert not follower.poll()
+    assert "following growing.h5: cannot read yet" in state.notice_md.content
     cut(half)
     assert follower.poll()
+    assert f"following growing.h5: {half} samples" in state.notice_md.content
     n_walks = len(state.walks)
     assert state.entry() is not None and state.entry().walk.n_samples == half  # type: ignore[union-attr]
     assert not follower.poll()  # unchanged

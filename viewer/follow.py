@@ -50,6 +50,7 @@ class Follower:
         try:
             st = self.path.stat()
         except OSError:
+            self.state.set_status(f"following {self.path.name}: waiting for the file")
             return False
         signature = (st.st_size, st.st_mtime_ns)
         if signature == self._signature:
@@ -61,11 +62,17 @@ class Follower:
             if message != self.last_error:
                 log.warning("%s", message)
             self.last_error = message
+            self.state.set_status(f"following {self.path.name}: cannot read yet: {exc}")
             return False
         self._signature = signature
         self.last_error = ""
         if walk.n_samples < 2:
+            self.state.set_status(f"following {self.path.name}: {walk.n_samples} sample(s) so far")
             return False
+        self.state.set_status(
+            f"following {self.path.name}: {walk.n_samples} samples, {walk.duration_s:.1f} s "
+            f"(reading {self.readings + 1})"
+        )
         if self._index is None:
             entry = self.state.add_walk_path(self.path, refresh=False)
             self._index = self.state.walks.index(entry)

@@ -174,6 +174,8 @@ class ViewerState:
         self.lock = threading.RLock()
         self.folder = folder if folder is not None else model.recordings_folder()
         self.errors: list[str] = list(errors or [])
+        self.status = ""
+        """A passing state shown above the errors (e.g. the live follower's), replaced, not kept."""
         self.settings = settings or LocalizerSettings.belt()
         self.profile = "belt"
         self.survey_path = Path(survey_path)
@@ -555,9 +557,16 @@ class ViewerState:
 
     def _notice_text(self) -> str:
         errs = self.errors + [e.error for e in self.walks if e.error]
-        if not errs:
-            return ""
-        return "\n".join(f"**⚠ {e}**  " for e in errs)
+        lines = [f"*{self.status}*  "] if self.status else []
+        lines += [f"**⚠ {e}**  " for e in errs]
+        return "\n".join(lines)
+
+    def set_status(self, text: str) -> None:
+        """Show ``text`` (one line, e.g. "following W.mcap: waiting for the file") on the page."""
+        with self.lock:
+            if text != self.status:
+                self.status = text
+                self.notice_md.content = self._notice_text()
 
     def report_error(self, message: str) -> None:
         """Show ``message`` on the page and log it (one line on stderr)."""
