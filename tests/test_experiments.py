@@ -18,21 +18,40 @@ def _json(capsys: pytest.CaptureFixture[str], argv: list[str]) -> dict:
 
 
 def test_table6_shape_calibration_and_rise(capsys: pytest.CaptureFixture[str]) -> None:
-    data = _json(capsys, ["experiment", "table6", "--runs", "10", "--json"])
+    runs = 20
+    data = _json(capsys, ["experiment", "table6", "--runs", str(runs), "--json"])
     ours = np.array(data["success_pct"])
-    assert ours.shape == (10, 3) == np.array(data["paper_success_pct"]).shape
+    paper = np.array(data["paper_success_pct"])
+    assert ours.shape == (10, 3) == paper.shape
     assert data["cell_lengths_m"] == [0.5, 1.0, 1.5] and data["n_seg"] == list(range(1, 11))
+    assert data["noise_calibrated"] and data["noise"] > 0 and data["signature_noise"] > 0
+    assert "sigma_sig" in data["model"]
     assert np.all((ours >= 0) & (ours <= 100))
-    # calibrated at (G = 1.5, N_seg = 1) to the paper's 40.59 % (10 runs: a few points of spread)
-    assert abs(ours[0, 2] - 40.59) < 6.0
-    # success rises with N_seg for every G
+    # Monte-Carlo spread of one entry: runs x starts Bernoulli trials, sd <= 100 sqrt(1/4 / trials)
+    starts = np.array([[round(88.5 / G) + 2 - n for G in (0.5, 1.0, 1.5)] for n in range(1, 11)])
+    sd = 100.0 * np.sqrt(0.25 / (runs * starts))
+    # calibrated at (G = 1.5, N_seg = 1) to the paper's 40.59 %, on draws of its own: two spreads
+    assert abs(ours[0, 2] - 40.59) < 4.0 * np.sqrt(2.0) * sd[0, 2]
+    # success rises with N_seg for every G (each step down at most the spread of two entries)
+    assert np.all(np.diff(ours, axis=0) > -3.0 * np.sqrt(2.0) * sd[1:])
     assert np.all(ours[-1] > ours[0] + 30)
+    # and as slowly as the paper's: the white-noise replica on the rough corridor was 24 points off
+    assert data["max_difference_pct"] == pytest.approx(np.abs(ours - paper).max())
+    assert data["max_difference_pct"] < 18.0
 
 
 def test_table6_more_noise_means_less_success(capsys: pytest.CaptureFixture[str]) -> None:
-    low = _json(capsys, ["experiment", "table6", "--runs", "5", "--noise", "0.01", "--json"])
-    high = _json(capsys, ["experiment", "table6", "--runs", "5", "--noise", "0.04", "--json"])
-    assert np.sum(low["success_pct"]) > np.sum(high["success_pct"])
+    sigma = _json(capsys, ["experiment", "table6", "--runs", "5", "--json"])["noise"]
+
+    def table(noise: float) -> np.ndarray:
+        data = _json(capsys, ["experiment", "table6", "--runs", "5", "--noise", repr(noise), "--json"])
+        assert not data["noise_calibrated"] and data["noise"] == noise
+        return np.array(data["success_pct"])
+
+    low, mid, high = table(sigma / 2), table(sigma), table(2 * sigma)
+    assert np.sum(low) > np.sum(mid) > np.sum(high)
+    # without segment noise y is the (noisy) signature itself: every start is found
+    assert np.all(table(1e-9) > 99.0)
 
 
 @pytest.mark.slow
