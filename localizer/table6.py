@@ -65,16 +65,27 @@ TABLE6_MODEL = (
 )
 
 
-def _table6_base(seed: int) -> np.ndarray:
+TABLE6_BASES = ("building", "corridor")
+
+
+def _table6_base(seed: int, base: str = "building") -> np.ndarray:
     """The 1.5 m signature the paper interpolates from, nav frame, a.u.; shape (60, 3).
 
-    Our simulated corridor of seed ``seed`` keeping only its building-scale bumps (4–6 m Gaussian widths):
-    the paper's corridor had no significant fluctuation between its 1.5 m points and no anomaly (fire
-    extinguisher, door) between them, which the short bumps and the sharp anomalies would add.
+    ``"building"``: our simulated corridor of seed ``seed`` keeping only its building-scale bumps (4–6 m
+    Gaussian widths): the paper's corridor had no significant fluctuation between its 1.5 m points and no
+    anomaly (fire extinguisher, door) between them, which the short bumps and the sharp anomalies would
+    add.  ``"corridor"``: the whole simulated corridor (what our other experiments use), for comparison.
     """
     from sessions import synthetic
 
+    from .errors import LocalizerError
+
+    if base not in TABLE6_BASES:
+        raise LocalizerError(f"table6 base must be one of {TABLE6_BASES}, got {base!r}")
     field = synthetic.make_corridor(TABLE6_LENGTH_M, seed=seed)
+    x = np.arange(0.0, TABLE6_LENGTH_M + 1e-9, TABLE6_BASE_SPACING_M)
+    if base == "corridor":
+        return np.asarray(field.field_nav(x))
     keep = field.bump_component == 1  # the long-correlation component (see synthetic._SMOOTH_COMPONENTS)
     smooth = dataclasses.replace(
         field,
@@ -89,7 +100,6 @@ def _table6_base(seed: int) -> np.ndarray:
         sharp_vector=np.zeros((0, 3)),
         sharp_offset_dir=np.zeros((0, 3)),
     )
-    x = np.arange(0.0, TABLE6_LENGTH_M + 1e-9, TABLE6_BASE_SPACING_M)
     return np.asarray(smooth.field_nav(x))
 
 
@@ -186,23 +196,35 @@ def calibrate_table6_noise(
 
 
 def table6(
-    seed: int, *, runs: int = 100, noise: float | None = None, roughness: float = TABLE6_ROUGHNESS
+    seed: int,
+    *,
+    runs: int = 100,
+    noise: float | None = None,
+    roughness: float = TABLE6_ROUGHNESS,
+    base: str = "building",
 ) -> ExperimentResult:
-    """The replica of Table 6: 10 × 3 success rates beside the paper's (see the module docstring)."""
+    """The replica of Table 6: 10 × 3 success rates beside the paper's (see the module docstring).
+
+    ``roughness`` (σ_sig relative to the base's 1.5 m change; 0 = the plain interpolation) and ``base``
+    (``"building"`` or ``"corridor"``, see :func:`_table6_base`) select the alternatives measured in
+    docs/algorithm.md; the command uses the defaults.
+    """
     t0 = time.perf_counter()
-    base = _table6_base(seed)
-    sig = signature_noise(base, roughness)
+    knots = _table6_base(seed, base)
+    sig = signature_noise(knots, roughness)
     calibrated = noise is None
     if noise is None:
-        noise = calibrate_table6_noise(base, runs=runs, seed=seed, sig_noise=sig)
+        noise = calibrate_table6_noise(knots, runs=runs, seed=seed, sig_noise=sig)
     rng = np.random.default_rng(seed + 6)
     table = [
-        [table6_success(base, G, n, noise, runs, rng, sig_noise=sig) for G in TABLE6_CELLS_M]
+        [table6_success(knots, G, n, noise, runs, rng, sig_noise=sig) for G in TABLE6_CELLS_M]
         for n in range(1, 11)
     ]
     seconds = time.perf_counter() - t0
     diffs = np.abs(np.array(table) - np.array(PAPER_TABLE6))
     model = TABLE6_MODEL.format(rough=roughness, sig=sig)
+    if base != "building":
+        model = model.replace("building-scale part of the simulated corridor", f"simulated {base}")
     how = f"calibrated so G = 1.5 m, N_seg = 1 gives {TABLE6_TARGET_PCT} %" if calibrated else "given"
     lines = [
         f"Table 6 replica: success rate (%) of locating a segment, {TABLE6_LENGTH_M} m corridor, {runs} runs",
