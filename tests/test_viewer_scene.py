@@ -443,3 +443,16 @@ def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
         stop.set()
         follower_thread.join(timeout=10.0)
         server.stop()
+
+
+@pytest.mark.parametrize("host", ["192.0.2.1", "no-such-host.invalid"])
+def test_an_address_that_cannot_be_served_is_one_line_and_exit_2(
+    host: str, sessions: tuple[Path, Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    import magloc_cli
+
+    survey_path, _, _ = sessions
+    code = magloc_cli.main(["view", str(survey_path), "--host", host, "--port", "0"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and err[0].startswith(f"magloc view: error: cannot serve on {host}:0"), err

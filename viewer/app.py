@@ -37,6 +37,7 @@ def start_server(host: str = "127.0.0.1", port: int = 8080) -> viser.ViserServer
     """
     import viser
 
+    _check_address(host, port)
     if host not in LOOPBACK_HOSTS:
         log.warning(
             "binding %s: anyone who can reach this address can open the page (no authentication)", host
@@ -47,6 +48,27 @@ def start_server(host: str = "127.0.0.1", port: int = 8080) -> viser.ViserServer
         raise ViewerError(f"cannot serve on {host}:{port}: {exc}") from None
     server.gui.configure_theme(show_share_button=False)
     return server
+
+
+def _check_address(host: str, port: int) -> None:
+    """Raise ViewerError unless ``host`` is an address of this machine that a socket can bind.
+
+    viser retries port after port on *any* bind error and, when all fail, never returns from its
+    constructor; an address that is not ours (or not an address) would hang ``magloc view``.  Binding
+    port 0 tests the address alone (a taken port is fine: viser moves to the next one).
+    """
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise ViewerError(f"cannot serve on {host}:{port}: {exc}") from None
+    family, _, _, _, address = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind((address[0], 0, *address[2:]))
+        except OSError as exc:
+            raise ViewerError(f"cannot serve on {host}:{port}: {exc}") from None
 
 
 def url_of(server: viser.ViserServer, host: str) -> str:

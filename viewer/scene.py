@@ -8,8 +8,9 @@ Scene layout (metres, nav frame: x along the corridor, z up):
 * one row per walk at ``z = ROW_Z0_M + i · ROW_DZ_M``: located segments as lines from their start to their
   end (blue right, orange left; y offset grows with the segment's time order), '?' segments on a grey row
   just below it, placed by time (x = t / duration · corridor length);
-* the selected segment: a yellow box over its cells, and its fit (measured points mapped back through Ĉ
-  and ĥ, red arrows, against the matched signature points, yellow arrows) above the corridor;
+* segments are clickable (one batched-mesh node of thin bars; the instance clicked selects the segment);
+* the selected segment: a magenta box over its cells, and its fit (measured points mapped back through Ĉ
+  and ĥ, red arrows, against the matched signature points, magenta arrows) above the corridor;
 * the walker (red ball) at the estimated position of the timeline's time, the truth (green) beside it.
 
 Every collection is one node (one ``add_arrows`` / ``add_line_segments``); updates go through handles.
