@@ -401,102 +401,18 @@ def localize(
 
     for seg in prep.segments:
         bz = _segment_bz(prep, seg, s)
-        alpha_check = state.alpha_hat if state.initialized else s.alpha_max
-        n_at_alpha = int(math.floor(seg.length_m(alpha_check) / G + 1e-9)) + 1
-        method = ""
-        reason = None
-        match = None
-        if n_at_alpha < s.min_points:
-            reason = f"too short: {n_at_alpha} points < min_points {s.min_points}"
-        else:
-            track = None
-            if s.track and state.initialized and state.last_end_m is not None:
-                sigma = s.track_sigma_m + 0.05 * state.since_fix_m
-                track = (state.last_end_m, sigma + _unplaced_spread(results))
-            if not state.initialized:
-                method = "init (14)"
-                match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14)
-            else:
-                C_ref = state.C_right if s.direction_reference == "last" else state.C_right_first
-                h_ref = state.h_hat if s.direction_reference == "last" else state.h_first
-                ys = _resampled(prep, seg, np.array([state.alpha_hat]), G)[0]
-                y_mean = ys.mean(axis=0)
-                direction = _direction_test(y_mean, z_mean, C_ref, h_ref, bz, s.gamma5)
-                if direction is not None:
-                    method = "direction (19)/(20) + (21)"
-                    match = _run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
-                else:
-                    method = "fallback (14)"
-                    match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
-            if match is None:
-                reason = (
-                    "no candidate passes the attitude gate (7)" if s.fit == "full" else "no candidate fits"
-                )
-            elif match.g > s.gamma4:
-                reason = f"g = {match.g:.3f} > gamma4 = {s.gamma4}"
-
+        match, method, reason, n_points = _place(sig, prep, seg, bz, grid, z_mean, state, s, results)
         located = match is not None and reason is None
-        if located:
-            assert match is not None
-            # eqs. (16)–(17): keep Ĉ for walking right; a leftward fix is C(b_z, π) Ĉ
-            C_right = match.C if match.direction == "right" else rotation_about(bz, math.pi) @ match.C
+        if located and match is not None:
             if not state.initialized:
-                state.initialized = True
-                state.alpha_hat, state.h_hat, state.P = match.alpha, match.h.copy(), match.g  # Section 5.1
-                state.C_right = C_right
-                state.C_right_first, state.h_first = C_right, match.h.copy()
                 for i in pending_alpha:
-                    results[i] = _with_distance(results[i], state.alpha_hat)
+                    results[i] = _with_distance(results[i], match.alpha)
                 pending_alpha.clear()
-            else:
-                g, P = match.g, state.P  # eq. (22)
-                state.alpha_hat = (g * state.alpha_hat + P * match.alpha) / (P + g)
-                state.h_hat = (g * state.h_hat + P * match.h) / (P + g)
-                state.C_right = C_right
-                state.P = P * g / (P + g)
-            state.last_end_m = match.end_m
-            state.since_fix_m = 0.0
+            _fuse(state, match, bz)
         elif state.initialized:
             state.since_fix_m += seg.length_m(state.alpha_hat)
-
-        alpha_for_distance = state.alpha_hat if state.initialized else 0.5 * (s.alpha_min + s.alpha_max)
-        start_cell = int(sig.cell_of(match.start_m)) if located and match is not None else None
-        end_cell = int(sig.cell_of(match.end_m)) if located and match is not None else None
         results.append(
-            SegmentResult(
-                index=seg.index,
-                t_start_s=seg.t_start_s,
-                t_end_s=seg.t_end_s,
-                steps=seg.n_steps,
-                distance_m=seg.length_m(alpha_for_distance),
-                located=located,
-                start_cell=start_cell,
-                end_cell=end_cell,
-                start_m=match.start_m if located and match is not None else None,
-                end_m=match.end_m if located and match is not None else None,
-                direction=match.direction if located and match is not None else None,
-                alpha=match.alpha if match is not None else None,
-                alpha_hat=state.alpha_hat,
-                h=match.h * scale if match is not None else None,
-                h_hat=state.h_hat * scale,
-                g=match.g if match is not None else None,
-                P=state.P if state.initialized else None,
-                rejected_because=reason,
-                direction_change=seg.cut_reason in ("direction (12)", "turn (gyro)")
-                or bool(
-                    prep.steps.turning is not None
-                    and prep.steps.turning[seg.first_step : seg.stop_step].any()
-                ),
-                method=method,
-                cut_reason=seg.cut_reason,
-                peak_sum=seg.peak_sum,
-                f1=match.f1 if match is not None else None,
-                f2=match.f2 if match is not None else None,
-                n_points=match.n_points if match is not None else n_at_alpha,
-                C=match.C if match is not None else None,
-                match=match,
-                bz=bz,
-            )
+            _segment_result(seg, prep, sig, s, state, match, located, method, reason, n_points, bz, scale)
         )
         if not state.initialized:
             pending_alpha.append(len(results) - 1)
@@ -517,6 +433,120 @@ def localize(
         results = [_with_distance(r, state.alpha_final) for r in results]
     return Localization(
         survey_name, walk_name, sig.n_cells, G, s, unit, scale, results, prep.steps, state, sig
+    )
+
+
+def _place(
+    sig: Signature,
+    prep: PreparedWalk,
+    seg: Segment,
+    bz: np.ndarray,
+    grid: np.ndarray,
+    z_mean: np.ndarray,
+    state: EstimatorState,
+    s: LocalizerSettings,
+    results: list[SegmentResult],
+) -> tuple[Match | None, str, str | None, int]:
+    """Section 5 for one segment: '?' if too short; else the initialisation (14) before the first fix, or
+    the direction test (19)–(20) and the search (21) after it (back to (14) when undetermined); then γ4.
+    Returns (match, method, why it is not located or None, N_seg at the α checked)."""
+    G = sig.cell_length_m
+    alpha_check = state.alpha_hat if state.initialized else s.alpha_max
+    n_points = int(math.floor(seg.length_m(alpha_check) / G + 1e-9)) + 1
+    if n_points < s.min_points:
+        return None, "", f"too short: {n_points} points < min_points {s.min_points}", n_points
+    track = None
+    if s.track and state.initialized and state.last_end_m is not None:
+        sigma = s.track_sigma_m + 0.05 * state.since_fix_m
+        track = (state.last_end_m, sigma + _unplaced_spread(results))
+    if not state.initialized:
+        method = "init (14)"
+        match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14)
+    else:
+        C_ref = state.C_right if s.direction_reference == "last" else state.C_right_first
+        h_ref = state.h_hat if s.direction_reference == "last" else state.h_first
+        y_mean = _resampled(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
+        direction = _direction_test(y_mean, z_mean, C_ref, h_ref, bz, s.gamma5)
+        if direction is not None:
+            method = "direction (19)/(20) + (21)"
+            match = _run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
+        else:
+            method = "fallback (14)"
+            match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
+    reason = None
+    if match is None:
+        reason = "no candidate passes the attitude gate (7)" if s.fit == "full" else "no candidate fits"
+    elif match.g > s.gamma4:
+        reason = f"g = {match.g:.3f} > gamma4 = {s.gamma4}"
+    return match, method, reason, n_points
+
+
+def _fuse(state: EstimatorState, match: Match, bz: np.ndarray) -> None:
+    """Initialise (Section 5.1) or fuse (eq. (22)) the estimator's state with a located segment."""
+    # eqs. (16)–(17): keep Ĉ for walking right; a leftward fix is C(b_z, π) Ĉ
+    C_right = match.C if match.direction == "right" else rotation_about(bz, math.pi) @ match.C
+    if not state.initialized:
+        state.initialized = True
+        state.alpha_hat, state.h_hat, state.P = match.alpha, match.h.copy(), match.g  # Section 5.1
+        state.C_right_first, state.h_first = C_right, match.h.copy()
+    else:
+        g, P = match.g, state.P  # eq. (22)
+        state.alpha_hat = (g * state.alpha_hat + P * match.alpha) / (P + g)
+        state.h_hat = (g * state.h_hat + P * match.h) / (P + g)
+        state.P = P * g / (P + g)
+    state.C_right = C_right
+    state.last_end_m = match.end_m
+    state.since_fix_m = 0.0
+
+
+def _segment_result(
+    seg: Segment,
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    match: Match | None,
+    located: bool,
+    method: str,
+    reason: str | None,
+    n_points: int,
+    bz: np.ndarray,
+    scale: float,
+) -> SegmentResult:
+    """One row of Tables 3/4 from a segment's placement and the state after it."""
+    alpha_for_distance = state.alpha_hat if state.initialized else 0.5 * (s.alpha_min + s.alpha_max)
+    fix = match if located else None
+    turning = prep.steps.turning
+    return SegmentResult(
+        index=seg.index,
+        t_start_s=seg.t_start_s,
+        t_end_s=seg.t_end_s,
+        steps=seg.n_steps,
+        distance_m=seg.length_m(alpha_for_distance),
+        located=located,
+        start_cell=int(sig.cell_of(fix.start_m)) if fix is not None else None,
+        end_cell=int(sig.cell_of(fix.end_m)) if fix is not None else None,
+        start_m=fix.start_m if fix is not None else None,
+        end_m=fix.end_m if fix is not None else None,
+        direction=fix.direction if fix is not None else None,
+        alpha=match.alpha if match is not None else None,
+        alpha_hat=state.alpha_hat,
+        h=match.h * scale if match is not None else None,
+        h_hat=state.h_hat * scale,
+        g=match.g if match is not None else None,
+        P=state.P if state.initialized else None,
+        rejected_because=reason,
+        direction_change=seg.cut_reason in ("direction (12)", "turn (gyro)")
+        or bool(turning is not None and turning[seg.first_step : seg.stop_step].any()),
+        method=method,
+        cut_reason=seg.cut_reason,
+        peak_sum=seg.peak_sum,
+        f1=match.f1 if match is not None else None,
+        f2=match.f2 if match is not None else None,
+        n_points=match.n_points if match is not None else n_points,
+        C=match.C if match is not None else None,
+        match=match,
+        bz=bz,
     )
 
 
