@@ -7,6 +7,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import LocalizerError
 from .estimator import localize
 from .evaluation import evaluate
@@ -41,6 +43,8 @@ def kaist_experiment(data: str | None) -> Any:
         "KAIST N1 7F corridor, hand-held phone (profile handheld), G = 1 m; truth: the walks' known ends, "
         "interpolated linearly in step count"
     ]
+    transforms = map_transforms(grid, map17, walks)
+    lines.extend(transforms.pop("lines"))
     rows: list[dict[str, Any]] = []
     for map_name, survey in (("grid 0.5 m", grid), ("map 1 m 2017", map17)):
         for seg_len, label in ((10_000.0, "whole walk"), (10.0, "10 m"), (22.0, "22 m")):
@@ -96,4 +100,65 @@ def kaist_experiment(data: str | None) -> Any:
         "targets: whole walk right, start within 2 m, distance within 2 %; 10 m: >= 95 % within 2 m "
         "with tracking, >= 85 % without (grid); >= 90 % with tracking on the 2017 map"
     )
-    return ExperimentResult("\n".join(lines), {"runs": rows, "data": str(Path(root))})
+    return ExperimentResult(
+        "\n".join(lines), {"runs": rows, "data": str(Path(root)), "map_transforms": transforms}
+    )
+
+
+def _yaw_tilt_deg(C: np.ndarray) -> tuple[float, float]:
+    return float(np.degrees(np.arctan2(C[1, 0], C[0, 0]))), float(
+        np.degrees(np.arccos(np.clip(C[2, 2], -1, 1)))
+    )
+
+
+def map_transforms(grid: Any, map17: Any, walks: list[tuple[str, Any]]) -> dict[str, Any]:
+    """How the 2017 map's axes relate to the grid's: fitted directly between the two maps (Lemma 1 over
+    the cells both have), and recovered from the localizer's own fits of each whole walk against each map
+    (y = C_g z_g + h_g = C_17 z_17 + h_17 gives z_17 = C_17ᵀ C_g z_g + C_17ᵀ (h_g − h_17))."""
+    from .kabsch import kabsch
+
+    a, b = map17.signature_nav, grid.signature_nav
+    both = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
+    C, h, f = kabsch(a[both], b[both])
+    yaw, tilt = _yaw_tilt_deg(C)
+    out: dict[str, Any] = {
+        "direct": {
+            "yaw_deg": yaw,
+            "tilt_deg": tilt,
+            "offset_uT": [float(v) for v in h],
+            "rms_residual_uT": float(np.sqrt(f)),
+            "cells": int(both.sum()),
+        },
+        "from_walks": [],
+    }
+    lines = [
+        f"2017 map vs grid, fitted directly over {int(both.sum())} cells: z_2017 = R z_grid + t with R a "
+        f"{yaw:+.1f} deg turn about the vertical (tilt {tilt:.1f} deg), t = {_fmt(h)} uT "
+        f"(|t| {np.linalg.norm(h):.1f} uT), RMS residual {np.sqrt(f):.1f} uT"
+    ]
+    settings = LocalizerSettings.handheld(segment_length_m=10_000.0)
+    for name, walk in walks:
+        fits = []
+        for survey in (grid, map17):
+            loc = localize(survey, walk, settings, walk_name=name)
+            first = next((r for r in loc.segments if r.located and r.C is not None and r.h is not None), None)
+            fits.append(first)
+        if fits[0] is None or fits[1] is None:
+            continue
+        g, m = fits
+        R = m.C.T @ g.C  # type: ignore[union-attr]
+        t = m.C.T @ (np.asarray(g.h) - np.asarray(m.h))  # type: ignore[union-attr]
+        wy, wt = _yaw_tilt_deg(R)
+        out["from_walks"].append(
+            {"walk": name, "yaw_deg": wy, "tilt_deg": wt, "offset_uT": [float(v) for v in t]}
+        )
+        lines.append(
+            f"  from the localizer's fits of {name} against both maps: {wy:+.1f} deg (tilt {wt:.1f} deg), "
+            f"t = {_fmt(t)} uT"
+        )
+    out["lines"] = lines
+    return out
+
+
+def _fmt(v: Any) -> str:
+    return "[" + " ".join(f"{x:+.1f}" for x in v) + "]"

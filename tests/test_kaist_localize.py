@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from localizer.estimator import localize
@@ -65,3 +66,18 @@ def test_ten_metre_segments_start_within_two_metres(kaist, map_name, track, shar
     assert len(within) >= share * len(locatable), [(s.index, s.start_error_m) for s in segs]
     located = [s for s in segs if s.located]
     assert all(s.direction == s.true_direction for s in located)
+
+
+def test_the_rotation_and_offset_fit_absorbs_the_2017_maps_axes(kaist) -> None:
+    from localizer.kaist import map_transforms
+
+    maps, walks = kaist
+    out = map_transforms(maps["grid"], maps["2017"], [("east", walks[0]), ("west", walks[1])])
+    direct = out["direct"]
+    # the README of the data: the 1 m map is the grid turned by about 80 deg in yaw plus a ~40 uT offset
+    assert 75.0 < direct["yaw_deg"] < 86.0
+    assert 35.0 < float(np.linalg.norm(direct["offset_uT"])) < 50.0
+    assert len(out["from_walks"]) == 2
+    for fit in out["from_walks"]:
+        assert abs(fit["yaw_deg"] - direct["yaw_deg"]) < 15.0
+        assert float(np.linalg.norm(np.subtract(fit["offset_uT"], direct["offset_uT"]))) < 15.0
