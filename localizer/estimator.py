@@ -424,6 +424,10 @@ def localize(
         alpha_b, length = baseline_alpha(results, state.alpha_hat)
         if alpha_b is not None and length >= 20.0:
             state.alpha_final, state.alpha_baseline_m = alpha_b, length
+    if s.run_alpha and state.initialized:
+        alpha_r, length = run_alpha(results, prep, sig, s, state)
+        if alpha_r is not None:
+            state.alpha_final, state.alpha_baseline_m = alpha_r, length
     state.h_final = state.h_hat.copy()
     if s.joint_hard_iron and state.initialized:
         joint = joint_hard_iron(results)
@@ -639,6 +643,62 @@ def baseline_alpha(
         return None, 0.0
     length = sum(alpha * (run[-1][0] - run[0][0]) for run in runs)
     return alpha, float(length)
+
+
+def run_alpha(
+    results: list[SegmentResult],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    min_length_m: float = 20.0,
+) -> tuple[float | None, float]:
+    """α from runs of consecutive fixes in one direction, each re-matched as one long segment (eq. (21)
+    over the run's steps, α on a grid of Δα/10 within ±20 % of α̂, a prior at the run's first start).
+    Returns (length-weighted mean α or None, total run length in metres)."""
+    runs: list[list[int]] = []
+    for i, r in enumerate(results):
+        prev = results[i - 1] if i else None
+        joins = (
+            r.located
+            and prev is not None
+            and prev.located
+            and prev.direction == r.direction
+            and not prev.direction_change
+            and runs
+            and runs[-1][-1] == i - 1
+        )
+        if joins:
+            runs[-1].append(i)
+        elif r.located:
+            runs.append([i])
+    step = s.alpha_step / 10.0
+    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
+    alphas = alphas[(alphas >= s.alpha_min - 1e-12) & (alphas <= s.alpha_max + 1e-12)]
+    num = den = 0.0
+    for run in runs:
+        first, last = results[run[0]], results[run[-1]]
+        if len(run) < 2 or first.start_m is None or first.direction is None:
+            continue
+        seg = replace(
+            prep.segments[run[0]],
+            stop_step=prep.segments[run[-1]].stop_step,
+            t_end_s=prep.segments[run[-1]].t_end_s,
+            peak_sum=float(sum(prep.segments[i].peak_sum for i in run)),
+        )
+        length = seg.length_m(state.alpha_hat)
+        if length < min_length_m:
+            continue
+        bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
+        m = _run_search(sig, prep, seg, alphas, bz, s, (first.direction,), (first.start_m, s.track_sigma_m))
+        if m is None or m.g > s.gamma4:
+            continue
+        num += m.alpha * length
+        den += length
+        del last
+    if den <= 0:
+        return None, 0.0
+    return num / den, den
 
 
 def _backward_pass(

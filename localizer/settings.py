@@ -111,6 +111,11 @@ class LocalizerSettings:
     same direction (distance between their matched starts over Σ y_a,max between them), which is far
     longer than one segment; used as the final α when the baselines add up to at least 20 m."""
 
+    run_alpha: bool = False
+    """After the last segment, re-match every run of consecutive fixes walked in one direction (no turn
+    between them) as one long segment, near where its fixes put it, and take the final α as the
+    length-weighted mean of the runs' α* (a run is far longer than one segment, so its α is far better
+    determined).  Takes precedence over ``baseline_alpha`` where a run is found."""
     joint_hard_iron: bool = False
     """After the last segment, re-fit one rotation (turned by C(b_z, π) for leftward segments) and one
     hard-iron offset to all located segments together; used as the final ĥ."""
@@ -213,6 +218,7 @@ class LocalizerSettings:
             step_min_prominence=1.0,
             distance_alpha="final",
             baseline_alpha=False,
+            run_alpha=True,
             joint_hard_iron=True,
         )
         return dataclasses.replace(base, **overrides).validate()
