@@ -86,7 +86,7 @@ def cut_segments(
     use_gyro = settings.turn_detection in ("gyro", "both") and gyr_body is not None
     y_m = step_mean_field(time_s, mag, steps)
     gamma2 = settings.gamma2
-    gamma3 = settings.resolved_gamma3()
+    gamma3 = np.inf if settings.balance_length else settings.resolved_gamma3()
     heading = None
     if use_gyro:
         assert gyr_body is not None
@@ -128,7 +128,36 @@ def cut_segments(
             total = 0.0
         total += steps.peak_norm[j]
     close(steps.count, "end")
+    if settings.balance_length:
+        segments = _balanced(segments, steps, settings.resolved_gamma3())
     return segments
+
+
+def _balanced(segments: list[Segment], steps: Steps, gamma3: float) -> list[Segment]:
+    """Rule (13) for a replay: each straight run longer than γ3 is cut into the fewest pieces of at most
+    γ3 and of about equal Σ y_a,max, instead of γ3-long pieces and a short left-over at its end."""
+    out: list[Segment] = []
+    for seg in segments:
+        k = int(np.ceil(seg.peak_sum / gamma3 - 1e-9)) if seg.peak_sum > 0 else 1
+        cum = np.cumsum(steps.peak_norm[seg.first_step : seg.stop_step])
+        cuts = [seg.first_step]
+        for i in range(1, k):
+            cuts.append(seg.first_step + int(np.searchsorted(cum, i * cum[-1] / k)) + 1)
+        cuts.append(seg.stop_step)
+        cuts = sorted(set(cuts))
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            out.append(
+                Segment(
+                    index=len(out) + 1,
+                    first_step=a,
+                    stop_step=b,
+                    t_start_s=float(steps.start_time_s[a]),
+                    t_end_s=float(steps.peak_time_s[b - 1]),
+                    peak_sum=float(np.sum(steps.peak_norm[a:b])),
+                    cut_reason="length (13)" if b < seg.stop_step else seg.cut_reason,
+                )
+            )
+    return out
 
 
 def distance_knots(segment: Segment, steps: Steps) -> tuple[np.ndarray, np.ndarray]:

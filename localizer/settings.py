@@ -62,6 +62,9 @@ class LocalizerSettings:
     integrated about b_z (falls back to eq. (12) when the walk has no gyroscope); 'both'."""
     turn_threshold_deg: float = 45.0
     """Heading change within a segment that ends it, for turn_detection 'gyro' / 'both'."""
+    balance_length: bool = False
+    """Rule (13) for a replay: cut each straight run into the fewest pieces no longer than γ3, of equal
+    length, rather than γ3-long pieces plus a short left-over ('?') at its end (the paper's online rule)."""
     turn_step_deg: float | None = None
     """A step whose own heading change (gyroscope) exceeds this is a turn on the spot: its length
     counts as zero instead of α · y_a,max.  None = every step counts (the paper)."""
