@@ -13,6 +13,9 @@ vectorised over any leading axes — the search's inner loop.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import NamedTuple
+
 import numpy as np
 
 
@@ -69,16 +72,40 @@ def kabsch(
     return C, h, np.maximum(f, 0.0)
 
 
-def singular_trace(S: np.ndarray) -> np.ndarray:
-    """max over rotations C of tr(Cᵀ S) = σ₁ + σ₂ + sign(det S) σ₃, for S of shape (..., 3, 3).
+class TraceTerms(NamedTuple):
+    """:func:`singular_trace_terms` of S = Σ wᵢ ãᵢ b̃ᵢᵀ, each an array of the batch's shape.
 
-    Closed form: σ₁² is the largest eigenvalue of the symmetric SᵀS (trigonometric solution of its
-    characteristic cubic); σ₂ ± σ₃ follows from the invariants tr SᵀS and det S.  No iteration, no SVD.
-    Works on a contiguous component-major copy (nine arrays) for speed.
+    With S = U diag(σ₁, σ₂, σ̃₃) Vᵀ, U and V rotations and σ̃₃ = sign(det S) σ₃ (the signed SVD)."""
+
+    trace: np.ndarray
+    """σ₁ + σ₂ + σ̃₃ = max over rotations C of tr(Cᵀ S)."""
+    sigma1_sq: np.ndarray
+    """σ₁², the largest eigenvalue of SᵀS."""
+    gap_sq: np.ndarray
+    """(σ₂ + σ̃₃)², zero where the best rotation is not unique (it decides how well C is conditioned)."""
+    frobenius_sq: np.ndarray
+    """tr SᵀS = σ₁² + σ₂² + σ₃²."""
+    det: np.ndarray
+    """det S = σ₁ σ₂ σ̃₃."""
+    sts_col2: tuple[np.ndarray, np.ndarray, np.ndarray]
+    """The third column of SᵀS."""
+
+
+def singular_trace_terms(s: Sequence[np.ndarray]) -> TraceTerms:
+    """σ₁ + σ₂ + sign(det S) σ₃ and the invariants it comes from, for S given component-major.
+
+    Parameters
+    ----------
+    s : sequence of nine ndarrays, each of the batch's shape (at least 1-D)
+        S₀₀, S₀₁, S₀₂, S₁₀, …, S₂₂: each entry of S as its own (contiguous, for speed) array.
+
+    Notes
+    -----
+    σ₁² is the largest eigenvalue of the symmetric SᵀS (trigonometric solution of its characteristic
+    cubic); σ₂ ± σ₃ follows from the invariants tr SᵀS and det S.  No iteration, no SVD: about a hundred
+    elementwise operations over the whole batch.
     """
-    S = np.asarray(S, dtype=np.float64)
-    c = np.ascontiguousarray(np.moveaxis(S.reshape(S.shape[:-2] + (9,)), -1, 0))
-    s00, s01, s02, s10, s11, s12, s20, s21, s22 = c
+    s00, s01, s02, s10, s11, s12, s20, s21, s22 = s
     # A = SᵀS (symmetric): six entries
     a00 = s00 * s00 + s10 * s10 + s20 * s20
     a11 = s01 * s01 + s11 * s11 + s21 * s21
@@ -88,24 +115,82 @@ def singular_trace(S: np.ndarray) -> np.ndarray:
     a12 = s01 * s02 + s11 * s12 + s21 * s22
     trace = a00 + a11 + a22
     q = trace / 3.0
-    a00 -= q
-    a11 -= q
-    a22 -= q
+    b00 = a00
+    b00 -= q  # a00 is not needed again: shift it in place
+    b11 = a11
+    b11 -= q
+    b22 = a22 - q  # a22 is: a new array
     off = a01 * a01 + a02 * a02 + a12 * a12
-    p2 = (a00 * a00 + a11 * a11 + a22 * a22 + 2.0 * off) / 6.0
+    p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0
     p = np.sqrt(p2)
-    det_b = a00 * a11 * a22 + 2.0 * a01 * a02 * a12 - a00 * a12 * a12 - a11 * a02 * a02 - a22 * a01 * a01
+    det_b = b00 * b11 * b22 + 2.0 * a01 * a02 * a12 - b00 * a12 * a12 - b11 * a02 * a02 - b22 * a01 * a01
     with np.errstate(invalid="ignore", divide="ignore"):
         r = det_b / (2.0 * p * p2)
-    r = np.clip(np.nan_to_num(r, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
-    mu1 = q + 2.0 * p * np.cos(np.arccos(r) / 3.0)  # largest eigenvalue of SᵀS: well conditioned
-    sig1 = np.sqrt(np.maximum(mu1, 0.0))
-    det_s = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
-    # σ₂ + sign(det S) σ₃ from the invariants, not from the small roots (which lose half their digits
-    # near a double root): (σ₂ ± σ₃)² = (σ₂² + σ₃²) ± 2σ₂σ₃ = (tr SᵀS − σ₁²) + 2 det S / σ₁.
-    with np.errstate(invalid="ignore", divide="ignore"):
+        np.minimum(r, 1.0, out=r)  # ±∞ (p underflowed) to ±1
+        np.maximum(r, -1.0, out=r)
+        r[np.isnan(r)] = 0.0  # 0 / 0: a multiple of the identity, any angle will do
+        mu1 = q + 2.0 * p * np.cos(np.arccos(r) / 3.0)  # largest eigenvalue of SᵀS: well conditioned
+        sig1 = np.sqrt(np.maximum(mu1, 0.0))
+        det_s = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
+        # σ₂ + sign(det S) σ₃ from the invariants, not from the small roots (which lose half their digits
+        # near a double root): (σ₂ ± σ₃)² = (σ₂² + σ₃²) ± 2σ₂σ₃ = (tr SᵀS − σ₁²) + 2 det S / σ₁.
         rest = np.where(sig1 > 0, trace - mu1 + 2.0 * det_s / sig1, 0.0)
-    return sig1 + np.sqrt(np.maximum(rest, 0.0))
+    np.maximum(rest, 0.0, out=rest)
+    return TraceTerms(sig1 + np.sqrt(rest), mu1, rest, trace, det_s, (a02, a12, a22))
+
+
+def singular_trace(S: np.ndarray) -> np.ndarray:
+    """max over rotations C of tr(Cᵀ S) = σ₁ + σ₂ + sign(det S) σ₃, for S of shape (..., 3, 3).
+
+    Closed form (:func:`singular_trace_terms`, on a contiguous component-major copy): σ₁² is the largest
+    eigenvalue of the symmetric SᵀS (trigonometric solution of its characteristic cubic); σ₂ ± σ₃ follows
+    from the invariants tr SᵀS and det S.  No iteration, no SVD.
+    """
+    S = np.asarray(S, dtype=np.float64)
+    if S.ndim == 2:
+        return singular_trace(S[None])[0]
+    c = np.ascontiguousarray(np.moveaxis(S.reshape(S.shape[:-2] + (9,)), -1, 0))
+    return singular_trace_terms(tuple(c)).trace
+
+
+def axis_cosine(s: Sequence[np.ndarray], terms: TraceTerms, b: np.ndarray) -> np.ndarray:
+    """bᵀ C e_z for Lemma 1's rotation C of each S (component-major, as for :func:`singular_trace_terms`).
+
+    Closed form, no SVD.  With the signed SVD S = U diag(σ₁, σ₂, σ̃₃) Vᵀ, C = U Vᵀ, and i₁ = σ₁ + σ₂ + σ̃₃,
+    i₂ = σ₁σ₂ + σ₁σ̃₃ + σ₂σ̃₃, i₃ = det S the invariants of W = V diag(σ₁, σ₂, σ̃₃) Vᵀ (W² = SᵀS), the
+    Cayley–Hamilton theorem for W gives (Hoger & Carlson's square root, multiplied out with S)
+
+        C = [(i₁² − i₂) S − S SᵀS + i₁ cof S] / (i₁i₂ − i₃),   cof S = det(S) S⁻ᵀ = U diag(i₃/σₖ) Vᵀ,
+
+    polynomial in S but for a denominator (σ₁ + σ₂)(σ₁ + σ̃₃)(σ₂ + σ̃₃) that vanishes where C is not unique.
+    Its rounding error grows as 1 / (σ₂ + σ̃₃)²: about 1e-10 at (σ₂ + σ̃₃) = 1e-3 σ₁.
+
+    Parameters
+    ----------
+    s : sequence of nine ndarrays
+    terms : TraceTerms
+        :func:`singular_trace_terms` of the same s.
+    b : ndarray, shape (3,)
+
+    Returns
+    -------
+    ndarray, the batch's shape
+        cos of the angle between b and C e_z when ‖b‖ = 1 (eq. (6)).
+    """
+    s00, s01, s02, s10, s11, s12, s20, s21, s22 = s
+    b0, b1, b2 = (float(x) for x in b)
+    t0 = b0 * s00 + b1 * s10 + b2 * s20  # t = Sᵀ b
+    t1 = b0 * s01 + b1 * s11 + b2 * s21
+    t2 = b0 * s02 + b1 * s12 + b2 * s22
+    a02, a12, a22 = terms.sts_col2
+    bs_a = t0 * a02 + t1 * a12 + t2 * a22  # bᵀ S (SᵀS) e_z
+    # bᵀ cof(S) e_z = b · (S e_x × S e_y) = (S e_x) · (S e_y × b)
+    b_cof = s00 * (s11 * b2 - s21 * b1) + s10 * (s21 * b0 - s01 * b2) + s20 * (s01 * b1 - s11 * b0)
+    i1 = terms.trace
+    i1_sq = i1 * i1
+    i2 = (i1_sq - terms.frobenius_sq) * 0.5  # i₁² = σ₁² + σ₂² + σ₃² + 2 i₂
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ((i1_sq - i2) * t2 - bs_a + i1 * b_cof) / (i1 * i2 - terms.det)
 
 
 def kabsch_cost(e_a: np.ndarray, e_b: np.ndarray, S: np.ndarray) -> np.ndarray:

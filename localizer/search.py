@@ -10,15 +10,17 @@ few best candidates of each (α, direction) need their rotation C, for the gate 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kabsch import kabsch_cost, yaw_fit_cost
+from .kabsch import TraceTerms, axis_cosine, singular_trace_terms
 from .settings import LocalizerSettings
 
 DIRECTIONS = ("right", "left")
-_CHUNK = 4096  # start positions per batch: bounds memory for very long corridors
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,6 +39,9 @@ class Signature:
     subcell : int
     n_cells : int
     lead : int
+
+    The search keeps its gathered signature windows in a private cache on the object: do not modify
+    ``z_nav`` in place after the first search.
     """
 
     z_nav: np.ndarray
@@ -44,6 +49,7 @@ class Signature:
     subcell: int
     n_cells: int
     lead: int = 0
+    _cache: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
 
     def position_m(self, k: np.ndarray | int) -> np.ndarray:
         """Position along the corridor of fine sample k (metres from the edge of cell 1)."""
@@ -152,28 +158,111 @@ def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * ax + (1 - np.cos(angle)) * ax @ ax  # eq. (17): C(b_z, π)
 
 
+@dataclass(frozen=True, eq=False)
+class _Rows:
+    """How a segment's α values and directions become rows of one batch (depends only on the lengths).
+
+    Row r = (α index, direction), directions outermost, so each direction's rows are one block.
+    """
+
+    rows: tuple[tuple[int, str], ...]
+    n: np.ndarray  # (R,) points per row
+    gather: np.ndarray  # (R, n_max) index into the concatenated points, walking order turned to corridor
+    # order (eq. (3): right pairs y_seg,i with z_{m+i-1}; left pairs y_seg,{N-i+1} with z_{m+i-1}); padding
+    # points index a zero row appended at the end
+    w: np.ndarray  # (R, n_max) weights 1/n summing to 1 (f is a mean, comparable across α); 0 = padding
+
+
+@functools.lru_cache(maxsize=256)
+def _row_layout(lengths: tuple[int, ...], directions: tuple[str, ...]) -> _Rows:
+    rows = tuple((a, d) for d in directions for a in range(len(lengths)))
+    n_max = max(lengths)
+    starts = np.cumsum((0,) + lengths)
+    gather = np.full((len(rows), n_max), starts[-1])
+    w = np.zeros((len(rows), n_max))
+    for r, (a, d) in enumerate(rows):
+        n = lengths[a]
+        k = np.arange(n)
+        gather[r, :n] = starts[a] + (k if d == "right" else k[::-1])
+        w[r, :n] = 1.0 / n
+    n_row = np.array([lengths[a] for a, _ in rows])
+    for arr in (gather, w, n_row):
+        arr.setflags(write=False)
+    return _Rows(rows, n_row, gather, w)
+
+
 def _pad_rows(
     y_by_alpha: list[np.ndarray], directions: tuple[str, ...]
 ) -> tuple[np.ndarray, np.ndarray, list[tuple[int, str]]]:
     """Stack every (α, direction) as one row of points in corridor order, zero-padded; uniform weights."""
-    n_max = max(len(y) for y in y_by_alpha)
-    rows: list[tuple[int, str]] = [(a, d) for d in directions for a in range(len(y_by_alpha))]
-    Y = np.zeros((len(rows), n_max, 3))
-    w = np.zeros((len(rows), n_max))
-    for r, (a, d) in enumerate(rows):
-        y = y_by_alpha[a]
-        n = len(y)
-        # eq. (3): right pairs y_seg,i with z_{m+i-1}; left pairs y_seg,{N-i+1} with z_{m+i-1}
-        Y[r, :n] = y if d == "right" else y[::-1]
-        w[r, :n] = 1.0 / n  # weights summing to 1: f is a mean, comparable across α
-    return Y, w, rows
+    layout = _row_layout(tuple(len(y) for y in y_by_alpha), tuple(directions))
+    Y = np.concatenate([*y_by_alpha, np.zeros((1, 3))], dtype=np.float64)[layout.gather]
+    return Y, layout.w, list(layout.rows)
+
+
+@dataclass(frozen=True, eq=False)
+class _Costs:
+    """f of eq. (3) for every candidate, and what the gate (7) needs."""
+
+    f: np.ndarray  # (R, P), ∞ where the window leaves the corridor or covers a missing cell
+    Ywr: np.ndarray  # (R, n, 3) the rows' centred, weighted points wᵢ ỹᵢ: any candidate's S follows
+    cos_up: np.ndarray | None  # (R, P) b_zᵀ C e_z of eq. (6) in closed form ('full' fit only)
+    sure: np.ndarray | None  # (R, P) where that closed form settles the gate; elsewhere an SVD decides
+
+
+_CANDIDATES_PER_CHUNK = 1 << 17  # rows × start positions per batch: bounds memory for very long corridors
+_CACHED_WINDOWS = 1 << 21  # largest gathered-window array kept on a Signature (floats)
+_GAP_SQ_MIN = 1e-6  # (σ₂ + σ̃₃)² / σ₁² below which the closed-form gate is not trusted (error ~1e-10 above)
+_DET_SQ_MIN = 1e-12  # (det S)² / σ₁⁶ below which the sign of det S is rounding noise
+_GATE_MARGIN = 1e-6  # |b_zᵀ C e_z − γ1| below which an SVD decides, ≫ the closed form's error
+
+
+def _closed_form_settles(terms: TraceTerms, up: np.ndarray, gamma1: float) -> np.ndarray:
+    """Where the closed-form b_zᵀ C e_z decides the gate (7) exactly as :func:`_gate_pairs`' SVD would.
+
+    Not where C is nearly not unique (σ₂ + σ̃₃ ≈ 0: the closed form loses digits), nor where det S is
+    rounding noise (rank-deficient S, e.g. rows of 3 points: the SVD gate takes its diag(1, 1, ±1) from the
+    sign of det S, so its decision there is the noise's), nor within a margin of γ1.
+    """
+    mu1 = terms.sigma1_sq
+    return (
+        (terms.gap_sq > _GAP_SQ_MIN * mu1)
+        & (terms.det * terms.det > _DET_SQ_MIN * (mu1 * mu1 * mu1))
+        & (np.abs(up - gamma1) > _GATE_MARGIN)
+    )
+
+
+def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
+    """The signature under every window: Zf[j, k, p − p0] = (z_x, z_y, z_z, |z|²)[j] at fine index p + k·u,
+    shape (4, n_max, p1 − p0), zero past the corridor's end.  Cached on the signature when the windows of
+    all start positions are asked for (the same signature is searched for every segment of a walk)."""
+    u = sig.subcell
+    L = sig.z_nav.shape[0]
+    whole = p0 == 0 and p1 == L
+    cached = sig._cache.get("windows")
+    if whole and cached is not None and cached.shape[1] >= n_max:
+        return cached[:, :n_max]
+    z_pad = np.vstack([sig.z_nav, np.zeros(((n_max - 1) * u + 1, 3))])
+    z4 = np.empty((4, z_pad.shape[0]))
+    z4[:3] = z_pad.T
+    z4[3] = (z_pad * z_pad).sum(axis=1)
+    Zf = z4[:, np.arange(p0, p1)[None, :] + (np.arange(n_max) * u)[:, None]]
+    if whole and Zf.size <= _CACHED_WINDOWS:
+        sig._cache["windows"] = Zf
+    return Zf
 
 
 def _costs(
-    sig: Signature, Y: np.ndarray, w: np.ndarray, n_points: np.ndarray, fit: str
-) -> tuple[np.ndarray, np.ndarray]:
-    """f(m, α, direction) of eq. (3) for every row (α, direction) and every start index: shape (R, P);
-    and the rows' centred, weighted points wᵢ ỹᵢ (R, n, 3) from which any candidate's S follows."""
+    sig: Signature,
+    Y: np.ndarray,
+    w: np.ndarray,
+    n_points: np.ndarray,
+    fit: str,
+    bz: np.ndarray,
+    gamma1: float,
+) -> _Costs:
+    """f(m, α, direction) of eq. (3) for every row (α, direction) and every start index, shape (R, P), and
+    (fit 'full') the attitude b_zᵀ C e_z of each candidate's fitted rotation for the gate (7)."""
     R, n_max, _ = Y.shape
     u = sig.subcell
     L = sig.z_nav.shape[0]
@@ -182,25 +271,37 @@ def _costs(
     y_bar = (wv * Y).sum(axis=1)
     Yt = (Y - y_bar[:, None, :]) * (w > 0)[..., None]
     Ywr = Yt * wv
-    e_y = (Ywr * Yt).sum(axis=(1, 2))
-    Yw = Ywr.transpose(0, 2, 1).reshape(R * 3, n_max)  # rows (r, i) over points n
-    z_pad = np.vstack([sig.z_nav, np.zeros(((n_max - 1) * u + 1, 3))])
-    zsq_pad = (z_pad * z_pad).sum(axis=1)
+    e_y = (Ywr * Yt).sum(axis=(1, 2))[:, None]
+    # Component-major rows (x, y, z, 1) of wᵢ ỹᵢ and wᵢ: one batched product with the windows gives, for
+    # every candidate, S = Σ wᵢ ỹᵢ zᵢᵀ (Lemma 1; z needs no centring as Σ wᵢ ỹᵢ = 0), z̄ and mean |z|².
+    Q = np.empty((4, 1, R, n_max))
+    Q[:3, 0] = Ywr.transpose(2, 0, 1)
+    Q[3, 0] = w
     f = np.empty((R, P))
-    offsets = np.arange(n_max) * u
-    for p0 in range(0, P, _CHUNK):
-        p = np.arange(p0, min(P, p0 + _CHUNK))
-        idx = p[None, :] + offsets[:, None]  # (n, Pc)
-        Zf = z_pad[idx].reshape(n_max, -1)  # (n, Pc*3)
-        S = (Yw @ Zf).reshape(R, 3, len(p), 3).transpose(0, 2, 1, 3)  # S[r,p] = Σ wᵢ ỹᵢ zᵢᵀ (Lemma 1)
-        z_bar = (w @ Zf).reshape(R, len(p), 3)
-        e_z = w @ zsq_pad[idx] - (z_bar * z_bar).sum(axis=2)
-        cost = kabsch_cost(e_y[:, None], e_z, S) if fit == "full" else yaw_fit_cost(e_y[:, None], e_z, S)
-        f[:, p0 : p0 + len(p)] = cost
+    gate = fit == "full"
+    cos_up = np.empty((R, P)) if gate else None
+    sure = np.empty((R, P), dtype=bool) if gate else None
+    chunk = max(1, _CANDIDATES_PER_CHUNK // R)
+    for p0 in range(0, P, chunk):
+        p1 = min(P, p0 + chunk)
+        M = Q @ _windows(sig, n_max, p0, p1)[None]  # (4, 4, R, Pc): M[i, j] = Σ wᵢ (ỹᵢ, 1)[i] (z, |z|²)[j]
+        s = tuple(M[i, j] for i in range(3) for j in range(3))
+        zb0, zb1, zb2 = M[3, 0], M[3, 1], M[3, 2]
+        e_z = M[3, 3] - (zb0 * zb0 + zb1 * zb1 + zb2 * zb2)
+        if gate:
+            terms = singular_trace_terms(s)
+            cost = np.maximum(e_y + e_z - 2.0 * terms.trace, 0.0)  # eq. (9)'s minimum (kabsch_cost)
+            up = axis_cosine(s, terms, bz)  # cos θ = b_zᵀ C e_z of eq. (6)
+            cos_up[:, p0:p1] = up  # type: ignore[index]
+            sure[:, p0:p1] = _closed_form_settles(terms, up, gamma1)  # type: ignore[index]
+        else:  # yaw_fit_cost, component-major: tr(R_z(ψ)ᵀ S) is at most |(S_xx + S_yy, S_yx − S_xy)| + S_zz
+            rot = np.hypot(s[0] + s[4], s[3] - s[1])
+            cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
+        f[:, p0:p1] = cost
     span = (n_points - 1) * u + 1
     f[np.arange(P)[None, :] > (L - span)[:, None]] = np.inf
     f[np.isnan(f)] = np.inf  # windows over a missing cell
-    return f, Ywr
+    return _Costs(f, Ywr, cos_up, sure)
 
 
 def _fit_one(sig: Signature, y_corridor: np.ndarray, first: int, fit: str) -> tuple[np.ndarray, np.ndarray]:
@@ -246,16 +347,17 @@ def search(
         Tracking mode: ((x − μ) / σ)² of a Gaussian prior over the segment's *walking start* at each fine
         index; it is scaled to f's units and added to f before the minimisation.
     """
-    n_points = np.array([len(y) for y in y_by_alpha])
-    keep = n_points >= 2
-    if not keep.any():
-        return None
-    y_by_alpha = [y for y, k in zip(y_by_alpha, keep, strict=True) if k]
-    alphas = np.asarray(alphas)[keep]
-    n_points = n_points[keep]
+    lengths = [len(y) for y in y_by_alpha]
+    if min(lengths) < 2:
+        keep = [n >= 2 for n in lengths]
+        if not any(keep):
+            return None
+        y_by_alpha = [y for y, k in zip(y_by_alpha, keep, strict=True) if k]
+        alphas = np.asarray(alphas)[np.array(keep)]
     Y, w, rows = _pad_rows(y_by_alpha, directions)
-    row_n = np.array([n_points[a] for a, _ in rows])
-    f, Ywr = _costs(sig, Y, w, row_n, settings.fit)
+    row_n = _row_layout(tuple(len(y) for y in y_by_alpha), tuple(directions)).n
+    costs = _costs(sig, Y, w, row_n, settings.fit, bz, settings.gamma1)
+    f = costs.f
     if prior is not None:
         # Tracking: f is a mean squared residual whose value at the truth is ~3σ² (σ = per-axis noise),
         # so -log-likelihood ≈ (3n/2) f / f_min; adding ½ z² of the Gaussian prior and scaling back to
@@ -266,7 +368,7 @@ def search(
             n_eff = np.maximum(row_n * settings.track_independence, 1.0)
             f = f + (f_min / (3.0 * n_eff))[:, None] * _prior_by_first_index(prior, rows, row_n, sig.subcell)
     excl = max(1, int(np.ceil(settings.exclusion_m / sig.cell_length_m * sig.subcell)))
-    best, p1, f1, f2 = _best_gated(sig, f, Ywr, bz, excl, settings)
+    best, p1, f1, f2 = _best_gated(sig, f, costs, bz, excl, settings)
     if best < 0:
         return None
     a, d = rows[best]
@@ -274,19 +376,24 @@ def search(
     n = int(row_n[best])
     y_corr = Y[best, :n]
     C, h = _fit_one(sig, y_corr, p1, settings.fit)
-    g = float(confidence(f1, f2, settings))
+    g = _confidence_value(f1, f2, settings)
     left_m = float(sig.position_m(p1))
     right_m = left_m + (n - 1) * sig.cell_length_m
     start_m, end_m = (left_m, right_m) if d == "right" else (right_m, left_m)
-    same_dir = [r for r, (_, dd) in enumerate(rows) if dd == d]
-    landscape = np.min(f[same_dir], axis=0)
+    n_alpha = len(y_by_alpha)
+    block = directions.index(d) * n_alpha  # rows are grouped by direction
+    landscape = np.min(f[block : block + n_alpha], axis=0)
     y_walk = y_by_alpha[a]
     z_walk = sig.z_nav[p1 + np.arange(n) * sig.subcell]
     if d == "left":
         z_walk = z_walk[::-1]
-    return Match(
-        alpha, d, int(p1), start_m, end_m, n, float(f1), float(f2), g, C, h, y_walk, z_walk, landscape
-    )
+    return Match(alpha, d, int(p1), start_m, end_m, n, f1, f2, g, C, h, y_walk, z_walk, landscape)
+
+
+def _confidence_value(f1: float, f2: float, s: LocalizerSettings) -> float:
+    """:func:`confidence` for one candidate, in Python floats (numpy's per-call overhead dominates here)."""
+    ratio = 0.0 if math.isinf(f2) else (f1 / f2 if f2 > 0 else 1.0)
+    return s.a1 * math.exp(s.b1 * f1) + s.a2 * math.exp(s.b2 * ratio)  # eq. (8)
 
 
 def _prior_by_first_index(
@@ -294,89 +401,64 @@ def _prior_by_first_index(
 ) -> np.ndarray:
     """Shift a prior over walking-start indices to the first (leftmost) index of each row's window."""
     L = prior.shape[0]
-    out = np.empty((len(rows), L))
-    for r, (_, d) in enumerate(rows):
-        if d == "right":
-            out[r] = prior
-        else:
-            shift = (row_n[r] - 1) * u  # a leftward walk starts at the window's right end
-            idx = np.arange(L) + shift
-            out[r] = np.where(idx < L, prior[np.minimum(idx, L - 1)], np.inf)
-    return out
+    # a leftward walk starts at the window's right end, (n − 1)·u fine samples after its first index
+    shift = np.array([(row_n[r] - 1) * u if d == "left" else 0 for r, (_, d) in enumerate(rows)])
+    padded = np.concatenate([np.asarray(prior, dtype=np.float64), np.full(int(shift.max()), np.inf)])
+    return padded[shift[:, None] + np.arange(L)[None, :]]
+
+
+def _first_passing(
+    f: np.ndarray, ok: np.ndarray, unknown: np.ndarray, settle: Callable[[np.ndarray], np.ndarray]
+) -> int:
+    """Index of the least f among the candidates that pass the gate (ties: the lowest index), -1 if none.
+
+    ``ok`` marks those known to pass, ``unknown`` those whose gate is still open to doubt; the doubtful
+    ones that could come first are settled by ``settle(indices) -> passes`` (and marked in both arrays).
+    """
+    while True:
+        g = np.where(ok | unknown, f, np.inf)
+        k = int(np.argmin(g))
+        if not np.isfinite(g[k]):
+            return -1
+        if ok[k]:
+            return k
+        bound = np.min(np.where(ok, f, np.inf))
+        todo = np.flatnonzero(unknown & (g <= bound) & np.isfinite(g))
+        ok[todo] = settle(todo)
+        unknown[todo] = False
 
 
 def _best_gated(
-    sig: Signature, f: np.ndarray, Ywr: np.ndarray, bz: np.ndarray, excl: int, settings: LocalizerSettings
+    sig: Signature, f: np.ndarray, costs: _Costs, bz: np.ndarray, excl: int, settings: LocalizerSettings
 ) -> tuple[int, int, float, float]:
     """The minimisation of f̄ (eq. (7)) over all rows (α, direction) and start indices, and f̄₂ of eq. (8).
 
-    Returns (row, index, f̄₁, f̄₂); row = -1 when every candidate is gated out.  Candidates are visited
-    in order of increasing f and the gate's rotations computed lazily: usually one batch holding the
-    best candidates overall and the best far ones of the leading row settles both f̄₁ and f̄₂.
+    Returns (row, index, f̄₁, f̄₂); row = -1 when every candidate is gated out.  The gate's b_zᵀ C e_z
+    comes in closed form for every candidate; the rare ones where that form is ill-conditioned (C nearly
+    not unique) or too close to γ1 are decided by an SVD, and only if they could be the answer.
     """
     R, P = f.shape
-    flat = f.ravel()
-    order = np.argsort(flat, kind="stable")
-    n_finite = int(np.isfinite(flat).sum())
-    if n_finite == 0:
+    valid = np.isfinite(f)
+    if costs.cos_up is None or costs.sure is None:  # no gate
+        ok, unknown = valid, np.zeros_like(valid)
+    else:
+        ok = valid & costs.sure & (costs.cos_up > settings.gamma1)  # eq. (7)
+        unknown = valid & ~costs.sure
+
+    def settle(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        return _gate_pairs(sig, costs.Ywr[rows], idx, bz, settings.gamma1)
+
+    k = _first_passing(f.ravel(), ok.ravel(), unknown.ravel(), lambda flat: settle(flat // P, flat % P))
+    if k < 0:
         return -1, -1, np.inf, np.inf
-    order = order[:n_finite]
-    gate = settings.fit == "full"
-
-    def far_in_row(row: int, idx: int) -> np.ndarray:
-        row_f = f[row]
-        ro = np.argsort(row_f, kind="stable")
-        return ro[np.isfinite(row_f[ro]) & (np.abs(ro - idx) > excl)]
-
-    lead_row, lead_idx = divmod(int(order[0]), P)
-    far = far_in_row(lead_row, lead_idx)
-    if not gate:
-        return (
-            lead_row,
-            lead_idx,
-            float(f[lead_row, lead_idx]),
-            float(f[lead_row, far[0]]) if far.size else np.inf,
-        )
-
-    # One batch: the 16 best overall and the 16 best far candidates of the leading row.
-    top = order[:16]
-    far16 = far[:16]
-    rows = np.concatenate([top // P, np.full(far16.size, lead_row)])
-    idx = np.concatenate([top % P, far16])
-    ok = _gate_pairs(sig, Ywr[rows], idx, bz, settings.gamma1)
-    ok_top, ok_far = ok[: top.size], ok[top.size :]
-    if ok_top[0]:
-        if ok_far.any():
-            return (
-                lead_row,
-                lead_idx,
-                float(f[lead_row, lead_idx]),
-                float(f[lead_row, far16[int(np.argmax(ok_far))]]),
-            )
-        if far.size <= 16:
-            return lead_row, lead_idx, float(f[lead_row, lead_idx]), np.inf
-    # General case: walk the global order in growing batches, then the winning row's far candidates.
-    best_row = best_idx = -1
-    lo, batch = 0, 16
-    while lo < n_finite and best_row < 0:
-        cand = order[lo : lo + batch]
-        ok = ok_top if lo == 0 else _gate_pairs(sig, Ywr[cand // P], cand % P, bz, settings.gamma1)
-        if ok.any():
-            k = int(np.argmax(ok))
-            best_row, best_idx = int(cand[k] // P), int(cand[k] % P)
-        lo, batch = lo + batch, batch * 4
-    if best_row < 0:
-        return -1, -1, np.inf, np.inf
+    best_row, best_idx = divmod(k, P)
     f1 = float(f[best_row, best_idx])
-    far = far_in_row(best_row, best_idx)
-    lo, batch = 0, 16
-    while lo < far.size:
-        cand = far[lo : lo + batch]
-        ok = _gate_pairs(sig, Ywr[np.full(cand.size, best_row)], cand, bz, settings.gamma1)
-        if ok.any():
-            return best_row, best_idx, f1, float(f[best_row, cand[int(np.argmax(ok))]])
-        lo, batch = lo + batch, batch * 4
-    return best_row, best_idx, f1, np.inf
+    far = f[best_row].copy()
+    far[max(0, best_idx - excl) : best_idx + excl + 1] = np.inf  # f̄₂: more than excl samples away
+    k2 = _first_passing(
+        far, ok[best_row], unknown[best_row], lambda idx: settle(np.full(idx.size, best_row), idx)
+    )
+    return best_row, best_idx, f1, float(far[k2]) if k2 >= 0 else np.inf
 
 
 def _gate_pairs(

@@ -10,7 +10,15 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from localizer.kabsch import kabsch, kabsch_cost, singular_trace, yaw_fit, yaw_fit_cost
+from localizer.kabsch import (
+    axis_cosine,
+    kabsch,
+    kabsch_cost,
+    singular_trace,
+    singular_trace_terms,
+    yaw_fit,
+    yaw_fit_cost,
+)
 
 
 def _weighted_stats(
@@ -291,3 +299,64 @@ def test_yaw_fit_cost_is_the_best_over_yaw_angles() -> None:
     assert f == pytest.approx(min(costs), rel=1e-4)
     # the full 3-D fit can only do better
     assert kabsch(a, b, w)[2] <= f + 1e-12
+
+
+def _components(S: np.ndarray) -> tuple[np.ndarray, ...]:
+    return tuple(np.ascontiguousarray(np.moveaxis(S.reshape(S.shape[:-2] + (9,)), -1, 0)))
+
+
+def _signed_svd_matrices(count: int, rng: np.random.Generator, gap: float) -> np.ndarray:
+    """S = U diag(1, σ₂, σ₃) Vᵀ with random rotations U, V and σ₂, σ₃ below ``gap`` (either sign of det)."""
+    U = Rotation.random(count, random_state=rng).as_matrix()
+    V = Rotation.random(count, random_state=rng).as_matrix()
+    small = np.sort(rng.uniform(0.0, gap, (count, 2)), axis=1)[:, ::-1]
+    sv = np.column_stack([np.ones(count), small[:, 0], small[:, 1] * rng.choice([-1.0, 1.0], count)])
+    return U @ (sv[:, :, None] * np.swapaxes(V, 1, 2))
+
+
+def test_singular_trace_terms_are_the_invariants() -> None:
+    rng = np.random.default_rng(31)
+    S = rng.normal(size=(500, 3, 3))
+    terms = singular_trace_terms(_components(S))
+    sig = np.linalg.svd(S, compute_uv=False)
+    sign = np.where(np.linalg.det(S) < 0, -1.0, 1.0)
+    np.testing.assert_allclose(terms.trace, _svd_trace(S), atol=1e-9)
+    np.testing.assert_allclose(terms.sigma1_sq, sig[:, 0] ** 2, rtol=1e-12)
+    np.testing.assert_allclose(terms.gap_sq, (sig[:, 1] + sign * sig[:, 2]) ** 2, atol=1e-9)
+    np.testing.assert_allclose(terms.frobenius_sq, (sig**2).sum(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(terms.det, np.linalg.det(S), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        np.stack(terms.sts_col2, axis=1), (np.swapaxes(S, 1, 2) @ S)[:, :, 2], rtol=1e-12
+    )
+
+
+def _svd_axis_cosine(S: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """bᵀ C e_z with Lemma 1's C = U diag(1, 1, det(U Vᵀ)) Vᵀ from numpy's SVD."""
+    U, _, Vt = np.linalg.svd(S)
+    d = np.sign(np.linalg.det(U @ Vt))
+    C = U @ (np.stack([np.ones_like(d), np.ones_like(d), d], axis=1)[:, :, None] * Vt)
+    return C[:, :, 2] @ b
+
+
+@pytest.mark.parametrize("gap", [1.0, 1e-1, 1e-2, 1e-3])
+def test_axis_cosine_matches_the_svd_rotation(gap: float) -> None:
+    """The closed-form bᵀ C e_z against the SVD's; its rounding error grows as ε / ((σ₂ + σ̃₃) / σ₁)²."""
+    rng = np.random.default_rng(32)
+    S = _signed_svd_matrices(3000, rng, gap) * rng.uniform(0.01, 10.0, (3000, 1, 1))
+    b = rng.normal(size=3)
+    b /= np.linalg.norm(b)
+    terms = singular_trace_terms(_components(S))
+    cos = axis_cosine(_components(S), terms, b)
+    rel_gap_sq = terms.gap_sq / terms.sigma1_sq
+    tol = 1e-13 + 50 * np.finfo(float).eps / rel_gap_sq
+    assert np.all(np.abs(cos - _svd_axis_cosine(S, b)) <= tol)
+
+
+def test_axis_cosine_of_a_rank_two_matrix_is_the_proper_rotation() -> None:
+    """σ₃ = 0: C is still unique and proper; the closed form needs no inverse of S."""
+    rng = np.random.default_rng(33)
+    S = _rank_deficient(2)
+    b = rng.normal(size=3)
+    b /= np.linalg.norm(b)
+    cos = axis_cosine(_components(S), singular_trace_terms(_components(S)), b)
+    np.testing.assert_allclose(cos, _svd_axis_cosine(S, b), atol=1e-9)

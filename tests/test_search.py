@@ -277,3 +277,361 @@ def test_levelling_rotation_maps_bz_to_up() -> None:
         np.testing.assert_allclose(R @ (bz / np.linalg.norm(bz)), E_Z, atol=1e-12)
         np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
         assert np.linalg.det(R) == pytest.approx(1.0)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The search before its speed-up, kept verbatim as the oracle: every result of the fast search must match it.
+# ---------------------------------------------------------------------------------------------------------
+
+
+def _ref_singular_trace(S: np.ndarray) -> np.ndarray:
+    S = np.asarray(S, dtype=np.float64)
+    c = np.ascontiguousarray(np.moveaxis(S.reshape(S.shape[:-2] + (9,)), -1, 0))
+    s00, s01, s02, s10, s11, s12, s20, s21, s22 = c
+    a00 = s00 * s00 + s10 * s10 + s20 * s20
+    a11 = s01 * s01 + s11 * s11 + s21 * s21
+    a22 = s02 * s02 + s12 * s12 + s22 * s22
+    a01 = s00 * s01 + s10 * s11 + s20 * s21
+    a02 = s00 * s02 + s10 * s12 + s20 * s22
+    a12 = s01 * s02 + s11 * s12 + s21 * s22
+    trace = a00 + a11 + a22
+    q = trace / 3.0
+    a00 -= q
+    a11 -= q
+    a22 -= q
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    p2 = (a00 * a00 + a11 * a11 + a22 * a22 + 2.0 * off) / 6.0
+    p = np.sqrt(p2)
+    det_b = a00 * a11 * a22 + 2.0 * a01 * a02 * a12 - a00 * a12 * a12 - a11 * a02 * a02 - a22 * a01 * a01
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = det_b / (2.0 * p * p2)
+    r = np.clip(np.nan_to_num(r, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+    mu1 = q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
+    sig1 = np.sqrt(np.maximum(mu1, 0.0))
+    det_s = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rest = np.where(sig1 > 0, trace - mu1 + 2.0 * det_s / sig1, 0.0)
+    return sig1 + np.sqrt(np.maximum(rest, 0.0))
+
+
+def _ref_yaw_fit_cost(e_a: np.ndarray, e_b: np.ndarray, S: np.ndarray) -> np.ndarray:
+    c = S[..., 0, 0] + S[..., 1, 1]
+    s = S[..., 1, 0] - S[..., 0, 1]
+    return np.maximum(e_a + e_b - 2.0 * (np.hypot(c, s) + S[..., 2, 2]), 0.0)
+
+
+def _ref_pad_rows(y_by_alpha, directions):
+    n_max = max(len(y) for y in y_by_alpha)
+    rows = [(a, d) for d in directions for a in range(len(y_by_alpha))]
+    Y = np.zeros((len(rows), n_max, 3))
+    w = np.zeros((len(rows), n_max))
+    for r, (a, d) in enumerate(rows):
+        y = y_by_alpha[a]
+        n = len(y)
+        Y[r, :n] = y if d == "right" else y[::-1]
+        w[r, :n] = 1.0 / n
+    return Y, w, rows
+
+
+def _ref_costs(sig, Y, w, n_points, fit):
+    R, n_max, _ = Y.shape
+    u = sig.subcell
+    L = sig.z_nav.shape[0]
+    P = L
+    wv = w[..., None]
+    y_bar = (wv * Y).sum(axis=1)
+    Yt = (Y - y_bar[:, None, :]) * (w > 0)[..., None]
+    Ywr = Yt * wv
+    e_y = (Ywr * Yt).sum(axis=(1, 2))
+    Yw = Ywr.transpose(0, 2, 1).reshape(R * 3, n_max)
+    z_pad = np.vstack([sig.z_nav, np.zeros(((n_max - 1) * u + 1, 3))])
+    zsq_pad = (z_pad * z_pad).sum(axis=1)
+    f = np.empty((R, P))
+    offsets = np.arange(n_max) * u
+    for p0 in range(0, P, 4096):
+        p = np.arange(p0, min(P, p0 + 4096))
+        idx = p[None, :] + offsets[:, None]
+        Zf = z_pad[idx].reshape(n_max, -1)
+        S = (Yw @ Zf).reshape(R, 3, len(p), 3).transpose(0, 2, 1, 3)
+        z_bar = (w @ Zf).reshape(R, len(p), 3)
+        e_z = w @ zsq_pad[idx] - (z_bar * z_bar).sum(axis=2)
+        if fit == "full":
+            cost = np.maximum(e_y[:, None] + e_z - 2.0 * _ref_singular_trace(S), 0.0)
+        else:
+            cost = _ref_yaw_fit_cost(e_y[:, None], e_z, S)
+        f[:, p0 : p0 + len(p)] = cost
+    span = (n_points - 1) * u + 1
+    f[np.arange(P)[None, :] > (L - span)[:, None]] = np.inf
+    f[np.isnan(f)] = np.inf
+    return f, Ywr
+
+
+def _ref_fit_one(sig, y_corridor, first, fit):
+    n = len(y_corridor)
+    z = sig.z_nav[first + np.arange(n) * sig.subcell]
+    y_bar = y_corridor.mean(axis=0)
+    z_bar = z.mean(axis=0)
+    S = (y_corridor - y_bar).T @ (z - z_bar) / n
+    if fit == "full":
+        U, _, Vt = np.linalg.svd(S)
+        D = np.diag([1.0, 1.0, -1.0 if np.linalg.det(U @ Vt) < 0 else 1.0])
+        C = U @ D @ Vt
+    else:
+        psi = np.arctan2(S[1, 0] - S[0, 1], S[0, 0] + S[1, 1])
+        c, s_ = np.cos(psi), np.sin(psi)
+        C = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    return C, y_bar - C @ z_bar
+
+
+def _ref_prior_by_first_index(prior, rows, row_n, u):
+    L = prior.shape[0]
+    out = np.empty((len(rows), L))
+    for r, (_, d) in enumerate(rows):
+        if d == "right":
+            out[r] = prior
+        else:
+            shift = (row_n[r] - 1) * u
+            idx = np.arange(L) + shift
+            out[r] = np.where(idx < L, prior[np.minimum(idx, L - 1)], np.inf)
+    return out
+
+
+def _ref_gate_pairs(sig, Ywr, first, bz, gamma1):
+    n_max = Ywr.shape[1]
+    idx = np.minimum(first[:, None] + np.arange(n_max) * sig.subcell, sig.z_nav.shape[0] - 1)
+    z = np.nan_to_num(sig.z_nav[idx])
+    S = np.einsum("kni,knj->kij", Ywr, z)
+    U, _, Vt = np.linalg.svd(S)
+    v = Vt[:, :, 2].copy()
+    v[:, 2] *= np.where(np.linalg.det(S) < 0, -1.0, 1.0)
+    Cez = np.einsum("kij,kj->ki", U, v)
+    return Cez @ bz > gamma1
+
+
+def _ref_best_gated(sig, f, Ywr, bz, excl, settings):
+    R, P = f.shape
+    flat = f.ravel()
+    order = np.argsort(flat, kind="stable")
+    n_finite = int(np.isfinite(flat).sum())
+    if n_finite == 0:
+        return -1, -1, np.inf, np.inf
+    order = order[:n_finite]
+    gate = settings.fit == "full"
+
+    def far_in_row(row, idx):
+        row_f = f[row]
+        ro = np.argsort(row_f, kind="stable")
+        return ro[np.isfinite(row_f[ro]) & (np.abs(ro - idx) > excl)]
+
+    lead_row, lead_idx = divmod(int(order[0]), P)
+    far = far_in_row(lead_row, lead_idx)
+    if not gate:
+        f2 = float(f[lead_row, far[0]]) if far.size else np.inf
+        return lead_row, lead_idx, float(f[lead_row, lead_idx]), f2
+    top = order[:16]
+    far16 = far[:16]
+    rows = np.concatenate([top // P, np.full(far16.size, lead_row)])
+    idx = np.concatenate([top % P, far16])
+    ok = _ref_gate_pairs(sig, Ywr[rows], idx, bz, settings.gamma1)
+    ok_top, ok_far = ok[: top.size], ok[top.size :]
+    if ok_top[0]:
+        if ok_far.any():
+            f2 = float(f[lead_row, far16[int(np.argmax(ok_far))]])
+            return lead_row, lead_idx, float(f[lead_row, lead_idx]), f2
+        if far.size <= 16:
+            return lead_row, lead_idx, float(f[lead_row, lead_idx]), np.inf
+    best_row = best_idx = -1
+    lo, batch = 0, 16
+    while lo < n_finite and best_row < 0:
+        cand = order[lo : lo + batch]
+        ok = ok_top if lo == 0 else _ref_gate_pairs(sig, Ywr[cand // P], cand % P, bz, settings.gamma1)
+        if ok.any():
+            k = int(np.argmax(ok))
+            best_row, best_idx = int(cand[k] // P), int(cand[k] % P)
+        lo, batch = lo + batch, batch * 4
+    if best_row < 0:
+        return -1, -1, np.inf, np.inf
+    f1 = float(f[best_row, best_idx])
+    far = far_in_row(best_row, best_idx)
+    lo, batch = 0, 16
+    while lo < far.size:
+        cand = far[lo : lo + batch]
+        ok = _ref_gate_pairs(sig, Ywr[np.full(cand.size, best_row)], cand, bz, settings.gamma1)
+        if ok.any():
+            return best_row, best_idx, f1, float(f[best_row, cand[int(np.argmax(ok))]])
+        lo, batch = lo + batch, batch * 4
+    return best_row, best_idx, f1, np.inf
+
+
+def _ref_search(sig, y_by_alpha, alphas, bz, settings, directions=("right", "left"), prior=None):
+    n_points = np.array([len(y) for y in y_by_alpha])
+    keep = n_points >= 2
+    if not keep.any():
+        return None
+    y_by_alpha = [y for y, k in zip(y_by_alpha, keep, strict=True) if k]
+    alphas = np.asarray(alphas)[keep]
+    n_points = n_points[keep]
+    Y, w, rows = _ref_pad_rows(y_by_alpha, directions)
+    row_n = np.array([n_points[a] for a, _ in rows])
+    f, Ywr = _ref_costs(sig, Y, w, row_n, settings.fit)
+    if prior is not None:
+        finite = f[np.isfinite(f)]
+        if finite.size:
+            f_min = max(float(finite.min()), 1e-12)
+            n_eff = np.maximum(row_n * settings.track_independence, 1.0)
+            f = f + (f_min / (3.0 * n_eff))[:, None] * _ref_prior_by_first_index(
+                prior, rows, row_n, sig.subcell
+            )
+    excl = max(1, int(np.ceil(settings.exclusion_m / sig.cell_length_m * sig.subcell)))
+    best, p1, f1, f2 = _ref_best_gated(sig, f, Ywr, bz, excl, settings)
+    if best < 0:
+        return None
+    a, d = rows[best]
+    n = int(row_n[best])
+    C, h = _ref_fit_one(sig, Y[best, :n], p1, settings.fit)
+    left_m = float(sig.position_m(p1))
+    right_m = left_m + (n - 1) * sig.cell_length_m
+    start_m, end_m = (left_m, right_m) if d == "right" else (right_m, left_m)
+    landscape = np.min(f[[r for r, (_, dd) in enumerate(rows) if dd == d]], axis=0)
+    z_walk = sig.z_nav[p1 + np.arange(n) * sig.subcell]
+    return {
+        "alpha": float(alphas[a]),
+        "direction": d,
+        "first_index": int(p1),
+        "start_m": start_m,
+        "end_m": end_m,
+        "n_points": n,
+        "f1": f1,
+        "f2": f2,
+        "g": float(confidence(f1, f2, settings)),
+        "C": C,
+        "h": h,
+        "y_body": y_by_alpha[a],
+        "z_nav": z_walk[::-1] if d == "left" else z_walk,
+        "cost_by_position": landscape,
+    }
+
+
+def _random_case(
+    rng: np.random.Generator, subcell: int, nan_cells: bool, fit: str, prior: bool, min_points: int = 3
+):
+    """A random corridor, a segment cut from it (or pure noise), its α grid and, optionally, a prior.
+
+    Every α has at least ``min_points`` points, but sometimes one more α has a single point (dropped)."""
+    n_cells = int(rng.integers(25, 70))
+    base = rng.normal(0.0, 0.4, 3)
+    smooth = np.cumsum(rng.normal(0.0, 0.08, (n_cells, 3)), axis=0)
+    z_cells = base + smooth - smooth.mean(axis=0)
+    z_sig = z_cells.copy()
+    if nan_cells:
+        z_sig[rng.choice(n_cells, size=int(rng.integers(1, 4)), replace=False)] = np.nan
+    sig = prepare_signature(z_sig, G, subcell, edge_cells=0.5)
+    if fit == "full":
+        C = Rotation.random(random_state=rng).as_matrix()
+        tilted = rng.random() < 0.3  # the measured vertical off: the gate rejects most candidates
+        bz = C @ E_Z if not tilted else Rotation.random(random_state=rng).as_matrix() @ E_Z
+    else:
+        psi = rng.uniform(-np.pi, np.pi)
+        C = np.array([[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]])
+        bz = E_Z
+    h = rng.normal(0.0, 0.3, 3)
+    n_true = int(rng.integers(min_points, 18))
+    alphas = np.round(np.arange(0.030, 0.0501, 0.002), 3)[: int(rng.integers(1, 12))]
+    alpha_true = float(rng.choice(alphas))
+    start = rng.uniform(0.0, n_cells - n_true)
+    walking_left = rng.random() < 0.5
+    noise = float(rng.choice([0.0, 0.002, 0.02]))
+    junk = rng.random() < 0.15  # a segment that matches nowhere
+    ys = []
+    for a in alphas:
+        n = max(min_points, int(np.floor((n_true - 1) * a / alpha_true)) + 1)
+        x = start + np.arange(n) * alpha_true / a
+        x = np.clip(x[::-1] if walking_left else x, 0.0, n_cells - 1.0)
+        zi = np.stack([np.interp(x, np.arange(n_cells), z_cells[:, i]) for i in range(3)], axis=1)
+        if junk:
+            zi = rng.normal(0.0, 0.3, zi.shape)
+        ys.append(zi @ C.T + h + rng.normal(0.0, noise, zi.shape))
+    if rng.random() < 0.2:
+        ys.append(rng.normal(0.0, 0.3, (1, 3)))
+        alphas = np.append(alphas, 0.06)
+    pri = None
+    if prior:
+        xs = sig.position_m(np.arange(sig.z_nav.shape[0]))
+        pri = ((xs - rng.uniform(0.0, n_cells * G)) / rng.uniform(1.0, 6.0)) ** 2
+    return sig, ys, alphas, bz, pri
+
+
+def _assert_same_match(m, ref, case: str) -> None:
+    if ref is None:
+        assert m is None, case
+        return
+    assert m is not None, case
+    for key in ("alpha", "direction", "first_index", "n_points"):
+        assert getattr(m, key) == ref[key], f"{case}: {key}"
+    for key in ("start_m", "end_m", "f1", "f2", "g"):
+        np.testing.assert_allclose(getattr(m, key), ref[key], rtol=1e-9, atol=0, err_msg=f"{case}: {key}")
+    np.testing.assert_allclose(m.C, ref["C"], rtol=0, atol=1e-9, err_msg=case)
+    np.testing.assert_allclose(m.h, ref["h"], rtol=0, atol=1e-9, err_msg=case)
+    np.testing.assert_array_equal(m.y_body, ref["y_body"], err_msg=case)
+    np.testing.assert_array_equal(m.z_nav, ref["z_nav"], err_msg=case)
+    np.testing.assert_allclose(m.cost_by_position, ref["cost_by_position"], rtol=1e-9, atol=0, err_msg=case)
+
+
+@pytest.mark.parametrize("prior", [False, True], ids=["no prior", "prior"])
+@pytest.mark.parametrize("nan_cells", [False, True], ids=["complete", "missing cells"])
+@pytest.mark.parametrize("subcell", [1, 4])
+@pytest.mark.parametrize("fit", ["full", "yaw"])
+def test_search_matches_the_reference_implementation(
+    fit: str, subcell: int, nan_cells: bool, prior: bool
+) -> None:
+    """The fast search against the straightforward one it replaced, on random corridors and segments:
+    true ones, tilted b_z (most candidates gated out), pure noise, short rows, 1-point rows (dropped), one
+    direction only.  Rows of 2 points are the next test's."""
+    rng = np.random.default_rng([17, subcell, nan_cells, prior, fit == "full"])
+    settings = LocalizerSettings.paper(
+        fit=fit, subcell=subcell, exclusion_m=float(rng.choice([1.0, 3.0, 6.0]))
+    )
+    for i in range(25):
+        sig, ys, alphas, bz, pri = _random_case(rng, subcell, nan_cells, fit, prior)
+        directions = [("right", "left"), ("left",), ("right",)][i % 3]
+        ref = _ref_search(sig, ys, alphas, bz, settings, directions, pri)
+        m = search(sig, ys, alphas, bz, settings, directions, prior=pri)
+        _assert_same_match(m, ref, f"case {i}")
+
+
+def _mean_sq_spread(x: np.ndarray) -> float:
+    return float(np.mean(np.sum((x - x.mean(axis=0)) ** 2, axis=1)))
+
+
+@pytest.mark.parametrize("fit", ["full", "yaw"])
+def test_two_point_rows_match_the_reference_to_their_rounding(fit: str) -> None:
+    """With 2 points S has rank 1, and σ₂ + σ₃ ≈ √(ε) σ₁ is rounding noise in either implementation (any
+    product order moves f by up to ~1e-7 (e_y + e_z)): the pick may differ only by that much in f̄₁."""
+    rng = np.random.default_rng(23)
+    settings = LocalizerSettings.paper(fit=fit)
+    for i in range(30):
+        sig, ys, alphas, bz, _ = _random_case(rng, 1, False, fit, False, min_points=2)
+        ys = [y[:2] for y in ys if len(y) >= 2]
+        alphas = alphas[: len(ys)]
+        ref = _ref_search(sig, ys, alphas, bz, settings)
+        m = search(sig, ys, alphas, bz, settings)
+        assert (m is None) == (ref is None), f"case {i}"
+        if m is None or ref is None:
+            continue
+        tol = 1e-7 * (_mean_sq_spread(m.y_body) + _mean_sq_spread(m.z_nav))
+        assert abs(m.f1 - ref["f1"]) <= tol, f"case {i}"
+        if (m.first_index, m.direction, m.alpha) == (ref["first_index"], ref["direction"], ref["alpha"]):
+            np.testing.assert_allclose(m.C, ref["C"], atol=1e-9, err_msg=f"case {i}")
+
+
+def test_search_matches_the_reference_with_every_gate_left_to_the_svd(monkeypatch) -> None:
+    """The SVD fallback of the gate alone (as if no closed-form cosine could be trusted) gives the same."""
+    import localizer.search as search_module
+
+    monkeypatch.setattr(search_module, "_GAP_SQ_MIN", np.inf)
+    rng = np.random.default_rng(29)
+    settings = LocalizerSettings.paper()
+    for i in range(20):
+        sig, ys, alphas, bz, pri = _random_case(rng, 1 + 3 * (i % 2), i % 3 == 0, "full", i % 4 == 0)
+        ref = _ref_search(sig, ys, alphas, bz, settings, prior=pri)
+        _assert_same_match(search(sig, ys, alphas, bz, settings, prior=pri), ref, f"case {i}")
