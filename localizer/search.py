@@ -171,6 +171,7 @@ class _Rows:
     # order (eq. (3): right pairs y_seg,i with z_{m+i-1}; left pairs y_seg,{N-i+1} with z_{m+i-1}); padding
     # points index a zero row appended at the end
     w: np.ndarray  # (R, n_max) weights 1/n summing to 1 (f is a mean, comparable across α); 0 = padding
+    real: np.ndarray  # (R, n_max, 1) w > 0
 
 
 @functools.lru_cache(maxsize=256)
@@ -186,18 +187,27 @@ def _row_layout(lengths: tuple[int, ...], directions: tuple[str, ...]) -> _Rows:
         gather[r, :n] = starts[a] + (k if d == "right" else k[::-1])
         w[r, :n] = 1.0 / n
     n_row = np.array([lengths[a] for a, _ in rows])
-    for arr in (gather, w, n_row):
+    real = (w > 0)[..., None]
+    for arr in (gather, w, n_row, real):
         arr.setflags(write=False)
-    return _Rows(rows, n_row, gather, w)
+    return _Rows(rows, n_row, gather, w, real)
 
 
-def _pad_rows(
-    y_by_alpha: list[np.ndarray], directions: tuple[str, ...]
-) -> tuple[np.ndarray, np.ndarray, list[tuple[int, str]]]:
-    """Stack every (α, direction) as one row of points in corridor order, zero-padded; uniform weights."""
+@functools.lru_cache(maxsize=256)
+def _past_the_end(n_row: tuple[int, ...], subcell: int, length: int) -> np.ndarray:
+    """(R, L) True where a row's window, starting there, would run past the signature's last sample."""
+    span = (np.array(n_row) - 1) * subcell + 1
+    out = np.arange(length)[None, :] > (length - span)[:, None]
+    out.setflags(write=False)
+    return out
+
+
+def _pad_rows(y_by_alpha: list[np.ndarray], directions: tuple[str, ...]) -> tuple[np.ndarray, _Rows]:
+    """Stack every (α, direction) as one row of points in corridor order, zero-padded (Y, shape (R, n, 3));
+    the rows, their lengths and uniform weights in the layout."""
     layout = _row_layout(tuple(len(y) for y in y_by_alpha), tuple(directions))
     Y = np.concatenate([*y_by_alpha, np.zeros((1, 3))], dtype=np.float64)[layout.gather]
-    return Y, layout.w, list(layout.rows)
+    return Y, layout
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,24 +262,17 @@ def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
     return Zf
 
 
-def _costs(
-    sig: Signature,
-    Y: np.ndarray,
-    w: np.ndarray,
-    n_points: np.ndarray,
-    fit: str,
-    bz: np.ndarray,
-    gamma1: float,
-) -> _Costs:
+def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: str, bz: np.ndarray, gamma1: float) -> _Costs:
     """f(m, α, direction) of eq. (3) for every row (α, direction) and every start index, shape (R, P), and
     (fit 'full') the attitude b_zᵀ C e_z of each candidate's fitted rotation for the gate (7)."""
     R, n_max, _ = Y.shape
     u = sig.subcell
     L = sig.z_nav.shape[0]
     P = L
+    w = layout.w
     wv = w[..., None]
     y_bar = (wv * Y).sum(axis=1)
-    Yt = (Y - y_bar[:, None, :]) * (w > 0)[..., None]
+    Yt = (Y - y_bar[:, None, :]) * layout.real
     Ywr = Yt * wv
     e_y = (Ywr * Yt).sum(axis=(1, 2))[:, None]
     # Component-major rows (x, y, z, 1) of wᵢ ỹᵢ and wᵢ: one batched product with the windows gives, for
@@ -285,9 +288,9 @@ def _costs(
     for p0 in range(0, P, chunk):
         p1 = min(P, p0 + chunk)
         M = Q @ _windows(sig, n_max, p0, p1)[None]  # (4, 4, R, Pc): M[i, j] = Σ wᵢ (ỹᵢ, 1)[i] (z, |z|²)[j]
-        s = tuple(M[i, j] for i in range(3) for j in range(3))
-        zb0, zb1, zb2 = M[3, 0], M[3, 1], M[3, 2]
-        e_z = M[3, 3] - (zb0 * zb0 + zb1 * zb1 + zb2 * zb2)
+        *s_rows, (zb0, zb1, zb2, zsq) = (list(m) for m in M)
+        s = [x for row in s_rows for x in row[:3]]
+        e_z = zsq - (zb0 * zb0 + zb1 * zb1 + zb2 * zb2)
         if gate:
             terms = singular_trace_terms(s)
             cost = np.maximum(e_y + e_z - 2.0 * terms.trace, 0.0)  # eq. (9)'s minimum (kabsch_cost)
@@ -298,8 +301,7 @@ def _costs(
             rot = np.hypot(s[0] + s[4], s[3] - s[1])
             cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
         f[:, p0:p1] = cost
-    span = (n_points - 1) * u + 1
-    f[np.arange(P)[None, :] > (L - span)[:, None]] = np.inf
+    np.copyto(f, np.inf, where=_past_the_end(tuple(layout.n), u, L))
     f[np.isnan(f)] = np.inf  # windows over a missing cell
     return _Costs(f, Ywr, cos_up, sure)
 
@@ -307,14 +309,16 @@ def _costs(
 def _fit_one(sig: Signature, y_corridor: np.ndarray, first: int, fit: str) -> tuple[np.ndarray, np.ndarray]:
     """C and h of Lemma 1 (or the yaw-only fit) for one candidate, uniform weights."""
     n = len(y_corridor)
-    z = sig.z_nav[first + np.arange(n) * sig.subcell]
-    y_bar = y_corridor.mean(axis=0)
-    z_bar = z.mean(axis=0)
+    z = sig.z_nav[first : first + (n - 1) * sig.subcell + 1 : sig.subcell]
+    y_bar = y_corridor.sum(axis=0) / n  # the means
+    z_bar = z.sum(axis=0) / n
     S = (y_corridor - y_bar).T @ (z - z_bar) / n  # Σ wᵢ ỹᵢ z̃ᵢᵀ
     if fit == "full":
         U, _, Vt = np.linalg.svd(S)
-        D = np.diag([1.0, 1.0, -1.0 if np.linalg.det(U @ Vt) < 0 else 1.0])
-        C = U @ D @ Vt  # Lemma 1, transpose fixed
+        (a, b, c), (d, e, f), (g, h, i) = (U @ Vt).tolist()  # det(U Vᵀ) = ±1
+        if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
+            U = U * np.array([1.0, 1.0, -1.0])
+        C = U @ Vt  # Lemma 1, transpose fixed: U diag(1, 1, det(U Vᵀ)) Vᵀ
     else:
         psi = np.arctan2(S[1, 0] - S[0, 1], S[0, 0] + S[1, 1])
         c, s_ = np.cos(psi), np.sin(psi)
@@ -354,9 +358,9 @@ def search(
             return None
         y_by_alpha = [y for y, k in zip(y_by_alpha, keep, strict=True) if k]
         alphas = np.asarray(alphas)[np.array(keep)]
-    Y, w, rows = _pad_rows(y_by_alpha, directions)
-    row_n = _row_layout(tuple(len(y) for y in y_by_alpha), tuple(directions)).n
-    costs = _costs(sig, Y, w, row_n, settings.fit, bz, settings.gamma1)
+    Y, layout = _pad_rows(y_by_alpha, directions)
+    rows, row_n = layout.rows, layout.n
+    costs = _costs(sig, Y, layout, settings.fit, bz, settings.gamma1)
     f = costs.f
     if prior is not None:
         # Tracking: f is a mean squared residual whose value at the truth is ~3σ² (σ = per-axis noise),
@@ -397,7 +401,7 @@ def _confidence_value(f1: float, f2: float, s: LocalizerSettings) -> float:
 
 
 def _prior_by_first_index(
-    prior: np.ndarray, rows: list[tuple[int, str]], row_n: np.ndarray, u: int
+    prior: np.ndarray, rows: tuple[tuple[int, str], ...], row_n: np.ndarray, u: int
 ) -> np.ndarray:
     """Shift a prior over walking-start indices to the first (leftmost) index of each row's window."""
     L = prior.shape[0]
