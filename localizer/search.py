@@ -231,15 +231,16 @@ def _closed_form_settles(terms: TraceTerms, up: np.ndarray, gamma1: float) -> np
     """Where the closed-form b_zᵀ C e_z decides the gate (7) exactly as :func:`_gate_pairs`' SVD would.
 
     Not where C is nearly not unique (σ₂ + σ̃₃ ≈ 0: the closed form loses digits), nor where det S is
-    rounding noise (rank-deficient S, e.g. rows of 3 points: the SVD gate takes its diag(1, 1, ±1) from the
-    sign of det S, so its decision there is the noise's), nor within a margin of γ1.
+    rounding noise (rank-deficient S, e.g. rows of 3 points: the closed form's signed σ₃ is then the
+    noise's, while the SVD takes diag(1, 1, det(U Vᵀ)) of Lemma 1), nor within a margin of γ1.
     """
     mu1 = terms.sigma1_sq
-    return (
-        (terms.gap_sq > _GAP_SQ_MIN * mu1)
-        & (terms.det * terms.det > _DET_SQ_MIN * (mu1 * mu1 * mu1))
-        & (np.abs(up - gamma1) > _GATE_MARGIN)
-    )
+    with np.errstate(invalid="ignore"):
+        return (
+            (terms.gap_sq > _GAP_SQ_MIN * mu1)
+            & (terms.det * terms.det > _DET_SQ_MIN * (mu1 * mu1 * mu1))
+            & (np.abs(up - gamma1) > _GATE_MARGIN)
+        )
 
 
 def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
@@ -252,7 +253,9 @@ def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
     cached = sig._cache.get("windows")
     if whole and cached is not None and cached.shape[1] >= n_max:
         return cached[:, :n_max]
-    z_pad = np.vstack([sig.z_nav, np.zeros(((n_max - 1) * u + 1, 3))])
+    # Missing cells (NaN) are zeroed here, so that a padded point of weight 0 adds nothing; the windows
+    # over a missing cell are ruled out by `_over_missing` instead.
+    z_pad = np.vstack([np.nan_to_num(sig.z_nav), np.zeros(((n_max - 1) * u + 1, 3))])
     z4 = np.empty((4, z_pad.shape[0]))
     z4[:3] = z_pad.T
     z4[3] = (z_pad * z_pad).sum(axis=1)
@@ -302,8 +305,31 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: str, bz: np.ndarra
             cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
         f[:, p0:p1] = cost
     np.copyto(f, np.inf, where=_past_the_end(tuple(layout.n), u, L))
-    f[np.isnan(f)] = np.inf  # windows over a missing cell
+    missing = _over_missing(sig, layout.n)
+    if missing is not None:
+        f[missing] = np.inf  # windows whose own points (not the padding) fall on a missing cell
+    f[np.isnan(f)] = np.inf
     return _Costs(f, Ywr, cos_up, sure)
+
+
+def _over_missing(sig: Signature, n_points: np.ndarray) -> np.ndarray | None:
+    """(R, P) mask of windows with any of their n_points[r] points on a missing (NaN) signature sample,
+    from running counts of missing samples along each residue class of the subcell stride; None if the
+    signature has no gap."""
+    u = sig.subcell
+    L = sig.z_nav.shape[0]
+    csum = sig._cache.get("missing_csum")
+    if csum is None:
+        bad = ~np.all(np.isfinite(sig.z_nav), axis=1)
+        csum = np.zeros(L + u, dtype=np.int64)  # csum[u + k] = missing samples at k, k − u, k − 2u, …
+        for r in range(u):
+            csum[u + r :: u] = np.cumsum(bad[r::u])
+        sig._cache["missing_csum"] = csum
+    if not csum.any():
+        return None
+    p = np.arange(L)
+    last = np.minimum(p[None, :] + (np.asarray(n_points)[:, None] - 1) * u, L - 1)  # (R, P)
+    return (csum[u + last] - csum[p[None, :]]) > 0
 
 
 def _fit_one(sig: Signature, y_corridor: np.ndarray, first: int, fit: str) -> tuple[np.ndarray, np.ndarray]:
@@ -476,6 +502,6 @@ def _gate_pairs(
     S = np.einsum("kni,knj->kij", Ywr, z)  # Σ wᵢ ỹᵢ zᵢᵀ (z needs no centring: Σ wᵢ ỹᵢ = 0)
     U, _, Vt = np.linalg.svd(S)
     v = Vt[:, :, 2].copy()
-    v[:, 2] *= np.where(np.linalg.det(S) < 0, -1.0, 1.0)  # diag(1, 1, det(U Vᵀ)) of Lemma 1
+    v[:, 2] *= np.where(np.linalg.det(U @ Vt) < 0, -1.0, 1.0)  # diag(1, 1, det(U Vᵀ)) of Lemma 1
     Cez = np.einsum("kij,kj->ki", U, v)  # C e_z = U D Vᵀ e_z
     return Cez @ bz > gamma1  # eq. (7), with cos θ = b_zᵀ C e_z of eq. (6)

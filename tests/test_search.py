@@ -344,7 +344,7 @@ def _ref_costs(sig, Y, w, n_points, fit):
     Ywr = Yt * wv
     e_y = (Ywr * Yt).sum(axis=(1, 2))
     Yw = Ywr.transpose(0, 2, 1).reshape(R * 3, n_max)
-    z_pad = np.vstack([sig.z_nav, np.zeros(((n_max - 1) * u + 1, 3))])
+    z_pad = np.vstack([np.nan_to_num(sig.z_nav), np.zeros(((n_max - 1) * u + 1, 3))])
     zsq_pad = (z_pad * z_pad).sum(axis=1)
     f = np.empty((R, P))
     offsets = np.arange(n_max) * u
@@ -362,6 +362,12 @@ def _ref_costs(sig, Y, w, n_points, fit):
         f[:, p0 : p0 + len(p)] = cost
     span = (n_points - 1) * u + 1
     f[np.arange(P)[None, :] > (L - span)[:, None]] = np.inf
+    missing = ~np.all(np.isfinite(sig.z_nav), axis=1)
+    for r in range(R):  # a window is out if one of its own n_points[r] points is on a missing cell
+        for p in range(P):
+            idx = p + np.arange(n_points[r]) * u
+            if np.any(missing[idx[idx < L]]):
+                f[r, p] = np.inf
     f[np.isnan(f)] = np.inf
     return f, Ywr
 
@@ -403,7 +409,7 @@ def _ref_gate_pairs(sig, Ywr, first, bz, gamma1):
     S = np.einsum("kni,knj->kij", Ywr, z)
     U, _, Vt = np.linalg.svd(S)
     v = Vt[:, :, 2].copy()
-    v[:, 2] *= np.where(np.linalg.det(S) < 0, -1.0, 1.0)
+    v[:, 2] *= np.where(np.linalg.det(U @ Vt) < 0, -1.0, 1.0)
     Cez = np.einsum("kij,kj->ki", U, v)
     return Cez @ bz > gamma1
 
