@@ -100,17 +100,7 @@ def cut_segments(
     total = steps.peak_norm[0]
 
     def close(stop: int, reason: str) -> None:
-        segments.append(
-            Segment(
-                index=len(segments) + 1,
-                first_step=first,
-                stop_step=stop,
-                t_start_s=float(steps.start_time_s[first]),
-                t_end_s=float(steps.peak_time_s[stop - 1]),
-                peak_sum=float(np.sum(steps.peak_norm[first:stop])),
-                cut_reason=reason,
-            )
-        )
+        segments.append(_segment(steps, len(segments) + 1, first, stop, reason))
 
     for j in range(1, steps.count):
         reason = None
@@ -147,17 +137,22 @@ def _balanced(segments: list[Segment], steps: Steps, gamma3: float) -> list[Segm
         cuts = sorted(set(cuts))
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):
             out.append(
-                Segment(
-                    index=len(out) + 1,
-                    first_step=a,
-                    stop_step=b,
-                    t_start_s=float(steps.start_time_s[a]),
-                    t_end_s=float(steps.peak_time_s[b - 1]),
-                    peak_sum=float(np.sum(steps.peak_norm[a:b])),
-                    cut_reason="length (13)" if b < seg.stop_step else seg.cut_reason,
-                )
+                _segment(steps, len(out) + 1, a, b, "length (13)" if b < seg.stop_step else seg.cut_reason)
             )
     return out
+
+
+def _segment(steps: Steps, index: int, first: int, stop: int, reason: str) -> Segment:
+    """The segment of steps ``first .. stop - 1``."""
+    return Segment(
+        index=index,
+        first_step=first,
+        stop_step=stop,
+        t_start_s=float(steps.start_time_s[first]),
+        t_end_s=float(steps.peak_time_s[stop - 1]),
+        peak_sum=float(np.sum(steps.peak_norm[first:stop])),
+        cut_reason=reason,
+    )
 
 
 def distance_knots(segment: Segment, steps: Steps) -> tuple[np.ndarray, np.ndarray]:
