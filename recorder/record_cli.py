@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from .errors import RecorderError
 
@@ -202,20 +203,11 @@ def _register_survey(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_survey)
 
 
-def _survey(args: argparse.Namespace) -> int:
-    import datetime as dt
-
-    from sessions import SurveyWriter
-
+def _connect(args: argparse.Namespace) -> tuple[Any, Any]:
+    """Open the port and bring the MTi to measurement with the options shared by survey and walk."""
     from .driver import connect
-    from .survey import run_survey
 
-    if args.cells < 1 or not args.cell_length > 0 or args.samples < 2:
-        raise OptionError(
-            f"need --cells >= 1, --cell-length > 0 and --samples >= 2, got {args.cells}, "
-            f"{args.cell_length}, {args.samples}"
-        )
-    driver, info = connect(
+    return connect(
         args.port,
         baud=args.baud,
         rate_hz=args.rate,
@@ -223,6 +215,21 @@ def _survey(args: argparse.Namespace) -> int:
         device_baud=args.device_baud,
         mag_max_hz=args.mag_max_hz,
     )
+
+
+def _survey(args: argparse.Namespace) -> int:
+    import datetime as dt
+
+    from sessions import SurveyWriter
+
+    from .survey import run_survey
+
+    if args.cells < 1 or not args.cell_length > 0 or args.samples < 2:
+        raise OptionError(
+            f"need --cells >= 1, --cell-length > 0 and --samples >= 2, got {args.cells}, "
+            f"{args.cell_length}, {args.samples}"
+        )
+    driver, info = _connect(args)
     try:
         metadata = {
             "device_id": info.device_id_hex,
@@ -302,7 +309,6 @@ def _walk(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from .driver import connect
     from .errors import PortError
     from .walklog import record_walk
 
@@ -315,14 +321,7 @@ def _walk(args: argparse.Namespace) -> int:
         s: signal.signal(s, lambda signum, frame: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)
     }
     try:
-        driver, info = connect(
-            args.port,
-            baud=args.baud,
-            rate_hz=args.rate,
-            timeout_s=args.timeout,
-            device_baud=args.device_baud,
-            mag_max_hz=args.mag_max_hz,
-        )
+        driver, info = _connect(args)
         print(
             f"walk: recording {info.describe()} at {driver.rate_hz:g} Hz to {args.out}"
             + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"),
