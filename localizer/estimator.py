@@ -12,6 +12,7 @@ import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
@@ -298,6 +299,14 @@ def _resampled(prep: PreparedWalk, seg: Segment, alphas: np.ndarray, G: float) -
     return [sample_field(t, mag, resample_times(seg, prep.steps, a, G)) for a in alphas]
 
 
+class Prior(NamedTuple):
+    """Tracking: a Gaussian prior on where the segment starts (``at='start'``) or ends ('end'), metres."""
+
+    mu: float
+    sigma: float
+    at: str = "start"
+
+
 def _run_search(
     sig: Signature,
     prep: PreparedWalk,
@@ -306,7 +315,7 @@ def _run_search(
     bz: np.ndarray,
     settings: LocalizerSettings,
     directions: tuple[str, ...],
-    track: tuple[float, float] | None,
+    track: Prior | None,
 ) -> Match | None:
     ys = _resampled(prep, seg, alphas, sig.cell_length_m)
     R = np.eye(3)
@@ -315,10 +324,9 @@ def _run_search(
         R = levelling_rotation(bz)
         ys = [y @ R.T for y in ys]
         bz_fit = np.array([0.0, 0.0, 1.0])
-    prior = None
-    if track is not None:
-        prior = _track_prior(sig, track)
-    m = search(sig, ys, alphas, bz_fit, settings, directions, prior=prior)
+    prior = None if track is None else _track_prior(sig, track)
+    at = "start" if track is None else track.at
+    m = search(sig, ys, alphas, bz_fit, settings, directions, prior=prior, prior_at=at)
     if m is None:
         return None
     if settings.refine_alpha:
@@ -326,7 +334,7 @@ def _run_search(
         fine = m.alpha + step * np.linspace(-1.0, 1.0, 21)
         fine = fine[(fine >= settings.alpha_min - 1e-12) & (fine <= settings.alpha_max + 1e-12)]
         ys_f = [y @ R.T for y in _resampled(prep, seg, fine, sig.cell_length_m)]
-        m2 = search(sig, ys_f, fine, bz_fit, settings, (m.direction,), prior=prior)
+        m2 = search(sig, ys_f, fine, bz_fit, settings, (m.direction,), prior=prior, prior_at=at)
         if m2 is not None and m2.f1 <= m.f1:
             m = m2
     if settings.fit == "yaw" and not prep.levelled:  # back from the levelled frame to the body frame
@@ -349,11 +357,10 @@ def _run_search(
     return m
 
 
-def _track_prior(sig: Signature, track: tuple[float, float]) -> np.ndarray:
-    """Quadratic penalty over walking-start positions: ((x − μ) / σ)², scaled inside the search."""
-    mu, sigma = track
+def _track_prior(sig: Signature, track: Prior) -> np.ndarray:
+    """Quadratic penalty over walking-start (or end) positions: ((x − μ) / σ)², scaled inside the search."""
     x = sig.position_m(np.arange(sig.z_nav.shape[0]))
-    return ((x - mu) / sigma) ** 2
+    return ((x - track.mu) / track.sigma) ** 2
 
 
 def _direction_test(
@@ -401,7 +408,15 @@ def localize(
 
     for seg in prep.segments:
         bz = _segment_bz(prep, seg, s)
-        match, method, reason, n_points = _place(sig, prep, seg, bz, grid, z_mean, state, s, results)
+        prior = _state_prior(state, results, s)
+        match, method, reason, n_points = _place(sig, prep, seg, bz, grid, z_mean, state, s, results, prior)
+        if s.join_doubtful_g is not None and n_points >= s.min_points:
+            short = seg.peak_sum < s.join_short_fraction * s.resolved_gamma3()
+            if short or match is None or match.g > s.join_doubtful_g:
+                doubted = None if short else match
+                joined = _joined(sig, prep, seg, bz, grid, z_mean, state, s, results, doubted)
+                if joined is not None:
+                    (match, method), reason = joined, None
         located = match is not None and reason is None
         if located and match is not None:
             if not state.initialized:
@@ -440,6 +455,14 @@ def localize(
     )
 
 
+def _state_prior(state: EstimatorState, results: list[SegmentResult], s: LocalizerSettings) -> Prior | None:
+    """Tracking: the next segment starts where the last fix ended, ± σ growing with the distance since."""
+    if not (s.track and state.initialized and state.last_end_m is not None):
+        return None
+    sigma = s.track_sigma_m + 0.05 * state.since_fix_m
+    return Prior(state.last_end_m, sigma + _unplaced_spread(results))
+
+
 def _place(
     sig: Signature,
     prep: PreparedWalk,
@@ -450,6 +473,7 @@ def _place(
     state: EstimatorState,
     s: LocalizerSettings,
     results: list[SegmentResult],
+    track: Prior | None,
 ) -> tuple[Match | None, str, str | None, int]:
     """Section 5 for one segment: '?' if too short; else the initialisation (14) before the first fix, or
     the direction test (19)–(20) and the search (21) after it (back to (14) when undetermined); then γ4.
@@ -459,10 +483,6 @@ def _place(
     n_points = int(math.floor(seg.length_m(alpha_check) / G + 1e-9)) + 1
     if n_points < s.min_points:
         return None, "", f"too short: {n_points} points < min_points {s.min_points}", n_points
-    track = None
-    if s.track and state.initialized and state.last_end_m is not None:
-        sigma = s.track_sigma_m + 0.05 * state.since_fix_m
-        track = (state.last_end_m, sigma + _unplaced_spread(results))
     if not state.initialized:
         method = "init (14)"
         match = _run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14)
@@ -483,6 +503,51 @@ def _place(
     elif match.g > s.gamma4:
         reason = f"g = {match.g:.3f} > gamma4 = {s.gamma4}"
     return match, method, reason, n_points
+
+
+def _joined(
+    sig: Signature,
+    prep: PreparedWalk,
+    seg: Segment,
+    bz: np.ndarray,
+    grid: np.ndarray,
+    z_mean: np.ndarray,
+    state: EstimatorState,
+    s: LocalizerSettings,
+    results: list[SegmentResult],
+    match: Match | None,
+) -> tuple[Match, str] | None:
+    """A doubtful or short segment matched again joined to its straight neighbour — the next segment
+    when the walk goes on straight after it, else the previous one — since a longer stretch of field is
+    more distinctive.  The segment's own placement is read off the joined fix: it starts where the join
+    starts (or ends where the join ends), at the joined fix's α and direction.  Returns (match, method)
+    when the joined fix is located and, for a doubtful one, more confident than ``match``; else None."""
+    k = seg.index - 1
+    segs = prep.segments
+    if seg.cut_reason == "length (13)" and k + 1 < len(segs):
+        nb, forward = segs[k + 1], True
+        union = replace(seg, stop_step=nb.stop_step, t_end_s=nb.t_end_s, peak_sum=seg.peak_sum + nb.peak_sum)
+    elif k > 0 and segs[k - 1].cut_reason == "length (13)":
+        nb, forward = segs[k - 1], False
+        union = replace(
+            seg, first_step=nb.first_step, t_start_s=nb.t_start_s, peak_sum=seg.peak_sum + nb.peak_sum
+        )
+    else:
+        return None
+    if forward:
+        prior = _state_prior(state, results, s)  # the join starts where the segment does
+    else:
+        prev = results[k - 1]
+        prior = Prior(prev.start_m, s.track_sigma_m) if s.track and prev.start_m is not None else None
+    joint, method, reason, _ = _place(sig, prep, union, bz, grid, z_mean, state, s, results, prior)
+    if joint is None or reason is not None or (match is not None and joint.g >= match.g):
+        return None
+    sign = 1.0 if joint.direction == "right" else -1.0
+    start = joint.start_m if forward else joint.end_m - sign * seg.length_m(joint.alpha)
+    own = _run_search(sig, prep, seg, np.array([joint.alpha]), bz, s, (joint.direction,), Prior(start, 0.25))
+    if own is None:
+        return None
+    return replace(own, g=joint.g), f"{method}, joined to segment {nb.index}"
 
 
 def _fuse(state: EstimatorState, match: Match, bz: np.ndarray) -> None:
@@ -690,7 +755,8 @@ def run_alpha(
         if length < min_length_m:
             continue
         bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
-        m = _run_search(sig, prep, seg, alphas, bz, s, (first.direction,), (first.start_m, s.track_sigma_m))
+        prior = Prior(first.start_m, s.track_sigma_m)
+        m = _run_search(sig, prep, seg, alphas, bz, s, (first.direction,), prior)
         if m is None or m.g > s.gamma4:
             continue
         num += m.alpha * length
@@ -727,11 +793,10 @@ def _backward_pass(
             if abs(r.end_m - nxt.start_m) <= 3.0 * s.track_sigma_m:
                 continue  # consistent with the next fix
         seg = prep.segments[i]
-        sign = 1.0 if nxt.direction == "right" else -1.0
-        mu = nxt.start_m - sign * seg.length_m(state.alpha_hat)
         bz = r.bz if r.bz is not None else np.array([0.0, 0.0, 1.0])
         alphas = np.array(s.alpha_grid())
-        match = _run_search(sig, prep, seg, alphas, bz, s, (nxt.direction,), (mu, s.track_sigma_m))
+        end_prior = Prior(nxt.start_m, s.track_sigma_m, "end")  # it ends where the next fix starts
+        match = _run_search(sig, prep, seg, alphas, bz, s, (nxt.direction,), end_prior)
         if match is None or match.g > s.gamma4:
             continue
         out[i] = replace(

@@ -360,6 +360,7 @@ def search(
     settings: LocalizerSettings,
     directions: tuple[str, ...] = DIRECTIONS,
     prior: np.ndarray | None = None,
+    prior_at: str = "start",
 ) -> Match | None:
     """Minimise f̄ (eq. (7)) over start positions, α values and ``directions``: eq. (14) with both
     directions, eq. (21) with one.  Returns None when no candidate fits (segment longer than the
@@ -374,8 +375,9 @@ def search(
     bz : ndarray, shape (3,)
         Up direction in the frame of ``y_by_alpha`` (eq. (5)).
     prior : ndarray, shape (L,), optional
-        Tracking mode: ((x − μ) / σ)² of a Gaussian prior over the segment's *walking start* at each fine
-        index; it is scaled to f's units and added to f before the minimisation.
+        Tracking mode: ((x − μ) / σ)² of a Gaussian prior over the segment's walking start (``prior_at``
+        'start') or walking end ('end') at each fine index; it is scaled to f's units and added to f
+        before the minimisation.
     """
     lengths = [len(y) for y in y_by_alpha]
     if min(lengths) < 2:
@@ -396,7 +398,9 @@ def search(
         if finite.size:
             f_min = max(float(finite.min()), 1e-12)
             n_eff = np.maximum(row_n * settings.track_independence, 1.0)
-            f = f + (f_min / (3.0 * n_eff))[:, None] * _prior_by_first_index(prior, rows, row_n, sig.subcell)
+            f = f + (f_min / (3.0 * n_eff))[:, None] * _prior_by_first_index(
+                prior, rows, row_n, sig.subcell, prior_at
+            )
     excl = max(1, int(np.ceil(settings.exclusion_m / sig.cell_length_m * sig.subcell)))
     best, p1, f1, f2 = _best_gated(sig, f, costs, bz, excl, settings)
     if best < 0:
@@ -427,12 +431,15 @@ def _confidence_value(f1: float, f2: float, s: LocalizerSettings) -> float:
 
 
 def _prior_by_first_index(
-    prior: np.ndarray, rows: tuple[tuple[int, str], ...], row_n: np.ndarray, u: int
+    prior: np.ndarray, rows: tuple[tuple[int, str], ...], row_n: np.ndarray, u: int, at: str = "start"
 ) -> np.ndarray:
-    """Shift a prior over walking-start indices to the first (leftmost) index of each row's window."""
+    """Shift a prior over walking-start (or, ``at='end'``, walking-end) indices to the first (leftmost)
+    index of each row's window."""
     L = prior.shape[0]
-    # a leftward walk starts at the window's right end, (n − 1)·u fine samples after its first index
-    shift = np.array([(row_n[r] - 1) * u if d == "left" else 0 for r, (_, d) in enumerate(rows)])
+    # a leftward walk starts (a rightward one ends) at the window's right end, (n − 1)·u fine samples
+    # after its first index
+    far = "left" if at == "start" else "right"
+    shift = np.array([(row_n[r] - 1) * u if d == far else 0 for r, (_, d) in enumerate(rows)])
     padded = np.concatenate([np.asarray(prior, dtype=np.float64), np.full(int(shift.max()), np.inf)])
     return padded[shift[:, None] + np.arange(L)[None, :]]
 

@@ -77,8 +77,8 @@ def cut_segments(
 
     A new segment starts at step j when (12) fails — ‖y_m,i − y_m,j‖ ≥ γ2 for some step i of the
     current segment — or (13) fails — Σ y_a,max ≥ γ3 including step j — or (gyro turn detection) the
-    heading has changed by more than ``turn_threshold_deg`` since the segment's first step, or a pause
-    separates two walking bouts.
+    heading has changed by more than ``turn_threshold_deg`` since the segment's first step, or (without
+    gyro turn detection, which would see a turn on the spot) a pause separates two walking bouts.
     """
     if steps.count == 0:
         return []
@@ -104,7 +104,7 @@ def cut_segments(
 
     for j in range(1, steps.count):
         reason = None
-        if steps.bout[j] != steps.bout[j - 1]:
+        if steps.bout[j] != steps.bout[j - 1] and not use_gyro:  # the gyro tells if a pause hides a turn
             reason = "pause"
         elif use_mag and np.max(np.linalg.norm(y_m[first:j] - y_m[j], axis=1)) >= gamma2:  # eq. (12)
             reason = "direction (12)"
@@ -156,14 +156,22 @@ def _segment(steps: Steps, index: int, first: int, stop: int, reason: str) -> Se
 
 
 def distance_knots(segment: Segment, steps: Steps) -> tuple[np.ndarray, np.ndarray]:
-    """Times and cumulative Σ y_a,max at the segment's start and each heel strike (Fig. 6, steps 1–3).
+    """Times and cumulative Σ y_a,max at the start and the heel strike of each step (Fig. 6, steps 1–3).
 
-    Distance walked at those times is α times the second array.
+    Distance walked at those times is α times the second array.  A step starting after a pause (its
+    start later than the previous strike) adds a knot there, so the walker stands still in between.
     """
     sl = slice(segment.first_step, segment.stop_step)
-    t = np.concatenate([[steps.start_time_s[segment.first_step]], steps.peak_time_s[sl]])
-    d = np.concatenate([[0.0], np.cumsum(steps.peak_norm[sl])])
-    return t, d
+    start, peak = steps.start_time_s[sl], steps.peak_time_s[sl]
+    cum = np.concatenate([[0.0], np.cumsum(steps.peak_norm[sl])])
+    after_pause = np.concatenate([[True], start[1:] > peak[:-1]])
+    t = np.empty(2 * len(peak))
+    d = np.empty(2 * len(peak))
+    t[0::2], t[1::2] = start, peak
+    d[0::2], d[1::2] = cum[:-1], cum[1:]
+    keep = np.ones(len(t), dtype=bool)
+    keep[0::2] = after_pause
+    return t[keep], d[keep]
 
 
 def resample_times(segment: Segment, steps: Steps, alpha: float, cell_length_m: float) -> np.ndarray:

@@ -123,6 +123,14 @@ class LocalizerSettings:
     """After the last segment, re-fit one rotation (turned by C(b_z, π) for leftward segments) and one
     hard-iron offset to all located segments together; used as the final ĥ."""
 
+    join_doubtful_g: float | None = None
+    """A segment whose fix has g above this (doubtful, or rejected) is matched again joined to its
+    straight neighbour (the next segment, else the previous one); its placement is read off the joined
+    fix when that is located and more confident.  None = every segment on its own (the paper)."""
+    join_short_fraction: float = 0.5
+    """With ``join_doubtful_g`` set: a segment shorter than this fraction of γ3 (the left-over at the end
+    of a straight run) is always matched joined to its neighbour when that can be located."""
+
     # --- tracking (continuity between segments) ----------------------------------------------------
     track: bool = False
     """Use the previous fix to predict where the next segment starts (a filter over cells)."""
