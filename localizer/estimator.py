@@ -409,14 +409,13 @@ def localize(
     for seg in prep.segments:
         bz = _segment_bz(prep, seg, s)
         prior = _state_prior(state, results, s)
-        match, method, reason, n_points = _place(sig, prep, seg, bz, grid, z_mean, state, s, results, prior)
-        if s.join_doubtful_g is not None and n_points >= s.min_points:
-            short = seg.peak_sum < s.join_short_fraction * s.resolved_gamma3()
-            if short or match is None or match.g > s.join_doubtful_g:
-                doubted = None if short else match
-                joined = _joined(sig, prep, seg, bz, grid, z_mean, state, s, results, doubted)
-                if joined is not None:
-                    (match, method), reason = joined, None
+        match, method, reason, n_points = _placed(sig, prep, seg, bz, grid, z_mean, state, s, results, prior)
+        if prior is not None:  # tracking: does the field alone contradict the prediction?
+            free, free_method, free_reason, _ = _placed(
+                sig, prep, seg, bz, grid, z_mean, state, s, results, None
+            )
+            if _track_lost(match, reason, free, free_reason, prior, s.track_lost_margin):
+                match, method, reason = free, f"{free_method}, track lost", None
         located = match is not None and reason is None
         if located and match is not None:
             if not state.initialized:
@@ -453,6 +452,24 @@ def localize(
     return Localization(
         survey_name, walk_name, sig.n_cells, G, s, unit, scale, results, prep.steps, state, sig
     )
+
+
+def _track_lost(
+    tracked: Match | None,
+    reason: str | None,
+    free: Match | None,
+    free_reason: str | None,
+    prior: Prior,
+    margin: float,
+) -> bool:
+    """Tracking has lost the walker when the segment's own fix (no prior) is located and either the fix
+    under the prior is not, or the two are more than 3 σ apart and the own fix is clearly the more
+    confident (g lower by ``margin``; the prior lowers g, so the field contradicts the prediction)."""
+    if free is None or free_reason is not None:
+        return False
+    if tracked is None or reason is not None:
+        return True
+    return abs(free.start_m - tracked.start_m) > 3.0 * prior.sigma and free.g + margin < tracked.g
 
 
 def _state_prior(state: EstimatorState, results: list[SegmentResult], s: LocalizerSettings) -> Prior | None:
@@ -505,6 +522,32 @@ def _place(
     return match, method, reason, n_points
 
 
+def _placed(
+    sig: Signature,
+    prep: PreparedWalk,
+    seg: Segment,
+    bz: np.ndarray,
+    grid: np.ndarray,
+    z_mean: np.ndarray,
+    state: EstimatorState,
+    s: LocalizerSettings,
+    results: list[SegmentResult],
+    prior: Prior | None,
+) -> tuple[Match | None, str, str | None, int]:
+    """:func:`_place`, then — with ``join_doubtful_g`` set — a doubtful, rejected or short segment
+    matched again joined to its neighbour (:func:`_joined`)."""
+    match, method, reason, n_points = _place(sig, prep, seg, bz, grid, z_mean, state, s, results, prior)
+    if s.join_doubtful_g is None:
+        return match, method, reason, n_points
+    short = seg.peak_sum < s.join_short_fraction * s.resolved_gamma3()  # too short alone may still join
+    if short or match is None or reason is not None or match.g > s.join_doubtful_g:
+        doubted = None if short or reason is not None else match
+        joined = _joined(sig, prep, seg, bz, grid, z_mean, state, s, results, doubted, prior)
+        if joined is not None:
+            (match, method), reason = joined, None
+    return match, method, reason, n_points
+
+
 def _joined(
     sig: Signature,
     prep: PreparedWalk,
@@ -516,6 +559,7 @@ def _joined(
     s: LocalizerSettings,
     results: list[SegmentResult],
     match: Match | None,
+    prior: Prior | None,
 ) -> tuple[Match, str] | None:
     """A doubtful or short segment matched again joined to its straight neighbour — the next segment
     when the walk goes on straight after it, else the previous one — since a longer stretch of field is
@@ -534,11 +578,9 @@ def _joined(
         )
     else:
         return None
-    if forward:
-        prior = _state_prior(state, results, s)  # the join starts where the segment does
-    else:
+    if not forward and prior is not None:  # the join starts where the previous segment did
         prev = results[k - 1]
-        prior = Prior(prev.start_m, s.track_sigma_m) if s.track and prev.start_m is not None else None
+        prior = Prior(prev.start_m, s.track_sigma_m) if prev.start_m is not None else None
     joint, method, reason, _ = _place(sig, prep, union, bz, grid, z_mean, state, s, results, prior)
     if joint is None or reason is not None or (match is not None and joint.g >= match.g):
         return None
@@ -794,11 +836,17 @@ def _backward_pass(
                 continue  # consistent with the next fix
         seg = prep.segments[i]
         bz = r.bz if r.bz is not None else np.array([0.0, 0.0, 1.0])
-        alphas = np.array(s.alpha_grid())
+        # its length is known too: α within ±5 % of α̂ (a free α lets a wrong stretch of field fit)
+        grid = np.array(s.alpha_grid())
+        alphas = grid[np.abs(grid - state.alpha_hat) <= 0.05 * state.alpha_hat + 1e-12]
+        if alphas.size == 0:
+            alphas = np.array([state.alpha_hat])
         end_prior = Prior(nxt.start_m, s.track_sigma_m, "end")  # it ends where the next fix starts
         match = _run_search(sig, prep, seg, alphas, bz, s, (nxt.direction,), end_prior)
         if match is None or match.g > s.gamma4:
             continue
+        if abs(match.end_m - nxt.start_m) > s.track_sigma_m:
+            continue  # the field will not meet the next fix: keep what the segment found on its own
         out[i] = replace(
             r,
             located=True,

@@ -46,63 +46,77 @@ def kaist_experiment(data: str | None) -> Any:
     transforms = map_transforms(grid, map17, walks)
     lines.extend(transforms.pop("lines"))
     rows: list[dict[str, Any]] = []
+    runs = [(10_000.0, "whole walk", False, True), (10.0, "10 m", False, True), (10.0, "10 m", True, True)]
+    runs += [(10.0, "10 m", False, False), (10.0, "10 m", True, False)]  # the same without joins
+    runs += [(22.0, "22 m", False, True), (22.0, "22 m", True, True)]
     for map_name, survey in (("grid 0.5 m", grid), ("map 1 m 2017", map17)):
-        for seg_len, label in ((10_000.0, "whole walk"), (10.0, "10 m"), (22.0, "22 m")):
-            for track in (False, True):
-                if seg_len > 1000 and track:
-                    continue
-                settings = LocalizerSettings.handheld(segment_length_m=seg_len, track=track)
-                tot = dict(segments=0, locatable=0, located=0, within_2_m=0, direction_correct=0)
-                dist_errs = []
-                for name, walk in walks:
-                    loc = localize(survey, walk, settings, walk_name=name)
-                    ev = evaluate(walk, loc, name)
-                    sm = ev.summary()
-                    for k in tot:
-                        tot[k] += int(sm[k])  # type: ignore[call-overload]
-                    dist_errs.append(float(sm["distance_error_pct"] or 0.0))
-                    for r, t in zip(loc.segments, ev.segments, strict=True):
-                        if r.method.startswith("tracking backwards"):
-                            lines.append(
-                                f"  {map_name:13} {label:10} {name} segment {r.index}: {r.method} -> cell "
-                                f"{r.start_cell} (true {t.true_start_cell}, error {t.start_error_m:+.1f} m)"
-                            )
-                    if seg_len > 1000 and ev.segments:
-                        first = ev.segments[0]
-                        err = first.start_error_m if first.start_error_m is not None else float("nan")
-                        lines.append(
-                            f"  {map_name:13} {label:10} {name}: {len(ev.segments)} segment(s), first "
-                            f"{'located' if first.located else 'not located'}, start error {err:+.2f} m, "
-                            f"direction {first.direction} (true {first.true_direction}), distance "
-                            f"{ev.total_distance_m:.1f} m ({sm['distance_error_pct']:+.2f} % of "
-                            f"{TRUE_LENGTH_M} m)"
-                        )
-                pct = 100.0 * tot["within_2_m"] / max(tot["segments"], 1)
-                pct_loc = 100.0 * tot["within_2_m"] / max(tot["locatable"], 1)
-                lines.append(
-                    f"{map_name:13} {label:10} {'tracking' if track else 'independent':11}: "
-                    f"{tot['within_2_m']}/{tot['segments']} segments start within 2 m ({pct:.0f} %; "
-                    f"{pct_loc:.0f} % of the {tot['locatable']} long enough to locate), "
-                    f"{tot['located']} located, {tot['direction_correct']} directions right; distance errors "
-                    + ", ".join(f"{e:+.2f} %" for e in dist_errs)
-                )
-                rows.append(
-                    {
-                        "map": map_name,
-                        "segment_length_m": seg_len,
-                        "track": track,
-                        **tot,
-                        "within_2_m_pct": pct,
-                        "distance_error_pct": dist_errs,
-                    }
-                )
+        for seg_len, label, track, join in runs:
+            overrides: dict[str, Any] = {} if join else {"join_doubtful_g": None}
+            settings = LocalizerSettings.handheld(segment_length_m=seg_len, track=track, **overrides)
+            row = _run(survey, walks, settings, map_name, label, lines)
+            mode = ("tracking" if track else "independent") + ("" if join else ", no joins")
+            pct, pct_loc = row["within_2_m_pct"], 100.0 * row["within_2_m"] / max(row["locatable"], 1)
+            lines.append(
+                f"{map_name:13} {label:10} {mode:23}: {row['within_2_m']}/{row['segments']} segments start "
+                f"within 2 m ({pct:.0f} %; {pct_loc:.0f} % of the {row['locatable']} long enough to "
+                f"locate), {row['located']} located ({row['joined']} joined), {row['direction_correct']} "
+                f"directions right; distance {row['total_error_pct']:+.2f} % in all ("
+                + ", ".join(f"{e:+.2f} %" for e in row["distance_error_pct"])
+                + " by walk)"
+            )
+            rows.append({"map": map_name, "segment_length_m": seg_len, "track": track, "joins": join, **row})
     lines.append(
-        "targets: whole walk right, start within 2 m, distance within 2 %; 10 m: >= 95 % within 2 m "
-        "with tracking, >= 85 % without (grid); >= 90 % with tracking on the 2017 map"
+        "targets: whole walk right, start within 2 m, distance within 2 %; 10 m: >= 95 % of segments "
+        "within 2 m with tracking, >= 85 % without, every located direction right, total distance within "
+        "2 % (grid); >= 90 % with tracking on the 2017 map"
     )
     return ExperimentResult(
         "\n".join(lines), {"runs": rows, "data": str(Path(root)), "map_transforms": transforms}
     )
+
+
+def _run(
+    survey: Any,
+    walks: list[tuple[str, Any]],
+    settings: LocalizerSettings,
+    map_name: str,
+    label: str,
+    lines: list[str],
+) -> dict[str, Any]:
+    """Both walks against one map with one setting: the counts of the targets, summed over the walks."""
+    tot = dict(segments=0, locatable=0, located=0, within_2_m=0, direction_correct=0, joined=0)
+    dist_errs, walked, true_walked = [], 0.0, 0.0
+    for name, walk in walks:
+        loc = localize(survey, walk, settings, walk_name=name)
+        ev = evaluate(walk, loc, name)
+        sm = ev.summary()
+        for k in ("segments", "locatable", "located", "within_2_m", "direction_correct"):
+            tot[k] += int(sm[k])
+        tot["joined"] += sum(1 for r in loc.segments if r.located and "joined" in r.method)
+        dist_errs.append(float(sm["distance_error_pct"] or 0.0))
+        walked += ev.total_distance_m
+        true_walked += ev.true_total_distance_m or 0.0
+        for r, t in zip(loc.segments, ev.segments, strict=True):
+            if r.method.startswith("tracking backwards"):
+                lines.append(
+                    f"  {map_name:13} {label:10} {name} segment {r.index}: {r.method} -> cell "
+                    f"{r.start_cell} (true {t.true_start_cell}, error {t.start_error_m:+.1f} m)"
+                )
+        if label == "whole walk" and ev.segments:
+            first = ev.segments[0]
+            err = first.start_error_m if first.start_error_m is not None else float("nan")
+            lines.append(
+                f"  {map_name:13} {label:10} {name}: {len(ev.segments)} segment(s), first "
+                f"{'located' if first.located else 'not located'}, start error {err:+.2f} m, "
+                f"direction {first.direction} (true {first.true_direction}), distance "
+                f"{ev.total_distance_m:.1f} m ({sm['distance_error_pct']:+.2f} % of {TRUE_LENGTH_M} m)"
+            )
+    return {
+        **tot,
+        "within_2_m_pct": 100.0 * tot["within_2_m"] / max(tot["segments"], 1),
+        "distance_error_pct": dist_errs,
+        "total_error_pct": 100.0 * (walked - true_walked) / true_walked if true_walked else float("nan"),
+    }
 
 
 def _yaw_tilt_deg(C: np.ndarray) -> tuple[float, float]:

@@ -140,6 +140,10 @@ class LocalizerSettings:
     """Fraction of a segment's points counted as independent when the prior meets the cost: residuals
     of neighbouring points are correlated (the field's own correlation over 1–3 m), so fewer than N_seg
     carry independent evidence; smaller = a stronger prior."""
+    track_lost_margin: float = 0.15
+    """Tracking also matches each segment on its own: where that fix is located and the tracked one is
+    not, or they lie more than 3 σ apart and the own fix's g is lower by more than this, the track is
+    lost and the own fix is taken (the backward pass then revisits the segments before it)."""
 
     def resolved_gamma3(self) -> float:
         """γ3 in summed m/s² (eq. (13))."""
@@ -231,6 +235,7 @@ class LocalizerSettings:
             baseline_alpha=False,
             run_alpha=True,
             joint_hard_iron=True,
+            join_doubtful_g=1.1,
         )
         return dataclasses.replace(base, **overrides).validate()
 

@@ -306,3 +306,80 @@ def test_person_parameters_are_in_the_profiles_range() -> None:
     s = LocalizerSettings.paper()
     for seed in range(9):
         assert s.alpha_min <= person_for(seed).alpha <= s.alpha_max
+
+
+# ------------------------------------------------------------------------------ joined segments
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_a_short_left_over_is_matched_joined_to_its_neighbour(world, walk_factory, seed: int) -> None:
+    """The left-over at the end of a straight run (shorter than half of γ3) is matched together with
+    the segment before it, and placed where that joined fix puts its part."""
+    walk = walk_factory(seed, ONE_WAY)
+    base = LocalizerSettings.belt(segment_length_m=8.0, min_points=3)
+    joined = localize(world.survey, walk, dataclasses.replace(base, join_doubtful_g=1.5))
+    gamma3 = base.resolved_gamma3()
+    last = joined.segments[-1]
+    assert last.peak_sum < 0.5 * gamma3, "the route should end in a short left-over"
+    assert last.located and last.method.endswith(f"joined to segment {last.index - 1}")
+    ev = evaluate(walk, joined)
+    t = ev.segments[-1]
+    assert t.start_error_m is not None and abs(t.start_error_m) <= G
+    assert t.direction == t.true_direction
+    alone = localize(world.survey, walk, base)
+    assert "joined" not in alone.segments[-1].method
+
+
+def test_joining_every_segment_keeps_the_fixes_right(world, walk_factory) -> None:
+    """join_doubtful_g = 1 (g's least value): every segment with a straight neighbour is also matched
+    joined to it; the more confident fix is kept, and every located start stays within a cell."""
+    walk = walk_factory(1, ROUND_TRIP)
+    loc = localize(world.survey, walk, LocalizerSettings.belt(join_doubtful_g=1.0))
+    assert any("joined" in r.method for r in loc.segments)
+    ev = evaluate(walk, loc)
+    located = [s for s in ev.segments if s.located and s.start_error_m is not None]
+    assert len(located) >= 4
+    assert all(abs(s.start_error_m) <= G for s in located), [s.start_error_m for s in located]
+    assert all(s.direction == s.true_direction for s in located)
+
+
+# --------------------------------------------------------------------------------------- tracking
+
+
+def _twin_survey(survey, k: int = 16):
+    """The survey with a copy of its first k cells appended: a walk's first segment fits the copy
+    (which, unlike cell 1, has a neighbour before it) better than the truth."""
+    return dataclasses.replace(
+        survey,
+        signature_nav=np.vstack([survey.signature_nav, survey.signature_nav[:k]]),
+        std_nav=np.vstack([survey.std_nav, survey.std_nav[:k]]),
+        count=np.concatenate([survey.count, survey.count[:k]]),
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 2, 5])
+def test_tracking_recovers_from_a_wrong_first_fix(world, walk_factory, seed: int) -> None:
+    """Independently the first segment lands on the copy; tracking then sees the second segment's own
+    fix contradict the prediction (track lost), takes it, and the backward pass re-places the first
+    segment so that it ends where the second starts."""
+    twin = _twin_survey(world.survey)
+    walk = walk_factory(seed, ONE_WAY)
+    alone = evaluate(walk, localize(twin, walk, LocalizerSettings.belt()))
+    assert alone.segments[0].start_cell != alone.segments[0].true_start_cell, "precondition: a wrong fix"
+    loc = localize(twin, walk, LocalizerSettings.belt(track=True))
+    ev = evaluate(walk, loc)
+    assert loc.segments[0].method == "tracking backwards"
+    for t in ev.segments[:2]:
+        assert t.located and t.start_error_m is not None and abs(t.start_error_m) <= G
+        assert t.direction == t.true_direction
+
+
+def test_tracking_without_a_contradiction_keeps_the_independent_fixes(world, walk_factory) -> None:
+    walk = walk_factory(1, ROUND_TRIP)
+    alone = localize(world.survey, walk, LocalizerSettings.belt())
+    tracked = localize(world.survey, walk, LocalizerSettings.belt(track=True))
+    assert not any("track lost" in r.method for r in tracked.segments)
+    for a, t in zip(alone.segments, tracked.segments, strict=True):
+        if a.located and t.located:
+            assert a.start_m is not None and t.start_m is not None
+            assert abs(a.start_m - t.start_m) <= G

@@ -45,12 +45,11 @@ def test_whole_walk_as_one_segment(kaist, map_name) -> None:
     maps, walks = kaist
     evs, _ = _run(maps[map_name], walks, segment_length_m=10_000.0)
     for ev in evs:
+        assert len(ev.segments) == 1, "a pause with no turn must not cut the walk"
         first = ev.segments[0]
         assert first.located and first.direction == first.true_direction
         assert first.start_error_m is not None and abs(first.start_error_m) <= 2.0
-    if map_name == "grid":
-        for ev in evs:
-            assert abs(ev.total_distance_m - TRUE_LENGTH_M) <= 0.02 * TRUE_LENGTH_M
+        assert abs(ev.total_distance_m - TRUE_LENGTH_M) <= 0.02 * TRUE_LENGTH_M
 
 
 @pytest.mark.parametrize(
@@ -58,14 +57,30 @@ def test_whole_walk_as_one_segment(kaist, map_name) -> None:
     [("grid", True, 0.95), ("grid", False, 0.85), ("2017", True, 0.90)],
 )
 def test_ten_metre_segments_start_within_two_metres(kaist, map_name, track, share) -> None:
+    """The issue's shares are of *all* segments (a '?' one counts as a miss); every located direction
+    is right; on the grid the distance walked by both walks together is within 2 %."""
     maps, walks = kaist
-    _, segs = _run(maps[map_name], walks, segment_length_m=10.0, track=track)
-    locatable = [s for s in segs if s.locatable]
-    within = [s for s in locatable if s.start_error_m is not None and abs(s.start_error_m) <= 2.0]
-    assert len(locatable) >= 8
-    assert len(within) >= share * len(locatable), [(s.index, s.start_error_m) for s in segs]
+    evs, segs = _run(maps[map_name], walks, segment_length_m=10.0, track=track)
+    within = [s for s in segs if s.start_error_m is not None and abs(s.start_error_m) <= 2.0]
+    assert len(segs) >= 8
+    assert len(within) >= share * len(segs), [(s.index, s.start_error_m) for s in segs]
     located = [s for s in segs if s.located]
     assert all(s.direction == s.true_direction for s in located)
+    if map_name == "grid":
+        walked = sum(ev.total_distance_m for ev in evs)
+        assert abs(walked - TRUE_LENGTH_M * len(walks)) <= 0.02 * TRUE_LENGTH_M * len(walks)
+
+
+def test_joins_place_the_segments_the_field_alone_cannot(kaist) -> None:
+    """Without joins two 10 m segments of the grid walks (the first and last ~12 m of the corridor,
+    where walk and maps disagree most) land more than 2 m off; joined to their neighbours they do not."""
+    maps, walks = kaist
+    _, alone = _run(maps["grid"], walks, segment_length_m=10.0, join_doubtful_g=None)
+    _, joined = _run(maps["grid"], walks, segment_length_m=10.0)
+    off = [s for s in alone if s.start_error_m is None or abs(s.start_error_m) > 2.0]
+    assert off, "the segments alone should include misplaced ones (else this test shows nothing)"
+    for s in joined:
+        assert s.start_error_m is not None and abs(s.start_error_m) <= 2.0, (s.index, s.start_error_m)
 
 
 def test_the_rotation_and_offset_fit_absorbs_the_2017_maps_axes(kaist) -> None:

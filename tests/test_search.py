@@ -211,6 +211,27 @@ def test_prior_on_a_leftward_walk_refers_to_its_start(world) -> None:
         assert m.start_m == pytest.approx(mu)
 
 
+@pytest.mark.parametrize("direction", ["right", "left"])
+def test_prior_on_the_end_selects_the_copy_ending_there(world, direction: str) -> None:
+    """``prior_at='end'``: the prior is on where the walk ends — the window's right end walking right,
+    its left end walking left — and picks the copy whose end is there."""
+    z, first_copy, second_copy = _twin_signature(world)
+    C, h = _attitude(8)
+    rng = np.random.default_rng(8)
+    y = z[first_copy - 1 : first_copy + 9] @ C.T + h
+    y_walk = (y if direction == "right" else y[::-1]) + rng.normal(0.0, NOISE, (10, 3))
+    sig = prepare_signature(z, G, 1)
+    x = sig.position_m(np.arange(sig.z_nav.shape[0]))
+    for cell in (first_copy, second_copy):
+        end_cell = cell + 9 if direction == "right" else cell
+        mu = (end_cell - 0.5) * G
+        prior = ((x - mu) / 2.0) ** 2
+        m = search(sig, [y_walk], np.array([ALPHA_TRUE]), C @ E_Z, PAPER, (direction,), prior, "end")
+        assert m is not None and m.direction == direction
+        assert m.first_index + 1 == cell
+        assert m.end_m == pytest.approx(mu)
+
+
 @pytest.mark.parametrize("subcell", [1, 4])
 def test_missing_cell_is_never_matched_over(world, subcell: int) -> None:
     """A NaN cell inside the true window: the segment goes elsewhere (or nowhere), never over it."""

@@ -289,6 +289,37 @@ def test_a_pause_starts_a_new_segment() -> None:
     assert segments[0].t_end_s == pytest.approx(3.0)
 
 
+def test_a_pause_on_the_spot_seen_by_the_gyro_does_not_cut() -> None:
+    """With a gyroscope watching for turns, standing still between two bouts is not a reason to cut;
+    a turn during the pause still is."""
+    times = np.concatenate([1.0 + 0.5 * np.arange(5), 6.0 + 0.5 * np.arange(5)])
+    steps = _steps(times, np.full(10, 14.0), bout=np.array([0] * 5 + [1] * 5))
+    t = _time(steps)
+    mag = np.tile([0.3, -0.2, 0.5], (t.size, 1))
+    bz = np.array([0.0, 0.0, 1.0])
+    s = LocalizerSettings(gamma3=1e9, turn_detection="gyro")
+    still = np.zeros((t.size, 3))
+    assert _bounds(cut_segments(t, mag, steps, s, gyr_body=still, bz=bz)) == [(0, 10, "end")]
+    turned = _turning_gyro(t, bz, 3.5, 1.0, np.pi)  # a half turn on the spot during the pause
+    assert _bounds(cut_segments(t, mag, steps, s, gyr_body=turned, bz=bz)) == [
+        (0, 5, "turn (gyro)"),
+        (5, 10, "end"),
+    ]
+
+
+def test_the_walker_stands_still_through_a_pause() -> None:
+    """Distance knots across a pause: the distance holds from the last strike before it to the start
+    of the first step after it, so no resampled point falls inside the pause."""
+    times = np.array([1.0, 1.5, 2.0, 6.0, 6.5, 7.0])
+    steps = _steps(times, np.full(6, 10.0), bout=np.array([0, 0, 0, 1, 1, 1]))
+    t, d = distance_knots(_whole(steps), steps)
+    np.testing.assert_allclose(t, [0.5, 1.0, 1.5, 2.0, 5.5, 6.0, 6.5, 7.0])
+    np.testing.assert_allclose(d, [0.0, 10.0, 20.0, 30.0, 30.0, 40.0, 50.0, 60.0])
+    times_out = resample_times(_whole(steps), steps, 0.04, 0.2)  # every 5 units of y
+    assert not np.any((times_out > 2.0 + 1e-9) & (times_out < 5.5 - 1e-9))
+    assert times_out.size == 13
+
+
 def test_no_steps_no_segments() -> None:
     empty = np.zeros(0)
     steps = Steps(np.zeros(0, dtype=np.int64), empty, empty, empty, np.zeros(0, dtype=np.int64))
