@@ -50,6 +50,7 @@ def kaist_experiment(data: str | None) -> Any:
     runs += [(10.0, "10 m", False, False), (10.0, "10 m", True, False)]  # the same without joins
     runs += [(22.0, "22 m", False, True), (22.0, "22 m", True, True)]
     for map_name, survey in (("grid 0.5 m", grid), ("map 1 m 2017", map17)):
+        independent: dict[tuple[float, bool], dict[str, Any]] = {}
         for seg_len, label, track, join in runs:
             overrides: dict[str, Any] = {} if join else {"join_doubtful_g": None}
             settings = LocalizerSettings.handheld(segment_length_m=seg_len, track=track, **overrides)
@@ -64,6 +65,12 @@ def kaist_experiment(data: str | None) -> Any:
                 + ", ".join(f"{e:+.2f} %" for e in row["distance_error_pct"])
                 + " by walk)"
             )
+            if not track:
+                independent[(seg_len, join)] = row
+            elif (seg_len, join) in independent:
+                lines.extend(
+                    _tracking_changes(independent[(seg_len, join)], row, f"{map_name:13} {label:10}")
+                )
             rows.append({"map": map_name, "segment_length_m": seg_len, "track": track, "joins": join, **row})
     lines.append(
         "targets: whole walk right, start within 2 m, distance within 2 %; 10 m: >= 95 % of segments "
@@ -86,6 +93,7 @@ def _run(
     """Both walks against one map with one setting: the counts of the targets, summed over the walks."""
     tot = dict(segments=0, locatable=0, located=0, within_2_m=0, direction_correct=0, joined=0)
     dist_errs, walked, true_walked = [], 0.0, 0.0
+    per_segment: list[dict[str, Any]] = []
     for name, walk in walks:
         loc = localize(survey, walk, settings, walk_name=name)
         ev = evaluate(walk, loc, name)
@@ -97,11 +105,9 @@ def _run(
         walked += ev.total_distance_m
         true_walked += ev.true_total_distance_m or 0.0
         for r, t in zip(loc.segments, ev.segments, strict=True):
-            if r.method.startswith("tracking backwards"):
-                lines.append(
-                    f"  {map_name:13} {label:10} {name} segment {r.index}: {r.method} -> cell "
-                    f"{r.start_cell} (true {t.true_start_cell}, error {t.start_error_m:+.1f} m)"
-                )
+            per_segment.append(
+                {"walk": name, "index": r.index, "error_m": t.start_error_m, "method": r.method}
+            )
         if label == "whole walk" and ev.segments:
             first = ev.segments[0]
             err = first.start_error_m if first.start_error_m is not None else float("nan")
@@ -116,7 +122,30 @@ def _run(
         "within_2_m_pct": 100.0 * tot["within_2_m"] / max(tot["segments"], 1),
         "distance_error_pct": dist_errs,
         "total_error_pct": 100.0 * (walked - true_walked) / true_walked if true_walked else float("nan"),
+        "per_segment": per_segment,
     }
+
+
+def _tracking_changes(alone: dict[str, Any], tracked: dict[str, Any], where: str) -> list[str]:
+    """Where tracking moved a segment across the 2 m line: recovered (a wrong or missing fix made right)
+    or lost (a right one made wrong)."""
+
+    def ok(e: float | None) -> bool:
+        return e is not None and abs(e) <= 2.0
+
+    def fmt(seg: dict[str, Any]) -> str:
+        e = seg["error_m"]
+        return ("not located" if e is None else f"{e:+.1f} m") + f" ({seg['method'] or 'not placed'})"
+
+    out = []
+    for a, t in zip(alone["per_segment"], tracked["per_segment"], strict=True):
+        if ok(a["error_m"]) != ok(t["error_m"]):
+            what = "recovered" if ok(t["error_m"]) else "lost"
+            out.append(
+                f"  {where} {t['walk']} segment {t['index']}: tracking {what} it: independent {fmt(a)}, "
+                f"tracking {fmt(t)}"
+            )
+    return out
 
 
 def _yaw_tilt_deg(C: np.ndarray) -> tuple[float, float]:
