@@ -139,10 +139,14 @@ def bench_hour_walk(duration_s: float = 3600.0) -> dict[str, float]:
     t0 = time.perf_counter()
     loc = localize(survey, walk, LocalizerSettings.belt())
     dt = time.perf_counter() - t0
+    t0 = time.perf_counter()  # tracking (each segment also matched without the prior) and joins
+    localize(survey, walk, LocalizerSettings.belt(track=True, join_doubtful_g=1.1))
+    dt_tracked = time.perf_counter() - t0
     return {
         "hour_walk_duration_s": walk.duration_s,
         "hour_walk_segments": float(len(loc.segments)),
         "hour_walk_s": dt,
+        "hour_walk_tracked_joined_s": dt_tracked,
         "hour_walk_simulate_s": sim_s,
     }
 
