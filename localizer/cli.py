@@ -43,6 +43,10 @@ def add_settings_arguments(p: argparse.ArgumentParser) -> None:
             g.add_argument(flag, dest=f.name, type=int, default=None, help=doc)
         elif kind is str:
             g.add_argument(flag, dest=f.name, type=str, default=None, help=doc)
+        elif kind == float | None:  # an optional number: 'none' (or 'off') unsets it
+            g.add_argument(
+                flag, dest=f.name, type=_parse_optional_float, default=None, metavar="X|none", help=doc
+            )
         else:
             g.add_argument(flag, dest=f.name, type=float, default=None, help=doc)
 
@@ -80,6 +84,22 @@ def _parse_bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected yes or no, got {text!r}")
 
 
+class _Unset:
+    """``--name none`` on the command line: set an optional setting to None (not 'not given')."""
+
+
+UNSET = _Unset()
+
+
+def _parse_optional_float(text: str) -> float | _Unset:
+    if text.lower() in ("none", "off"):
+        return UNSET
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or none, got {text!r}") from None
+
+
 def settings_from_args(args: argparse.Namespace) -> LocalizerSettings:
     overrides: dict[str, Any] = {}
     profile = args.profile
@@ -90,7 +110,7 @@ def settings_from_args(args: argparse.Namespace) -> LocalizerSettings:
     for f in dataclasses.fields(LocalizerSettings):
         value = getattr(args, f.name, None)
         if value is not None:
-            overrides[f.name] = value
+            overrides[f.name] = None if isinstance(value, _Unset) else value
     return LocalizerSettings.for_profile(profile or "belt", **overrides)
 
 

@@ -265,8 +265,8 @@ def _check_value(source: Path, name: str, value: Any) -> Any:
     args = typing.get_args(hint)
     optional = type(None) in args
     kind = next((a for a in args if a is not type(None)), hint) if args else hint
-    if value is None and optional:
-        return None
+    if optional and (value is None or (isinstance(value, str) and value.lower() in ("none", "off"))):
+        return None  # JSON null, or "none" (TOML has no null)
     if kind is float and isinstance(value, int | float) and not isinstance(value, bool):
         return float(value)
     if kind in (int, str, bool) and type(value) is kind:

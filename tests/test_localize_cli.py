@@ -207,6 +207,28 @@ def test_config_file_sets_the_same_as_the_flags(capsys, saved, tmp_path) -> None
     assert override["segments"] == paper["segments"]
 
 
+def test_an_optional_setting_can_be_unset_by_flag_or_file(capsys, saved, tmp_path) -> None:
+    """``--join-doubtful-g none`` (or "none" in TOML, null in JSON) unsets a setting the profile sets."""
+    from localizer.cli import add_settings_arguments, settings_from_args
+
+    p = argparse.ArgumentParser()
+    add_settings_arguments(p)
+    assert settings_from_args(p.parse_args(["--profile", "handheld"])).join_doubtful_g == 1.1
+    off = settings_from_args(p.parse_args(["--profile", "handheld", "--join-doubtful-g", "none"]))
+    assert off.join_doubtful_g is None
+    assert settings_from_args(p.parse_args(["--join-doubtful-g", "1.3"])).join_doubtful_g == 1.3
+    toml = tmp_path / "off.toml"
+    toml.write_text('[localizer]\nprofile = "handheld"\njoin_doubtful_g = "none"\n')
+    assert settings_from_args(p.parse_args(["--config", str(toml)])).join_doubtful_g is None
+    js = tmp_path / "off.json"
+    js.write_text(json.dumps({"profile": "handheld", "join_doubtful_g": None}))
+    assert settings_from_args(p.parse_args(["--config", str(js)])).join_doubtful_g is None
+    with pytest.raises(SystemExit) as exc:
+        _run(capsys, "localize", "--survey", saved.survey, saved.round_trip, "--gamma3", "x")
+    assert exc.value.code == 2
+    assert "argument --gamma3: expected a number or none, got 'x'" in capsys.readouterr().err
+
+
 def _assert_one_line_error(code: int, out: str, err: str, command: str, *fragments: str) -> None:
     assert code == 2
     assert out == ""
