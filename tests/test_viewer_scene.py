@@ -456,3 +456,20 @@ def test_an_address_that_cannot_be_served_is_one_line_and_exit_2(
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert len(err) == 1 and err[0].startswith(f"magloc view: error: cannot serve on {host}:0"), err
+
+
+def test_a_joined_or_track_lost_segment_says_how_it_was_placed(walk_factory, world) -> None:
+    import dataclasses
+
+    from localizer.estimator import localize
+    from localizer.settings import LocalizerSettings
+    from viewer.model import describe_segment
+
+    loc = localize(world.survey, walk_factory(0, "1-30"), LocalizerSettings.belt())
+    seg = next(s for s in loc.segments if s.located)
+    plain = describe_segment(seg, 1.5)
+    assert "joined" not in plain and "contradicted" not in plain
+    joined = describe_segment(dataclasses.replace(seg, method=seg.method + ", joined to segment 2"), 1.5)
+    assert "matched joined to its straight neighbour" in joined
+    lost = describe_segment(dataclasses.replace(seg, method=seg.method + ", track lost"), 1.5)
+    assert "contradicted the prediction" in lost

@@ -261,6 +261,13 @@ def describe_segment(seg: SegmentResult, gamma4: float) -> str:
     if f1 is not None and f2 is not None:
         lines.append(f"f̄1 = {f1:.2e}, f̄2 = {f2:.2e} a.u.², N_seg = {s.n_points}")
     lines.append(f"method: {s.method or '—'}; cut: {s.cut_reason}")
+    if "joined to segment" in s.method:
+        lines.append(
+            "doubtful or short alone: matched joined to its straight neighbour; placed where that joined "
+            "fix puts it, and g is the joined fix's"
+        )
+    if "track lost" in s.method:
+        lines.append("tracking: the segment's own fix contradicted the prediction, so it was taken instead")
     if s.rejected_because:
         lines.append(f"rejected because: {s.rejected_because}")
     return "  \n".join(lines)
