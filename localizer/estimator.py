@@ -444,7 +444,7 @@ def localize(
             state.alpha_final, state.alpha_baseline_m = alpha_r, length
     state.h_final = state.h_hat.copy()
     if s.joint_hard_iron and state.initialized:
-        joint = joint_hard_iron(results)
+        joint = joint_hard_iron(results, min_points=s.min_points)
         if joint is not None:
             state.h_final = joint
     if s.distance_alpha == "final" and state.initialized:
@@ -589,7 +589,9 @@ def _joined(
     own = _run_search(sig, prep, seg, np.array([joint.alpha]), bz, s, (joint.direction,), Prior(start, 0.25))
     if own is None:
         return None
-    return replace(own, g=joint.g), f"{method}, joined to segment {nb.index}"
+    # its own points place it; α, C and h are the joined fix's (far better determined over the join)
+    own = replace(own, g=joint.g, f1=joint.f1, f2=joint.f2, C=joint.C, h=joint.h)
+    return own, f"{method}, joined to segment {nb.index}"
 
 
 def _fuse(state: EstimatorState, match: Match, bz: np.ndarray) -> None:
@@ -661,11 +663,17 @@ def _segment_result(
     )
 
 
-def joint_hard_iron(results: list[SegmentResult], iterations: int = 20) -> np.ndarray | None:
+def joint_hard_iron(
+    results: list[SegmentResult], iterations: int = 20, min_points: int = 2
+) -> np.ndarray | None:
     """One C_right and one h fitted to every located segment's points (a.u.): y = C z + h walking right,
     y = C(b_z, π) C z + h walking left (eqs. (1), (17)); alternating Kabsch (no offset) and the mean
     residual.  Returns h (a.u.) or None when fewer than two segments are located."""
-    fixes = [r for r in results if r.located and r.match is not None and r.bz is not None]
+    fixes = [
+        r
+        for r in results
+        if r.located and r.match is not None and r.bz is not None and len(r.match.y_body) >= min_points
+    ]
     if len(fixes) < 2:
         return None
     turns = [np.eye(3) if r.direction == "right" else rotation_about(r.bz, math.pi) for r in fixes]  # type: ignore[arg-type]
