@@ -1,25 +1,25 @@
 """The proposed localization algorithm, Section 5: initialisation (14), direction determination
-(16)–(20), the per-segment search (21) and the fusion of α and h (22) — plus magloc's tracking mode.
+(16)–(20), the per-segment search (21) and the fusion of α and h (22) — plus magloc's joins and tracking.
 
-Entry point: :func:`localize`.  Settings (:class:`~localizer.settings.LocalizerSettings`), the
-estimator's state (:class:`EstimatorState`) and per-segment diagnostics (:class:`SegmentResult`) are
-separate types.
+Entry point: :func:`localize`.  Settings (:class:`~localizer.settings.LocalizerSettings`), the walk's
+preparation (:mod:`localizer.prepare`) and the results (:mod:`localizer.results`: the estimator's state
+:class:`EstimatorState`, per-segment diagnostics :class:`SegmentResult`) live in their own modules.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from sessions.model import Survey, Walk
 
 from .errors import LocalizerError
+from .prepare import PreparedWalk, prepare_walk, resample_segment, resample_signature, segment_bz
+from .results import EstimatorState, Localization, SegmentResult
 from .search import (
     DIRECTIONS,
     Match,
@@ -29,274 +29,16 @@ from .search import (
     rotation_about,
     search,
 )
-from .segments import Segment, cut_segments, heading_at, resample_times, sample_field
+from .segments import Segment
 from .settings import LocalizerSettings
-from .steps import Steps, detect_steps, gravity_direction, standstill_bz
 from .units import field_scale
+
+__all__ = ["EstimatorState", "Localization", "SegmentResult", "localize", "prepare_walk"]
 
 log = logging.getLogger(__name__)
 
 
-@dataclass
-class EstimatorState:
-    """α̂_k, ĥ_k, Ĉ_k and P_k after the k-th segment (Section 5), plus the first fix for eq. (19)."""
-
-    initialized: bool = False
-    alpha_hat: float = math.nan
-    h_hat: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    C_right: np.ndarray = field(default_factory=lambda: np.eye(3))
-    """Ĉ expressed for walking right (a leftward fix is turned back with C(b_z, π), eq. (17))."""
-    P: float = math.inf
-    C_right_first: np.ndarray = field(default_factory=lambda: np.eye(3))
-    h_first: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    alpha_final: float = math.nan
-    """α used for the replayed distances: α̂ of (22), or the baseline estimate when enabled and found."""
-    alpha_baseline_m: float = 0.0
-    h_final: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    """ĥ reported at the end: ĥ of (22), or the joint fit over all located segments when enabled."""
-    """Total length of the fix-to-fix baselines behind ``alpha_final`` (0 = not used)."""
-    last_end_m: float | None = None
-    """Tracking: where the last located segment ended, and the distance walked since."""
-    since_fix_m: float = 0.0
-
-
-@dataclass(frozen=True, eq=False)
-class SegmentResult:
-    """One row of the paper's Tables 3/4, with the diagnostics behind it.
-
-    Magnetic quantities (``h``, ``h_hat``) are in the walk's magnetometer unit; ``f1``/``f2`` in a.u.².
-    """
-
-    index: int
-    t_start_s: float
-    t_end_s: float
-    steps: int
-    distance_m: float
-    located: bool
-    start_cell: int | None
-    end_cell: int | None
-    start_m: float | None
-    end_m: float | None
-    direction: str | None
-    alpha: float | None
-    alpha_hat: float
-    h: np.ndarray | None
-    h_hat: np.ndarray
-    g: float | None
-    P: float | None
-    rejected_because: str | None
-    direction_change: bool
-    """The segment holds a turn (it ends at a turn, or steps turning on the spot)."""
-    method: str
-    """How it was placed: 'init (14)', 'direction (19)/(20) + (21)', 'fallback (14)', or '' if not."""
-    cut_reason: str
-    peak_sum: float
-    f1: float | None = None
-    f2: float | None = None
-    n_points: int | None = None
-    C: np.ndarray | None = None
-    match: Match | None = None
-    bz: np.ndarray | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class Localization:
-    """The result of localizing one walk against one survey."""
-
-    survey_name: str
-    walk_name: str
-    n_cells: int
-    cell_length_m: float
-    settings: LocalizerSettings
-    unit: str
-    """The walk's magnetometer unit (h and ĥ are reported in it)."""
-    scale: float
-    """Walk magnetometer values were divided by this to get a.u. (the survey's mean ‖z_sig‖ for µT/nT)."""
-    segments: list[SegmentResult]
-    steps: Steps
-    state: EstimatorState
-    signature: Signature
-
-    @property
-    def total_distance_m(self) -> float:
-        return float(sum(s.distance_m for s in self.segments))
-
-    def to_json(self) -> dict[str, object]:
-        """The object printed by ``magloc localize --json`` (schema in docs/cli.md)."""
-        return {
-            "survey": self.survey_name,
-            "walk": self.walk_name,
-            "n_cells": self.n_cells,
-            "cell_length_m": self.cell_length_m,
-            "total_distance_m": self.total_distance_m,
-            "segments": [_segment_json(s) for s in self.segments],
-            "alpha_final": _num(self.state.alpha_final),
-            "h_final": _vec(self.state.h_final * self.scale),
-            "profile_settings": dataclasses.asdict(self.settings),
-        }
-
-
-def _num(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
-def _vec(v: np.ndarray | None) -> list[float] | None:
-    return None if v is None or not np.all(np.isfinite(v)) else [float(a) for a in v]
-
-
-def _segment_json(s: SegmentResult) -> dict[str, object]:
-    return {
-        "index": s.index,
-        "t_start_s": s.t_start_s,
-        "t_end_s": s.t_end_s,
-        "steps": s.steps,
-        "distance_m": s.distance_m,
-        "located": s.located,
-        "start_cell": s.start_cell,
-        "end_cell": s.end_cell,
-        "direction": s.direction,
-        "alpha": _num(s.alpha),
-        "alpha_hat": _num(s.alpha_hat),
-        "h": _vec(s.h),
-        "h_hat": _vec(s.h_hat),
-        "g": _num(s.g),
-        "P": _num(s.P),
-        "rejected_because": s.rejected_because,
-        "start_m": _num(s.start_m),
-        "end_m": _num(s.end_m),
-        "method": s.method,
-        "cut_reason": s.cut_reason,
-        "f1": _num(s.f1),
-        "f2": _num(s.f2),
-        "n_points": s.n_points,
-    }
-
-
-# ------------------------------------------------------------------------------------------ preparation
-
-
-def _fill_nan(time_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, int]:
-    bad = ~np.all(np.isfinite(x), axis=1)
-    if not bad.any():
-        return x, 0
-    if bad.all():
-        raise LocalizerError("every sample is NaN")
-    good = ~bad
-    out = x.copy()
-    for i in range(3):
-        out[bad, i] = np.interp(time_s[bad], time_s[good], x[good, i])
-    return out, int(bad.sum())
-
-
-def resample_signature(survey_z: np.ndarray, survey_G: float, G: float) -> np.ndarray:
-    """The signature at the centres of cells of length G over the same corridor (linear interpolation)."""
-    n_old = survey_z.shape[0]
-    length = n_old * survey_G
-    n_new = int(math.floor(length / G + 1e-9))
-    if n_new < 2:
-        raise LocalizerError(f"cell length {G} m leaves fewer than 2 cells in a {length:.1f} m corridor")
-    x_old = (np.arange(n_old) + 0.5) * survey_G
-    x_new = (np.arange(n_new) + 0.5) * G
-    return np.stack([np.interp(x_new, x_old, survey_z[:, i]) for i in range(3)], axis=1)
-
-
-def _levelled(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: float) -> np.ndarray:
-    """Tilt-compensate each magnetometer sample: rotate it so the low-passed gravity is e_z."""
-    dt = float(np.median(np.diff(time_s)))
-    width = max(1, int(round(window_s / dt)))
-    g = uniform_filter1d(acc, width, axis=0, mode="nearest")
-    g = g / np.linalg.norm(g, axis=1, keepdims=True)
-    ez = np.array([0.0, 0.0, 1.0])
-    v = np.cross(g, ez)
-    c = g @ ez
-    vx = np.zeros((len(g), 3, 3))
-    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    R = np.eye(3) + vx + (vx @ vx) / (1.0 + c)[:, None, None]
-    return np.einsum("nij,nj->ni", R, mag)
-
-
-@dataclass(frozen=True, eq=False)
-class PreparedWalk:
-    """A walk ready for matching: magnetometer in a.u. (smoothed / levelled as set), steps, segments."""
-
-    time_s: np.ndarray
-    mag: np.ndarray
-    acc: np.ndarray
-    steps: Steps
-    segments: list[Segment]
-    bz_standstill: np.ndarray | None
-    levelled: bool
-
-
-def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> PreparedWalk:
-    """Steps (10), b_z (4)–(5), the magnetometer in a.u. and the segments (12)–(13)."""
-    t = walk.time_s
-    if walk.n_samples < 3:
-        raise LocalizerError(f"the walk has only {walk.n_samples} samples")
-    if np.any(np.diff(t) <= 0):
-        raise LocalizerError("walk timestamps are not strictly increasing")
-    acc, n_bad_acc = _fill_nan(t, walk.acc_body)
-    mag, n_bad_mag = _fill_nan(t, walk.mag_body)
-    if n_bad_acc or n_bad_mag:
-        log.warning(
-            "filled %d NaN accelerometer and %d NaN magnetometer samples by interpolation",
-            n_bad_acc,
-            n_bad_mag,
-        )
-    mag = mag / scale
-    steps = detect_steps(t, acc, settings)
-    if steps.count == 0:
-        peak = float(np.max(np.linalg.norm(acc, axis=1)))
-        raise LocalizerError(
-            f"no walking steps detected ({walk.n_samples} samples; the largest acceleration norm is "
-            f"{peak:.1f} m/s², the step threshold {settings.step_min_peak} m/s²)"
-        )
-    bz0 = standstill_bz(t, acc, steps, settings)
-    if settings.smooth_steps > 0 and steps.count > 1:
-        interval = float(np.median(np.diff(steps.peak_time_s)))
-        dt = float(np.median(np.diff(t)))
-        width = max(1, int(round(settings.smooth_steps * interval / dt)))
-        mag = uniform_filter1d(mag, width, axis=0, mode="nearest")
-    levelled = settings.level_magnetometer
-    if levelled:
-        mag = _levelled(t, acc, mag, window_s=1.0)
-    bz_cut = np.array([0.0, 0.0, 1.0]) if levelled else (bz0 if bz0 is not None else gravity_direction(acc))
-    if settings.turn_step_deg is not None and walk.gyr_body is not None:
-        turned = np.abs(
-            heading_at(t, walk.gyr_body, bz_cut, steps.peak_time_s)
-            - heading_at(t, walk.gyr_body, bz_cut, steps.start_time_s)
-        )
-        turning = np.rad2deg(turned) > settings.turn_step_deg
-        steps = replace(
-            steps,
-            peak_norm=np.where(turning, 0.0, steps.peak_norm),
-            turning=turning,
-            raw_peak_norm=steps.peak_norm,
-        )
-    segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
-    return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled)
-
-
 # ----------------------------------------------------------------------------------------- the algorithm
-
-
-def _segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) -> np.ndarray:
-    if prep.levelled:
-        return np.array([0.0, 0.0, 1.0])
-    if settings.bz_source == "standstill" and prep.bz_standstill is not None:
-        return prep.bz_standstill
-    mask = (prep.time_s >= seg.t_start_s) & (prep.time_s <= seg.t_end_s)
-    return gravity_direction(prep.acc[mask] if mask.sum() > 3 else prep.acc)
-
-
-def _resampled(prep: PreparedWalk, seg: Segment, alphas: np.ndarray, G: float) -> list[np.ndarray]:
-    """The segment resampled every G metres for each α (Fig. 6), on the segment's own samples only."""
-    lo = max(0, int(np.searchsorted(prep.time_s, seg.t_start_s)) - 1)
-    hi = min(len(prep.time_s), int(np.searchsorted(prep.time_s, seg.t_end_s)) + 2)
-    t = prep.time_s[lo:hi]
-    mag = np.ascontiguousarray(prep.mag[lo:hi])
-    return [sample_field(t, mag, resample_times(seg, prep.steps, a, G)) for a in alphas]
 
 
 class Prior(NamedTuple):
@@ -317,7 +59,7 @@ def _run_search(
     directions: tuple[str, ...],
     track: Prior | None,
 ) -> Match | None:
-    ys = _resampled(prep, seg, alphas, sig.cell_length_m)
+    ys = resample_segment(prep, seg, alphas, sig.cell_length_m)
     R = np.eye(3)
     bz_fit = bz
     if settings.fit == "yaw" and not prep.levelled:
@@ -333,7 +75,7 @@ def _run_search(
         step = settings.alpha_step
         fine = m.alpha + step * np.linspace(-1.0, 1.0, 21)
         fine = fine[(fine >= settings.alpha_min - 1e-12) & (fine <= settings.alpha_max + 1e-12)]
-        ys_f = [y @ R.T for y in _resampled(prep, seg, fine, sig.cell_length_m)]
+        ys_f = [y @ R.T for y in resample_segment(prep, seg, fine, sig.cell_length_m)]
         m2 = search(sig, ys_f, fine, bz_fit, settings, (m.direction,), prior=prior, prior_at=at)
         if m2 is not None and m2.f1 <= m.f1:
             m = m2
@@ -407,7 +149,7 @@ def localize(
     pending_alpha: list[int] = []  # segments whose distance waits for the first α̂
 
     for seg in prep.segments:
-        bz = _segment_bz(prep, seg, s)
+        bz = segment_bz(prep, seg, s)
         prior = _state_prior(state, results, s)
         match, method, reason, n_points = _placed(sig, prep, seg, bz, grid, z_mean, state, s, results, prior)
         if prior is not None:  # tracking: does the field alone contradict the prediction?
@@ -506,7 +248,7 @@ def _place(
     else:
         C_ref = state.C_right if s.direction_reference == "last" else state.C_right_first
         h_ref = state.h_hat if s.direction_reference == "last" else state.h_first
-        y_mean = _resampled(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
+        y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
         direction = _direction_test(y_mean, z_mean, C_ref, h_ref, bz, s.gamma5)
         if direction is not None:
             method = "direction (19)/(20) + (21)"

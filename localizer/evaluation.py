@@ -10,7 +10,7 @@ import numpy as np
 
 from sessions.model import Walk
 
-from .estimator import Localization
+from .results import Localization
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from .estimator import Localization
 from .evaluation import WalkEvaluation
+from .results import Localization
 
 
 def _f(x: object, fmt: str) -> str:

@@ -26,7 +26,7 @@ from . import model
 from .errors import ViewerError
 
 if TYPE_CHECKING:
-    from localizer.estimator import Localization
+    from localizer.results import Localization
     from sessions import Walk, synthetic
 
 log = logging.getLogger(__name__)

@@ -21,8 +21,8 @@ from sessions import Survey, Walk
 from .errors import ViewerError
 
 if TYPE_CHECKING:
-    from localizer.estimator import Localization, SegmentResult
     from localizer.evaluation import WalkEvaluation
+    from localizer.results import Localization, SegmentResult
     from localizer.search import Match
     from localizer.settings import LocalizerSettings
 
@@ -173,7 +173,7 @@ def estimated_position_m(loc: Localization, times_s: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    loc : localizer.estimator.Localization
+    loc : localizer.results.Localization
     times_s : ndarray, shape (T,)
         Seconds from the walk's first sample.
 

@@ -36,7 +36,7 @@ from .errors import ViewerError
 if TYPE_CHECKING:
     import viser
 
-    from localizer.estimator import Localization, SegmentResult
+    from localizer.results import Localization, SegmentResult
     from localizer.settings import LocalizerSettings
 
 log = logging.getLogger(__name__)

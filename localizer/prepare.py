@@ -1,0 +1,142 @@
+"""A walk made ready for matching: NaN samples filled, the magnetometer in a.u. (smoothed over a step,
+tilt-compensated as set), steps (10) and b_z (4)–(5), the segments (12)–(13), and each segment resampled
+every G metres (Fig. 6)."""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from sessions.model import Walk
+
+from .errors import LocalizerError
+from .segments import Segment, cut_segments, heading_at, resample_times, sample_field
+from .settings import LocalizerSettings
+from .steps import Steps, detect_steps, gravity_direction, standstill_bz
+
+log = logging.getLogger(__name__)
+
+
+def _fill_nan(time_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, int]:
+    bad = ~np.all(np.isfinite(x), axis=1)
+    if not bad.any():
+        return x, 0
+    if bad.all():
+        raise LocalizerError("every sample is NaN")
+    good = ~bad
+    out = x.copy()
+    for i in range(3):
+        out[bad, i] = np.interp(time_s[bad], time_s[good], x[good, i])
+    return out, int(bad.sum())
+
+
+def resample_signature(survey_z: np.ndarray, survey_G: float, G: float) -> np.ndarray:
+    """The signature at the centres of cells of length G over the same corridor (linear interpolation)."""
+    n_old = survey_z.shape[0]
+    length = n_old * survey_G
+    n_new = int(math.floor(length / G + 1e-9))
+    if n_new < 2:
+        raise LocalizerError(f"cell length {G} m leaves fewer than 2 cells in a {length:.1f} m corridor")
+    x_old = (np.arange(n_old) + 0.5) * survey_G
+    x_new = (np.arange(n_new) + 0.5) * G
+    return np.stack([np.interp(x_new, x_old, survey_z[:, i]) for i in range(3)], axis=1)
+
+
+def _levelled(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: float) -> np.ndarray:
+    """Tilt-compensate each magnetometer sample: rotate it so the low-passed gravity is e_z."""
+    dt = float(np.median(np.diff(time_s)))
+    width = max(1, int(round(window_s / dt)))
+    g = uniform_filter1d(acc, width, axis=0, mode="nearest")
+    g = g / np.linalg.norm(g, axis=1, keepdims=True)
+    ez = np.array([0.0, 0.0, 1.0])
+    v = np.cross(g, ez)
+    c = g @ ez
+    vx = np.zeros((len(g), 3, 3))
+    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    R = np.eye(3) + vx + (vx @ vx) / (1.0 + c)[:, None, None]
+    return np.einsum("nij,nj->ni", R, mag)
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedWalk:
+    """A walk ready for matching: magnetometer in a.u. (smoothed / levelled as set), steps, segments."""
+
+    time_s: np.ndarray
+    mag: np.ndarray
+    acc: np.ndarray
+    steps: Steps
+    segments: list[Segment]
+    bz_standstill: np.ndarray | None
+    levelled: bool
+
+
+def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> PreparedWalk:
+    """Steps (10), b_z (4)–(5), the magnetometer in a.u. and the segments (12)–(13)."""
+    t = walk.time_s
+    if walk.n_samples < 3:
+        raise LocalizerError(f"the walk has only {walk.n_samples} samples")
+    if np.any(np.diff(t) <= 0):
+        raise LocalizerError("walk timestamps are not strictly increasing")
+    acc, n_bad_acc = _fill_nan(t, walk.acc_body)
+    mag, n_bad_mag = _fill_nan(t, walk.mag_body)
+    if n_bad_acc or n_bad_mag:
+        log.warning(
+            "filled %d NaN accelerometer and %d NaN magnetometer samples by interpolation",
+            n_bad_acc,
+            n_bad_mag,
+        )
+    mag = mag / scale
+    steps = detect_steps(t, acc, settings)
+    if steps.count == 0:
+        peak = float(np.max(np.linalg.norm(acc, axis=1)))
+        raise LocalizerError(
+            f"no walking steps detected ({walk.n_samples} samples; the largest acceleration norm is "
+            f"{peak:.1f} m/s², the step threshold {settings.step_min_peak} m/s²)"
+        )
+    bz0 = standstill_bz(t, acc, steps, settings)
+    if settings.smooth_steps > 0 and steps.count > 1:
+        interval = float(np.median(np.diff(steps.peak_time_s)))
+        dt = float(np.median(np.diff(t)))
+        width = max(1, int(round(settings.smooth_steps * interval / dt)))
+        mag = uniform_filter1d(mag, width, axis=0, mode="nearest")
+    levelled = settings.level_magnetometer
+    if levelled:
+        mag = _levelled(t, acc, mag, window_s=1.0)
+    bz_cut = np.array([0.0, 0.0, 1.0]) if levelled else (bz0 if bz0 is not None else gravity_direction(acc))
+    if settings.turn_step_deg is not None and walk.gyr_body is not None:
+        turned = np.abs(
+            heading_at(t, walk.gyr_body, bz_cut, steps.peak_time_s)
+            - heading_at(t, walk.gyr_body, bz_cut, steps.start_time_s)
+        )
+        turning = np.rad2deg(turned) > settings.turn_step_deg
+        steps = replace(
+            steps,
+            peak_norm=np.where(turning, 0.0, steps.peak_norm),
+            turning=turning,
+            raw_peak_norm=steps.peak_norm,
+        )
+    segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
+    return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled)
+
+
+def segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) -> np.ndarray:
+    if prep.levelled:
+        return np.array([0.0, 0.0, 1.0])
+    if settings.bz_source == "standstill" and prep.bz_standstill is not None:
+        return prep.bz_standstill
+    mask = (prep.time_s >= seg.t_start_s) & (prep.time_s <= seg.t_end_s)
+    return gravity_direction(prep.acc[mask] if mask.sum() > 3 else prep.acc)
+
+
+def resample_segment(prep: PreparedWalk, seg: Segment, alphas: np.ndarray, G: float) -> list[np.ndarray]:
+    """The segment resampled every G metres for each α (Fig. 6), on the segment's own samples only."""
+    lo = max(0, int(np.searchsorted(prep.time_s, seg.t_start_s)) - 1)
+    hi = min(len(prep.time_s), int(np.searchsorted(prep.time_s, seg.t_end_s)) + 2)
+    t = prep.time_s[lo:hi]
+    mag = np.ascontiguousarray(prep.mag[lo:hi])
+    return [sample_field(t, mag, resample_times(seg, prep.steps, a, G)) for a in alphas]

@@ -1,0 +1,149 @@
+"""What :func:`~localizer.estimator.localize` returns: the estimator's state after each segment (Section 5),
+one row of the paper's Tables 3/4 per segment with its diagnostics, and the JSON of ``magloc localize``."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .search import Match, Signature
+from .settings import LocalizerSettings
+from .steps import Steps
+
+
+@dataclass
+class EstimatorState:
+    """α̂_k, ĥ_k, Ĉ_k and P_k after the k-th segment (Section 5), plus the first fix for eq. (19)."""
+
+    initialized: bool = False
+    alpha_hat: float = math.nan
+    h_hat: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    C_right: np.ndarray = field(default_factory=lambda: np.eye(3))
+    """Ĉ expressed for walking right (a leftward fix is turned back with C(b_z, π), eq. (17))."""
+    P: float = math.inf
+    C_right_first: np.ndarray = field(default_factory=lambda: np.eye(3))
+    h_first: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    alpha_final: float = math.nan
+    """α used for the replayed distances: α̂ of (22), or the baseline estimate when enabled and found."""
+    alpha_baseline_m: float = 0.0
+    h_final: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    """ĥ reported at the end: ĥ of (22), or the joint fit over all located segments when enabled."""
+    """Total length of the fix-to-fix baselines behind ``alpha_final`` (0 = not used)."""
+    last_end_m: float | None = None
+    """Tracking: where the last located segment ended, and the distance walked since."""
+    since_fix_m: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentResult:
+    """One row of the paper's Tables 3/4, with the diagnostics behind it.
+
+    Magnetic quantities (``h``, ``h_hat``) are in the walk's magnetometer unit; ``f1``/``f2`` in a.u.².
+    """
+
+    index: int
+    t_start_s: float
+    t_end_s: float
+    steps: int
+    distance_m: float
+    located: bool
+    start_cell: int | None
+    end_cell: int | None
+    start_m: float | None
+    end_m: float | None
+    direction: str | None
+    alpha: float | None
+    alpha_hat: float
+    h: np.ndarray | None
+    h_hat: np.ndarray
+    g: float | None
+    P: float | None
+    rejected_because: str | None
+    direction_change: bool
+    """The segment holds a turn (it ends at a turn, or steps turning on the spot)."""
+    method: str
+    """How it was placed: 'init (14)', 'direction (19)/(20) + (21)', 'fallback (14)', or '' if not."""
+    cut_reason: str
+    peak_sum: float
+    f1: float | None = None
+    f2: float | None = None
+    n_points: int | None = None
+    C: np.ndarray | None = None
+    match: Match | None = None
+    bz: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Localization:
+    """The result of localizing one walk against one survey."""
+
+    survey_name: str
+    walk_name: str
+    n_cells: int
+    cell_length_m: float
+    settings: LocalizerSettings
+    unit: str
+    """The walk's magnetometer unit (h and ĥ are reported in it)."""
+    scale: float
+    """Walk magnetometer values were divided by this to get a.u. (the survey's mean ‖z_sig‖ for µT/nT)."""
+    segments: list[SegmentResult]
+    steps: Steps
+    state: EstimatorState
+    signature: Signature
+
+    @property
+    def total_distance_m(self) -> float:
+        return float(sum(s.distance_m for s in self.segments))
+
+    def to_json(self) -> dict[str, object]:
+        """The object printed by ``magloc localize --json`` (schema in docs/cli.md)."""
+        return {
+            "survey": self.survey_name,
+            "walk": self.walk_name,
+            "n_cells": self.n_cells,
+            "cell_length_m": self.cell_length_m,
+            "total_distance_m": self.total_distance_m,
+            "segments": [_segment_json(s) for s in self.segments],
+            "alpha_final": _num(self.state.alpha_final),
+            "h_final": _vec(self.state.h_final * self.scale),
+            "profile_settings": dataclasses.asdict(self.settings),
+        }
+
+
+def _num(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _vec(v: np.ndarray | None) -> list[float] | None:
+    return None if v is None or not np.all(np.isfinite(v)) else [float(a) for a in v]
+
+
+def _segment_json(s: SegmentResult) -> dict[str, object]:
+    return {
+        "index": s.index,
+        "t_start_s": s.t_start_s,
+        "t_end_s": s.t_end_s,
+        "steps": s.steps,
+        "distance_m": s.distance_m,
+        "located": s.located,
+        "start_cell": s.start_cell,
+        "end_cell": s.end_cell,
+        "direction": s.direction,
+        "alpha": _num(s.alpha),
+        "alpha_hat": _num(s.alpha_hat),
+        "h": _vec(s.h),
+        "h_hat": _vec(s.h_hat),
+        "g": _num(s.g),
+        "P": _num(s.P),
+        "rejected_because": s.rejected_because,
+        "start_m": _num(s.start_m),
+        "end_m": _num(s.end_m),
+        "method": s.method,
+        "cut_reason": s.cut_reason,
+        "f1": _num(s.f1),
+        "f2": _num(s.f2),
+        "n_points": s.n_points,
+    }
