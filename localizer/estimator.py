@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -119,6 +119,20 @@ def _direction_test(
     return None
 
 
+@dataclass(frozen=True, eq=False)
+class _Run:
+    """What placing a segment needs besides the segment: the signature, the prepared walk, the α grid,
+    the mean signature of (19)–(20), the estimator's state and settings, and the results so far."""
+
+    sig: Signature
+    prep: PreparedWalk
+    grid: np.ndarray
+    z_mean: np.ndarray
+    state: EstimatorState
+    settings: LocalizerSettings
+    results: list[SegmentResult]
+
+
 def localize(
     survey: Survey,
     walk: Walk,
@@ -146,16 +160,15 @@ def localize(
     grid = np.array(s.alpha_grid())
     state = EstimatorState()
     results: list[SegmentResult] = []
+    run = _Run(sig, prep, grid, z_mean, state, s, results)
     pending_alpha: list[int] = []  # segments whose distance waits for the first α̂
 
     for seg in prep.segments:
         bz = segment_bz(prep, seg, s)
         prior = _state_prior(state, results, s)
-        match, method, reason, n_points = _placed(sig, prep, seg, bz, grid, z_mean, state, s, results, prior)
+        match, method, reason, n_points = _placed(run, seg, bz, prior)
         if prior is not None:  # tracking: does the field alone contradict the prediction?
-            free, free_method, free_reason, _ = _placed(
-                sig, prep, seg, bz, grid, z_mean, state, s, results, None
-            )
+            free, free_method, free_reason, _ = _placed(run, seg, bz, None)
             if _track_lost(match, reason, free, free_reason, prior, s.track_lost_margin):
                 match, method, reason = free, f"{free_method}, track lost", None
         located = match is not None and reason is None
@@ -223,20 +236,12 @@ def _state_prior(state: EstimatorState, results: list[SegmentResult], s: Localiz
 
 
 def _place(
-    sig: Signature,
-    prep: PreparedWalk,
-    seg: Segment,
-    bz: np.ndarray,
-    grid: np.ndarray,
-    z_mean: np.ndarray,
-    state: EstimatorState,
-    s: LocalizerSettings,
-    results: list[SegmentResult],
-    track: Prior | None,
+    run: _Run, seg: Segment, bz: np.ndarray, track: Prior | None
 ) -> tuple[Match | None, str, str | None, int]:
     """Section 5 for one segment: '?' if too short; else the initialisation (14) before the first fix, or
     the direction test (19)–(20) and the search (21) after it (back to (14) when undetermined); then γ4.
     Returns (match, method, why it is not located or None, N_seg at the α checked)."""
+    sig, prep, grid, z_mean, state, s = run.sig, run.prep, run.grid, run.z_mean, run.state, run.settings
     G = sig.cell_length_m
     alpha_check = state.alpha_hat if state.initialized else s.alpha_max
     n_points = int(math.floor(seg.length_m(alpha_check) / G + 1e-9)) + 1
@@ -265,51 +270,34 @@ def _place(
 
 
 def _placed(
-    sig: Signature,
-    prep: PreparedWalk,
-    seg: Segment,
-    bz: np.ndarray,
-    grid: np.ndarray,
-    z_mean: np.ndarray,
-    state: EstimatorState,
-    s: LocalizerSettings,
-    results: list[SegmentResult],
-    prior: Prior | None,
+    run: _Run, seg: Segment, bz: np.ndarray, prior: Prior | None
 ) -> tuple[Match | None, str, str | None, int]:
     """:func:`_place`, then — with ``join_doubtful_g`` set — a doubtful, rejected or short segment
     matched again joined to its neighbour (:func:`_joined`)."""
-    match, method, reason, n_points = _place(sig, prep, seg, bz, grid, z_mean, state, s, results, prior)
+    s = run.settings
+    match, method, reason, n_points = _place(run, seg, bz, prior)
     if s.join_doubtful_g is None:
         return match, method, reason, n_points
     short = seg.peak_sum < s.join_short_fraction * s.resolved_gamma3()  # too short alone may still join
     if short or match is None or reason is not None or match.g > s.join_doubtful_g:
         doubted = None if short or reason is not None else match
-        joined = _joined(sig, prep, seg, bz, grid, z_mean, state, s, results, doubted, prior)
+        joined = _joined(run, seg, bz, doubted, prior)
         if joined is not None:
             (match, method), reason = joined, None
     return match, method, reason, n_points
 
 
 def _joined(
-    sig: Signature,
-    prep: PreparedWalk,
-    seg: Segment,
-    bz: np.ndarray,
-    grid: np.ndarray,
-    z_mean: np.ndarray,
-    state: EstimatorState,
-    s: LocalizerSettings,
-    results: list[SegmentResult],
-    match: Match | None,
-    prior: Prior | None,
+    run: _Run, seg: Segment, bz: np.ndarray, match: Match | None, prior: Prior | None
 ) -> tuple[Match, str] | None:
     """A doubtful or short segment matched again joined to its straight neighbour — the next segment
     when the walk goes on straight after it, else the previous one — since a longer stretch of field is
     more distinctive.  The segment's own placement is read off the joined fix: it starts where the join
     starts (or ends where the join ends), at the joined fix's α and direction.  Returns (match, method)
     when the joined fix is located and, for a doubtful one, more confident than ``match``; else None."""
+    s = run.settings
     k = seg.index - 1
-    segs = prep.segments
+    segs = run.prep.segments
     if seg.cut_reason == "length (13)" and k + 1 < len(segs):
         nb, forward = segs[k + 1], True
         union = replace(seg, stop_step=nb.stop_step, t_end_s=nb.t_end_s, peak_sum=seg.peak_sum + nb.peak_sum)
@@ -321,14 +309,16 @@ def _joined(
     else:
         return None
     if not forward and prior is not None:  # the join starts where the previous segment did
-        prev = results[k - 1]
+        prev = run.results[k - 1]
         prior = Prior(prev.start_m, s.track_sigma_m) if prev.start_m is not None else None
-    joint, method, reason, _ = _place(sig, prep, union, bz, grid, z_mean, state, s, results, prior)
+    joint, method, reason, _ = _place(run, union, bz, prior)
     if joint is None or reason is not None or (match is not None and joint.g >= match.g):
         return None
     sign = 1.0 if joint.direction == "right" else -1.0
     start = joint.start_m if forward else joint.end_m - sign * seg.length_m(joint.alpha)
-    own = _run_search(sig, prep, seg, np.array([joint.alpha]), bz, s, (joint.direction,), Prior(start, 0.25))
+    own = _run_search(
+        run.sig, run.prep, seg, np.array([joint.alpha]), bz, s, (joint.direction,), Prior(start, 0.25)
+    )
     if own is None:
         return None
     # its own points place it; α, C and h are the joined fix's (far better determined over the join)
