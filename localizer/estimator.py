@@ -319,11 +319,27 @@ def _joined(
     own = _run_search(
         run.sig, run.prep, seg, np.array([joint.alpha]), bz, s, (joint.direction,), Prior(start, 0.25)
     )
-    if own is None:
-        return None
+    if own is None:  # a single point: nothing to fit, so the joined fix's point at its place stands for it
+        own = _one_point(run.sig, joint, start, seg.length_m(joint.alpha), 0 if forward else -1)
     # its own points place it; α, C and h are the joined fix's (far better determined over the join)
     own = replace(own, g=joint.g, f1=joint.f1, f2=joint.f2, C=joint.C, h=joint.h)
     return own, f"{method}, joined to segment {nb.index}"
+
+
+def _one_point(sig: Signature, joint: Match, start_m: float, length_m: float, i: int) -> Match:
+    """The placement of a one-point segment read off a joined fix: its point is the join's point ``i``
+    (first or last in walking order); α, C, h, f̄ and g are the join's."""
+    sign = 1.0 if joint.direction == "right" else -1.0
+    k = int(round((start_m / sig.cell_length_m - 0.5) * sig.subcell + sig.lead))
+    return replace(
+        joint,
+        first_index=k,
+        start_m=start_m,
+        end_m=start_m + sign * length_m,
+        n_points=1,
+        y_body=joint.y_body[[i]],
+        z_nav=joint.z_nav[[i]],
+    )
 
 
 def _fuse(state: EstimatorState, match: Match, bz: np.ndarray) -> None:

@@ -383,3 +383,17 @@ def test_tracking_without_a_contradiction_keeps_the_independent_fixes(world, wal
         if a.located and t.located:
             assert a.start_m is not None and t.start_m is not None
             assert abs(a.start_m - t.start_m) <= G
+
+
+@pytest.mark.parametrize(("seed", "length_m"), [(2, 6.0), (3, 11.0)])
+def test_a_one_point_left_over_is_placed_by_the_join(world, walk_factory, seed: int, length_m: float) -> None:
+    """A left-over of a single resampled point has nothing to fit on its own; the joined fix's point at
+    its place stands for it."""
+    walk = walk_factory(seed, ONE_WAY)
+    loc = localize(world.survey, walk, LocalizerSettings.belt(segment_length_m=length_m, join_doubtful_g=1.5))
+    last = loc.segments[-1]
+    assert last.n_points == 1, "the route should end in a one-point left-over"
+    assert last.located and "joined to segment" in last.method
+    t = evaluate(walk, loc).segments[-1]
+    assert t.start_error_m is not None and abs(t.start_error_m) <= G
+    assert t.direction == t.true_direction
