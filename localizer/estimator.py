@@ -599,10 +599,17 @@ def _backward_pass(
             alphas = np.array([state.alpha_hat])
         end_prior = Prior(nxt.start_m, s.track_sigma_m, "end")  # it ends where the next fix starts
         match = _run_search(sig, prep, seg, alphas, bz, s, (nxt.direction,), end_prior)
-        if match is None or match.g > s.gamma4:
+        if match is None or match.g > s.gamma4 or abs(match.end_m - nxt.start_m) > s.track_sigma_m:
+            # the field will not meet the next fix; if that fix is confirmed by its own successor, the
+            # walk's continuity places the segment (dead reckoning back from it), else it keeps its own
+            if _anchored(out, i + 1, s.track_sigma_m):
+                sign = 1.0 if nxt.direction == "right" else -1.0
+                start = nxt.start_m - sign * seg.length_m(state.alpha_hat)
+                length = sig.n_cells * sig.cell_length_m
+                if -sig.cell_length_m <= start <= length + sig.cell_length_m:  # α̂ may be a little off
+                    start = min(max(start, 0.0), length)
+                    out[i] = _by_continuity(r, sig, start, nxt.start_m, nxt.direction)
             continue
-        if abs(match.end_m - nxt.start_m) > s.track_sigma_m:
-            continue  # the field will not meet the next fix: keep what the segment found on its own
         out[i] = replace(
             r,
             located=True,
@@ -623,6 +630,47 @@ def _backward_pass(
             match=match,
         )
     return out
+
+
+def _anchored(results: list[SegmentResult], j: int, sigma: float) -> bool:
+    """Fix j is confirmed: its successor is a fix in the same direction, with no turn between them,
+    starting within σ of where fix j ends."""
+    if j + 1 >= len(results):
+        return False
+    a, b = results[j], results[j + 1]
+    return bool(
+        a.located
+        and b.located
+        and not a.direction_change
+        and a.direction == b.direction
+        and a.end_m is not None
+        and b.start_m is not None
+        and abs(a.end_m - b.start_m) <= sigma
+    )
+
+
+def _by_continuity(
+    r: SegmentResult, sig: Signature, start_m: float, end_m: float, direction: str
+) -> SegmentResult:
+    """A segment placed by the walk's continuity alone: no magnetic fit (α*, h*, g, C are dropped)."""
+    return replace(
+        r,
+        located=True,
+        start_cell=int(sig.cell_of(start_m)),
+        end_cell=int(sig.cell_of(end_m)),
+        start_m=start_m,
+        end_m=end_m,
+        direction=direction,
+        alpha=None,
+        h=None,
+        g=None,
+        rejected_because=None,
+        method="tracking backwards (continuity: the field does not fit there)",
+        f1=None,
+        f2=None,
+        C=None,
+        match=None,
+    )
 
 
 def _unplaced_spread(results: list[SegmentResult]) -> float:

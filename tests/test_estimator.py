@@ -397,3 +397,29 @@ def test_a_one_point_left_over_is_placed_by_the_join(world, walk_factory, seed: 
     t = evaluate(walk, loc).segments[-1]
     assert t.start_error_m is not None and abs(t.start_error_m) <= G
     assert t.direction == t.true_direction
+
+
+@pytest.mark.parametrize("seed", [0, 2, 3, 4])
+def test_tracking_places_segments_over_a_wrongly_surveyed_stretch_by_continuity(
+    world, walk_factory, seed: int
+) -> None:
+    """The survey's first 10 cells are wrong (random), so the walk's first two segments cannot be matched
+    there: alone they are rejected or land elsewhere.  Tracking's backward pass, finding the field will
+    not meet the confirmed fixes after them, places them by the walk's continuity (dead reckoning back
+    from the next fix), with no magnetic fit."""
+    rng = np.random.default_rng(0)
+    z = world.survey.signature_nav.copy()
+    z[:10] = rng.normal(0.0, 0.4, (10, 3))
+    bad = dataclasses.replace(world.survey, signature_nav=z)
+    walk = walk_factory(seed, ONE_WAY)
+    settings = LocalizerSettings.belt(segment_length_m=8.0)
+    alone = evaluate(walk, localize(bad, walk, settings))
+    assert not any(t.start_cell == t.true_start_cell for t in alone.segments[:2]), "precondition"
+    loc = localize(bad, walk, dataclasses.replace(settings, track=True))
+    ev = evaluate(walk, loc)
+    for r, t in zip(loc.segments[:2], ev.segments[:2], strict=True):
+        assert r.method.startswith("tracking backwards (continuity")
+        assert r.match is None and r.g is None
+        # dead reckoning over two segments: within the issue's 2 m, not always within one 1.495 m cell
+        assert t.located and t.start_error_m is not None and abs(t.start_error_m) <= 2.0
+        assert t.direction == t.true_direction

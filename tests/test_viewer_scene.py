@@ -473,3 +473,10 @@ def test_a_joined_or_track_lost_segment_says_how_it_was_placed(walk_factory, wor
     assert "matched joined to its straight neighbour" in joined
     lost = describe_segment(dataclasses.replace(seg, method=seg.method + ", track lost"), 1.5)
     assert "contradicted the prediction" in lost
+    by_walk = describe_segment(
+        dataclasses.replace(
+            seg, method="tracking backwards (continuity: the field does not fit there)", g=None
+        ),
+        1.5,
+    )
+    assert "placed by the walk's continuity alone" in by_walk

@@ -266,6 +266,11 @@ def describe_segment(seg: SegmentResult, gamma4: float) -> str:
             "doubtful or short alone: matched joined to its straight neighbour; placed where that joined "
             "fix puts it, and g is the joined fix's"
         )
+    if "continuity" in s.method:
+        lines.append(
+            "tracking: placed by the walk's continuity alone (it ends where the next, confirmed fix starts); "
+            "the field does not fit there, so there is no magnetic fit"
+        )
     if "track lost" in s.method:
         lines.append("tracking: the segment's own fix contradicted the prediction, so it was taken instead")
     if s.rejected_because:
