@@ -150,7 +150,11 @@ def localize(
         raise LocalizerError("the survey has no surveyed cell")
     missing = survey.missing_cells
     if missing:
-        log.warning("survey cells %s are missing: segments are never placed over them", missing)
+        log.warning(
+            "survey cells %s are missing: segments are never matched over them%s",
+            missing,
+            " (tracking may still place one there by the walk's continuity)" if s.track else "",
+        )
     G = s.cell_length_m or survey.cell_length_m
     if not math.isclose(G, survey.cell_length_m):
         z = resample_signature(z, survey.cell_length_m, G)

@@ -254,6 +254,34 @@ def test_segments_are_never_placed_over_missing_cells(world, walk_factory, profi
             assert hi <= (c - 1.5) * G + 1e-9 or lo >= (c + 0.5) * G - 1e-9, (r.index, lo, hi, c)
 
 
+def test_with_tracking_only_continuity_places_a_segment_over_missing_cells(world, walk_factory) -> None:
+    """No magnetic fix lies over a missing cell; with tracking, the first segment, which the walker
+    walked over cells 10–11 that the survey lacks, is placed there by continuity (its end at the next,
+    confirmed fix), within 2 m of the truth.  (Not every case ends this well: with cells 15–17 missing
+    the chain it hangs on is itself wrong, docs/algorithm.md.)"""
+    missing = [10, 11]
+    z = world.survey.signature_nav.copy()
+    count = world.survey.count.copy()
+    for c in missing:
+        z[c - 1] = np.nan
+        count[c - 1] = 0
+    holed = dataclasses.replace(world.survey, signature_nav=z, count=count)
+    walk = walk_factory(0, ROUND_TRIP)
+    loc = localize(holed, walk, LocalizerSettings.belt(track=True, join_doubtful_g=1.1))
+    ev = evaluate(walk, loc)
+    over = []
+    for r, t in zip(loc.segments, ev.segments, strict=True):
+        if not r.located:
+            continue
+        assert r.start_m is not None and r.end_m is not None
+        lo, hi = min(r.start_m, r.end_m), max(r.start_m, r.end_m)
+        if any(not (hi <= (c - 1.5) * G + 1e-9 or lo >= (c + 0.5) * G - 1e-9) for c in missing):
+            over.append(r.index)
+            assert "continuity" in r.method and r.match is None, (r.index, r.method)
+            assert t.start_error_m is not None and abs(t.start_error_m) <= 2.0
+    assert over, "the walk crosses the missing cells: some segment should be placed over them"
+
+
 def test_survey_with_no_cells_is_refused(world, walk_factory) -> None:
     survey = world.survey
     empty = dataclasses.replace(
