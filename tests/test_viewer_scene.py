@@ -480,3 +480,28 @@ def test_a_joined_or_track_lost_segment_says_how_it_was_placed(walk_factory, wor
         1.5,
     )
     assert "placed by the walk's continuity alone" in by_walk
+
+
+def test_view_takes_the_localizer_settings_like_localize() -> None:
+    """``magloc view S W --profile handheld --track --segment-length 10`` reaches the viewer's settings."""
+    import magloc_cli
+    from localizer.cli import settings_from_args
+
+    args = magloc_cli.build_parser().parse_args(
+        [
+            "view",
+            "s.h5",
+            "w.h5",
+            "--profile",
+            "handheld",
+            "--track",
+            "--segment-length",
+            "10",
+            "--gamma4",
+            "1.4",
+        ]
+    )
+    settings = settings_from_args(args)
+    assert settings.track and settings.segment_length_m == 10.0 and settings.gamma4 == 1.4
+    assert settings.level_magnetometer  # the handheld profile's
+    assert args.host == "127.0.0.1"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from localizer.cli import add_settings_arguments, settings_from_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("view", help="inspect a survey, walks and their localization in a web page")
@@ -17,9 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--folder", help="folder the page's file picker lists (default $MAGLOC_RECORDINGS or ./recordings)"
     )
     p.add_argument("--follow", metavar="W.mcap", help="a walk being recorded: re-read it every ~1.5 s")
-    p.add_argument(
-        "--profile", choices=("belt", "paper", "handheld"), default="belt", help="localizer profile"
-    )
+    add_settings_arguments(p)  # --profile, --config, --track and every setting, as for localize
     p.set_defaults(func=_view)
 
     d = sub.add_parser("demo", help="the whole tool with no hardware: emulate, record, localize, view")
@@ -80,8 +80,6 @@ def _extend_walk(sub: argparse._SubParsersAction) -> None:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from localizer.settings import LocalizerSettings
-
     from .app import run_view
 
     return run_view(
@@ -91,7 +89,7 @@ def _view(args: argparse.Namespace) -> int:
         port=args.port,
         folder=args.folder,
         follow_path=args.follow,
-        settings=LocalizerSettings.for_profile(args.profile),
+        settings=settings_from_args(args),
     )
 
 
