@@ -132,7 +132,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     x = sub.add_parser(
         "experiment", help="reproduce the paper's experiments and print our figures beside its"
     )
-    x.add_argument("name", choices=("table3", "table4", "table6", "kaist"), help="which experiment")
+    x.add_argument(
+        "name", choices=("table3", "table4", "table6", "kaist", "missing"), help="which experiment"
+    )
     x.add_argument("--json", action="store_true", help="print exactly one JSON object to stdout")
     x.add_argument("--seed", type=int, default=2014, help="seed of the simulated world")
     x.add_argument("--runs", type=int, default=100, help="table6: Monte-Carlo runs per entry")

@@ -150,11 +150,16 @@ def localize(
         raise LocalizerError("the survey has no surveyed cell")
     missing = survey.missing_cells
     if missing:
-        log.warning(
-            "survey cells %s are missing: segments are never matched over them%s",
-            missing,
-            " (tracking may still place one there by the walk's continuity)" if s.track else "",
-        )
+        if s.missing_cells == "mask":
+            log.warning(
+                "survey cells %s are missing: segments over them are matched on the other cells", missing
+            )
+        else:
+            log.warning(
+                "survey cells %s are missing: segments are never matched over them%s",
+                missing,
+                " (tracking may still place one there by the walk's continuity)" if s.track else "",
+            )
     G = s.cell_length_m or survey.cell_length_m
     if not math.isclose(G, survey.cell_length_m):
         z = resample_signature(z, survey.cell_length_m, G)
@@ -429,8 +434,9 @@ def joint_hard_iron(
     if len(fixes) < 2:
         return None
     turns = [np.eye(3) if r.direction == "right" else rotation_about(r.bz, math.pi) for r in fixes]  # type: ignore[arg-type]
-    ys = [r.match.y_body for r in fixes]  # type: ignore[union-attr]
-    zs = [r.match.z_nav for r in fixes]  # type: ignore[union-attr]
+    surveyed = [np.all(np.isfinite(r.match.z_nav), axis=1) for r in fixes]  # type: ignore[union-attr]
+    ys = [r.match.y_body[k] for r, k in zip(fixes, surveyed, strict=True)]  # type: ignore[union-attr]
+    zs = [r.match.z_nav[k] for r, k in zip(fixes, surveyed, strict=True)]  # type: ignore[union-attr]
     w = [np.full(len(y), 1.0 / len(y)) for y in ys]  # every segment counts alike
     h = np.mean([r.match.h for r in fixes], axis=0)  # type: ignore[union-attr]
     C = np.eye(3)

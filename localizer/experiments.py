@@ -3,7 +3,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import logging
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -61,6 +65,8 @@ def run(
         from .kaist import kaist_experiment
 
         return kaist_experiment(data)
+    if name == "missing":
+        return missing_cells(settings, seed)
     raise LocalizerError(f"unknown experiment {name!r}")
 
 
@@ -199,6 +205,90 @@ def table4(settings: LocalizerSettings, seed: int) -> ExperimentResult:
             "located": len(located),
         },
     )
+
+
+MISSING_SETS = ((10,), (30,), (10, 11), (29, 30, 31), (5, 40), (20, 21, 22, 23))
+"""Cells left out of the survey by ``magloc experiment missing`` (1-based), one survey each."""
+
+
+@contextlib.contextmanager
+def _quiet(name: str) -> Iterator[None]:
+    """Log only errors from logger ``name`` inside the block."""
+    logger = logging.getLogger(name)
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def missing_cells(settings: LocalizerSettings, seed: int) -> ExperimentResult:
+    """Surveys with cells left out: the Table 4 round trips of persons A–C against each, with windows over
+    a missing cell excluded (the paper) and masked (matched on their surveyed points)."""
+    from sessions import synthetic
+
+    field, survey = _paper_world(seed)
+    persons = synthetic.paper_persons(seed)[:3]
+    route = [(1, N_CELLS), (N_CELLS, 1)] * 3
+    walks = [
+        synthetic.simulate_walk(field, p, route=route, cell_length_m=CELL_LENGTH_M, seed=seed + 200 + i)
+        for i, p in enumerate(persons)
+    ]
+    lines = [
+        f"Missing cells: {len(MISSING_SETS)} surveys with cells left out x persons A-C, three round trips "
+        f"1 <-> 60 each (seed {seed}); profile settings as given, missing_cells exclude vs mask",
+        f"{'missing cells':>16} {'mode':>8} {'segments':>8} {'located':>7} {'in 1 cell':>9} "
+        f"{'dir right':>9} {'|dist err| %':>12}",
+    ]
+    rows = []
+    totals: dict[str, list[float]] = {}
+    with _quiet("localizer.estimator"):  # one "cells are missing" warning per walk would drown the table
+        for cells in MISSING_SETS:
+            z = survey.signature_nav.copy()
+            count = survey.count.copy()
+            for c in cells:
+                z[c - 1] = np.nan
+                count[c - 1] = 0
+            holed = dataclasses.replace(survey, signature_nav=z, count=count)
+            for mode in ("exclude", "mask"):
+                s = dataclasses.replace(settings, missing_cells=mode)
+                n = located = within = right = 0
+                errs = []
+                for walk, person in zip(walks, persons, strict=True):
+                    sm = evaluate(walk, localize(holed, walk, s), person.label).summary()
+                    n += sm["segments"]
+                    located += sm["located"]
+                    within += sm["within_1_cell"]
+                    right += sm["direction_correct"]
+                    errs.append(abs(float(sm["distance_error_pct"] or 0.0)))
+                t = totals.setdefault(mode, [0, 0, 0, 0, 0.0, 0])
+                t[0] += n
+                t[1] += located
+                t[2] += within
+                t[3] += right
+                t[4] += sum(errs)
+                t[5] += len(errs)
+                label = ",".join(str(c) for c in cells)
+                lines.append(
+                    f"{label:>16} {mode:>8} {n:>8} {located:>7} {within:>9} {right:>9} {np.mean(errs):>12.2f}"
+                )
+                rows.append(
+                    {
+                        "missing": list(cells),
+                        "mode": mode,
+                        "segments": n,
+                        "located": located,
+                        "within_1_cell": within,
+                        "direction_correct": right,
+                        "mean_abs_distance_error_pct": float(np.mean(errs)),
+                    }
+                )
+    for mode, t in totals.items():
+        lines.append(
+            f"{'all':>16} {mode:>8} {t[0]:>8} {t[1]:>7} {t[2]:>9} {t[3]:>9} {t[4] / max(t[5], 1):>12.2f}"
+        )
+    return ExperimentResult("\n".join(lines), {"runs": rows})
 
 
 def data_dir(explicit: str | None) -> Path:

@@ -13,11 +13,11 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .kabsch import TraceTerms, axis_cosine, singular_trace_terms
+from .kabsch import TraceTerms, axis_cosine, kabsch, singular_trace_terms, yaw_fit
 from .settings import LocalizerSettings
 
 DIRECTIONS = ("right", "left")
@@ -73,7 +73,8 @@ def prepare_signature(
     k = np.arange((n - 1) * subcell + 1) / subcell
     lo = np.minimum(np.floor(k).astype(int), n - 2)
     frac = (k - lo)[:, None]
-    z = (1 - frac) * z_cells[lo] + frac * z_cells[lo + 1]  # NaN spreads to neighbours of a missing cell
+    # a missing cell's NaN spreads to the samples between it and its neighbours, not to their centres
+    z = np.where(frac < 1, (1 - frac) * z_cells[lo], 0.0) + np.where(frac > 0, frac * z_cells[lo + 1], 0.0)
     lead = int(round(edge_cells * subcell))
     z = np.vstack([np.repeat(z[:1], lead, axis=0), z, np.repeat(z[-1:], lead, axis=0)])
     return Signature(z, cell_length_m, subcell, n, lead)
@@ -312,6 +313,46 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: str, bz: np.ndarra
     return _Costs(f, Ywr, cos_up, sure)
 
 
+def _masked_costs(
+    sig: Signature, Y: np.ndarray, layout: _Rows, costs: _Costs, fit: str, bz: np.ndarray, min_surveyed: float
+) -> _Costs:
+    """``missing_cells='mask'``: the windows over a missing cell, which :func:`_costs` rules out, costed on
+    their surveyed points only — Lemma 1 with weight 0 on the missing points (an SVD per window; they are
+    few) — where at least ``min_surveyed`` of them (and 2) are surveyed; the gate (7) from the fitted C."""
+    missing = _over_missing(sig, layout.n)
+    if missing is None:
+        return costs
+    u = sig.subcell
+    L = sig.z_nav.shape[0]
+    todo = missing & ~_past_the_end(tuple(layout.n), u, L)
+    if not todo.any():
+        return costs
+    f = costs.f.copy()
+    cos_up = None if costs.cos_up is None else costs.cos_up.copy()
+    sure = None if costs.sure is None else costs.sure.copy()
+    surveyed = np.all(np.isfinite(sig.z_nav), axis=1)
+    z0 = np.nan_to_num(sig.z_nav)
+    for r in np.flatnonzero(todo.any(axis=1)):
+        n = int(layout.n[r])
+        ps = np.flatnonzero(todo[r])
+        idx = ps[:, None] + np.arange(n)[None, :] * u  # (K, n), inside the signature (not past its end)
+        w = surveyed[idx].astype(np.float64)
+        enough = w.sum(axis=1) >= max(2.0, math.ceil(min_surveyed * n - 1e-9))
+        if not enough.any():
+            continue
+        ps, idx, w = ps[enough], idx[enough], w[enough]
+        a = np.broadcast_to(Y[r, :n], (len(ps), n, 3))
+        if fit == "full":
+            C, _, cost = kabsch(a, z0[idx], w)
+            assert cos_up is not None and sure is not None
+            cos_up[r, ps] = C[:, :, 2] @ bz  # b_zᵀ C e_z of eq. (6)
+            sure[r, ps] = True
+        else:
+            _, _, cost = yaw_fit(a, z0[idx], w)
+        f[r, ps] = cost
+    return replace(costs, f=f, cos_up=cos_up, sure=sure)
+
+
 def _over_missing(sig: Signature, n_points: np.ndarray) -> np.ndarray | None:
     """(R, P) mask of windows with any of their n_points[r] points on a missing (NaN) signature sample,
     from running counts of missing samples along each residue class of the subcell stride; None if the
@@ -389,6 +430,8 @@ def search(
     Y, layout = _pad_rows(y_by_alpha, directions)
     rows, row_n = layout.rows, layout.n
     costs = _costs(sig, Y, layout, settings.fit, bz, settings.gamma1)
+    if settings.missing_cells == "mask":
+        costs = _masked_costs(sig, Y, layout, costs, settings.fit, bz, settings.mask_min_surveyed)
     f = costs.f
     if prior is not None:
         # Tracking: f is a mean squared residual whose value at the truth is ~3σ² (σ = per-axis noise),
@@ -409,7 +452,12 @@ def search(
     alpha = float(alphas[a])
     n = int(row_n[best])
     y_corr = Y[best, :n]
-    C, h = _fit_one(sig, y_corr, p1, settings.fit)
+    z_win = sig.z_nav[p1 + np.arange(n) * sig.subcell]
+    if np.all(np.isfinite(z_win)):
+        C, h = _fit_one(sig, y_corr, p1, settings.fit)
+    else:  # a masked window: its surveyed points only
+        w = np.all(np.isfinite(z_win), axis=1).astype(np.float64)
+        C, h, _ = (kabsch if settings.fit == "full" else yaw_fit)(y_corr, np.nan_to_num(z_win), w)
     g = _confidence_value(f1, f2, settings)
     left_m = float(sig.position_m(p1))
     right_m = left_m + (n - 1) * sig.cell_length_m

@@ -92,6 +92,11 @@ class LocalizerSettings:
     """With subcell > 1: how far (in cells) beyond the first and last cell centre a segment may start or
     end, over the end cells' values held constant (0.5 = to the corridor's ends; 0 = the centres, which
     measured better: a held value matches anything and pulls whole-corridor segments long)."""
+    missing_cells: str = "exclude"
+    """A window over a missing (unsurveyed) cell: 'exclude' = never matched there (the paper's reading);
+    'mask' = matched on its surveyed points only (weight 0 on the missing ones in Lemma 1)."""
+    mask_min_surveyed: float = 0.9
+    """With missing_cells 'mask': the share of a window's points that must be surveyed (and at least 2)."""
     refine_alpha: bool = False
     """Refine α between grid points (a local search at alpha_step / 10) instead of stopping at the grid."""
     smooth_steps: float = 0.0
@@ -173,6 +178,10 @@ class LocalizerSettings:
             raise LocalizerError(
                 f"turn_detection must be magnetometer, gyro or both, got {self.turn_detection!r}"
             )
+        if not 0.0 < self.mask_min_surveyed <= 1.0:
+            raise LocalizerError(f"need 0 < mask_min_surveyed <= 1, got {self.mask_min_surveyed}")
+        if self.missing_cells not in ("exclude", "mask"):
+            raise LocalizerError(f"missing_cells must be 'exclude' or 'mask', got {self.missing_cells!r}")
         if self.bz_source not in ("standstill", "segment"):
             raise LocalizerError(f"bz_source must be standstill or segment, got {self.bz_source!r}")
         if self.direction_reference not in ("first", "last"):
@@ -210,6 +219,7 @@ class LocalizerSettings:
             distance_alpha="final",
             baseline_alpha=True,
             joint_hard_iron=True,
+            missing_cells="mask",
         )
         return dataclasses.replace(base, **overrides).validate()
 
@@ -236,6 +246,7 @@ class LocalizerSettings:
             run_alpha=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,
+            missing_cells="mask",
         )
         return dataclasses.replace(base, **overrides).validate()
 

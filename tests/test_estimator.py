@@ -235,6 +235,7 @@ def test_nan_samples_still_localize(world, walk_factory, profile: str) -> None:
 @pytest.mark.parametrize("profile", ["paper", "belt"])
 @pytest.mark.parametrize("missing", [[10], [14, 15], [1]])
 def test_segments_are_never_placed_over_missing_cells(world, walk_factory, profile: str, missing) -> None:
+    """missing_cells='exclude' (the paper profile's): no window over a missing cell is matched."""
     survey = world.survey
     z = survey.signature_nav.copy()
     count = survey.count.copy()
@@ -243,7 +244,8 @@ def test_segments_are_never_placed_over_missing_cells(world, walk_factory, profi
         count[c - 1] = 0
     holed = dataclasses.replace(survey, signature_nav=z, count=count)
     assert holed.missing_cells == missing
-    loc = localize(holed, walk_factory(0, ROUND_TRIP), LocalizerSettings.for_profile(profile))
+    settings = LocalizerSettings.for_profile(profile, missing_cells="exclude")
+    loc = localize(holed, walk_factory(0, ROUND_TRIP), settings)
     for r in loc.segments:
         if not r.located:
             continue
@@ -254,20 +256,58 @@ def test_segments_are_never_placed_over_missing_cells(world, walk_factory, profi
             assert hi <= (c - 1.5) * G + 1e-9 or lo >= (c + 0.5) * G - 1e-9, (r.index, lo, hi, c)
 
 
-def test_with_tracking_only_continuity_places_a_segment_over_missing_cells(world, walk_factory) -> None:
-    """No magnetic fix lies over a missing cell; with tracking, the first segment, which the walker
-    walked over cells 10–11 that the survey lacks, is placed there by continuity (its end at the next,
-    confirmed fix), within 2 m of the truth.  (Not every case ends this well: with cells 15–17 missing
-    the chain it hangs on is itself wrong, docs/algorithm.md.)"""
-    missing = [10, 11]
-    z = world.survey.signature_nav.copy()
-    count = world.survey.count.copy()
+def _holed(survey, missing: list[int]):
+    z = survey.signature_nav.copy()
+    count = survey.count.copy()
     for c in missing:
         z[c - 1] = np.nan
         count[c - 1] = 0
-    holed = dataclasses.replace(world.survey, signature_nav=z, count=count)
+    return dataclasses.replace(survey, signature_nav=z, count=count)
+
+
+@pytest.mark.parametrize(("missing", "min_surveyed"), [([10], 0.9), ([10, 11], 0.75), ([15, 16], 0.75)])
+def test_masked_missing_cells_are_matched_on_their_surveyed_points(
+    world, walk_factory, missing, min_surveyed: float
+) -> None:
+    """missing_cells='mask' (belt, handheld): a segment over a missing cell is matched on its surveyed
+    points; on round trips every located segment is then within one cell with the right direction, and
+    more of them are than when those windows are excluded.  (Segments here are ~14 points: two missing
+    cells need mask_min_surveyed below the default 0.9.)"""
+    holed = _holed(world.survey, missing)
+    counts = {}
+    for mode in ("exclude", "mask"):
+        right = over = 0
+        for seed in range(3):
+            walk = walk_factory(seed, ROUND_TRIP)
+            settings = LocalizerSettings.belt(missing_cells=mode, mask_min_surveyed=min_surveyed)
+            loc = localize(holed, walk, settings)
+            ev = evaluate(walk, loc)
+            for r, t in zip(loc.segments, ev.segments, strict=True):
+                if not r.located:
+                    continue
+                assert t.start_cell is not None and t.true_start_cell is not None
+                ok = abs(t.start_cell - t.true_start_cell) <= 1 and t.direction == t.true_direction
+                # excluding them, a segment over a missing cell may land where the field happens to fit
+                assert ok or mode == "exclude", (mode, seed, r.index, t.start_cell, t.true_start_cell)
+                right += ok
+                if r.match is not None and not np.all(np.isfinite(r.match.z_nav)):
+                    over += 1  # matched with points on a missing cell left out
+                    assert mode == "mask"
+        counts[mode] = (right, over)
+    assert counts["mask"][1] > 0
+    assert counts["mask"][0] > counts["exclude"][0], counts
+
+
+def test_with_tracking_only_continuity_places_a_segment_over_missing_cells(world, walk_factory) -> None:
+    """With windows over missing cells excluded, no magnetic fix lies over one; with tracking, the first
+    segment, which the walker walked over cells 10–11 that the survey lacks, is placed there by continuity
+    (its end at the next, confirmed fix), within 2 m of the truth.  (Not every case ends this well: with
+    cells 15–17 missing the chain it hangs on is itself wrong, docs/algorithm.md.)"""
+    missing = [10, 11]
+    holed = _holed(world.survey, missing)
     walk = walk_factory(0, ROUND_TRIP)
-    loc = localize(holed, walk, LocalizerSettings.belt(track=True, join_doubtful_g=1.1))
+    settings = LocalizerSettings.belt(track=True, join_doubtful_g=1.1, missing_cells="exclude")
+    loc = localize(holed, walk, settings)
     ev = evaluate(walk, loc)
     over = []
     for r, t in zip(loc.segments, ev.segments, strict=True):

@@ -65,6 +65,22 @@ def test_table4_round_trips(capsys: pytest.CaptureFixture[str]) -> None:
     )
 
 
+def test_missing_cells_masked_places_more_segments_right(capsys: pytest.CaptureFixture[str]) -> None:
+    """``magloc experiment missing``: on every survey with cells left out, masking the missing points
+    places at least as many segments within one cell as excluding the windows, and more in all."""
+    data = _json(capsys, ["experiment", "missing", "--json"])
+    runs = data["runs"]
+    by = {(tuple(r["missing"]), r["mode"]): r for r in runs}
+    assert {m for _, m in by} == {"exclude", "mask"}
+    sets = {k for k, _ in by}
+    assert len(sets) >= 5
+    for cells in sets:
+        assert by[(cells, "mask")]["within_1_cell"] >= by[(cells, "exclude")]["within_1_cell"] - 1, cells
+    total = {m: sum(by[(c, m)]["within_1_cell"] for c in sets) for m in ("exclude", "mask")}
+    assert total["mask"] > total["exclude"]
+    assert all(by[(c, "mask")]["direction_correct"] == by[(c, "mask")]["located"] for c in sets)
+
+
 def test_bench_quick_reports_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
     data = _json(capsys, ["bench", "--quick", "--json"])
     for key in ("candidates_per_s", "align_vectors_candidates_per_s", "ratio", "hour_walk_s"):

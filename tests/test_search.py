@@ -7,6 +7,8 @@ little noise) and resampled for every α of the grid as the walker's step model 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import G
@@ -252,6 +254,25 @@ def test_missing_cell_is_never_matched_over(world, subcell: int) -> None:
         window = m.first_index + np.arange(m.n_points) * sig.subcell
         assert not bad[window].any()
         assert np.all(np.isfinite(m.z_nav)) and np.isfinite(m.f1)
+
+
+@pytest.mark.parametrize("subcell", [1, 4])
+def test_masked_missing_cell_is_matched_on_the_surveyed_points(world, subcell: int) -> None:
+    """missing_cells='mask': the same segment is found at its true window, fitted on the 9 surveyed
+    points (its C and h those of the truth), the missing one NaN in z_nav."""
+    C, h = _attitude(8)
+    ys = _segment(world, 6, 10, "right", C, h, 8)
+    z = world.survey.signature_nav.copy()
+    z[10 - 1] = np.nan
+    sig = prepare_signature(z, G, subcell)
+    masked = dataclasses.replace(PAPER, missing_cells="mask", subcell=subcell)
+    m = search(sig, ys, GRID, C @ E_Z, masked)
+    assert m is not None and m.direction == "right"
+    assert m.start_m == pytest.approx((6 - 0.5) * G) and m.alpha == pytest.approx(ALPHA_TRUE)
+    assert np.isfinite(m.f1) and m.f1 < 1e-4
+    np.testing.assert_allclose(m.C, C, atol=0.02)
+    np.testing.assert_allclose(m.h, h, atol=0.02)
+    assert np.isnan(m.z_nav).any() and np.isfinite(m.z_nav).sum() == 3 * (m.n_points - 1)
 
 
 def test_subcell_finds_an_off_centre_start(world) -> None:

@@ -1080,7 +1080,8 @@ class ViewerState:
             self.fit_measured.points = _arrow_points(starts, y_nav)
             matched_starts = starts.copy()
             matched_starts[:, 1] = -0.35
-            self.fit_matched.points = _arrow_points(matched_starts, z_nav)
+            surveyed = np.all(np.isfinite(z_nav), axis=1)  # a masked window's missing cells drawn as nothing
+            self.fit_matched.points = _arrow_points(matched_starts[surveyed], z_nav[surveyed])
             self.fit_measured.visible = self.fit_matched.visible = True
             idx = np.arange(1.0, y_nav.shape[0] + 1)
             self.fit_plot.data = (idx, *(y_nav[:, i] for i in range(3)), *(z_nav[:, i] for i in range(3)))
