@@ -505,3 +505,40 @@ def test_view_takes_the_localizer_settings_like_localize() -> None:
     assert settings.track and settings.segment_length_m == 10.0 and settings.gamma4 == 1.4
     assert settings.level_magnetometer  # the handheld profile's
     assert args.host == "127.0.0.1"
+
+
+def test_labels_of_neighbouring_question_mark_segments_do_not_overlap(tmp_path: Path) -> None:
+    """Short '?' segments side by side (around the turns of a walk 1→20→5→25) get labels at alternating
+    heights, so neighbours do not overlap."""
+    import viser
+
+    field = synthetic.make_corridor(CELLS * G, seed=3)
+    survey = synthetic.simulate_survey(field, n_cells=CELLS, cell_length_m=G, samples=200, seed=3)
+    walk = synthetic.simulate_walk(
+        field,
+        synthetic.random_person(4, "P"),
+        route=synthetic.parse_route("1-20,20-5,5-25"),
+        cell_length_m=G,
+        seed=4,
+    )
+    save_survey(survey, tmp_path / "survey.h5")
+    save_walk(walk, tmp_path / "walk.h5")
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    st = ViewerState(server, tmp_path / "survey.h5", [tmp_path / "walk.h5"], folder=tmp_path)
+    try:
+        loc = st.localization()
+        assert loc is not None
+        labels = st._segment_labels  # one per segment of the only walk, in order
+        assert len(labels) == len(loc.segments)
+        pairs = [
+            (i, i + 1)
+            for i in range(len(loc.segments) - 1)
+            if not loc.segments[i].located and not loc.segments[i + 1].located
+        ]
+        assert pairs, "the walk's turns should leave neighbouring '?' segments"
+        for i, j in pairs:
+            zi, zj = float(labels[i].position[2]), float(labels[j].position[2])
+            assert abs(zi - zj) == pytest.approx(0.25)
+    finally:
+        st.close()
+        server.stop()

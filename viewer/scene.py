@@ -47,6 +47,8 @@ LEFT_RGB = (255, 127, 14)
 """Colour of segments walked left."""
 UNKNOWN_RGB = (150, 150, 150)
 """Colour of '?' (not located) segments."""
+UNKNOWN_LABEL_STEP_M = 0.25
+"""Height between the labels of consecutive '?' segments (they alternate)."""
 HIGHLIGHT_RGB = (214, 0, 200)
 """Magenta: the selected segment's cells and its matched signature points."""
 FLAG_RGB = (214, 39, 40)
@@ -803,7 +805,9 @@ class ViewerState:
                     pts = np.array([[x0, y, zq], [x1, y, zq]])
                     unknown.append(pts)
                     rgb = UNKNOWN_RGB
-                    mid = (0.5 * (x0 + x1), y, zq - 0.1)
+                    # short '?' segments sit side by side (a turn on the spot, a left-over): their labels
+                    # alternate between two heights so that neighbours do not overlap
+                    mid = (0.5 * (x0 + x1), y, zq - 0.1 - UNKNOWN_LABEL_STEP_M * (k % 2))
                     text = f"{s.index}: ?"
                     kind = "unknown"
                 self.segment_nodes.append((wi, s.index, kind))
