@@ -245,12 +245,7 @@ def missing_cells(settings: LocalizerSettings, seed: int) -> ExperimentResult:
     totals: dict[str, list[float]] = {}
     with _quiet("localizer.estimator"):  # one "cells are missing" warning per walk would drown the table
         for cells in MISSING_SETS:
-            z = survey.signature_nav.copy()
-            count = survey.count.copy()
-            for c in cells:
-                z[c - 1] = np.nan
-                count[c - 1] = 0
-            holed = dataclasses.replace(survey, signature_nav=z, count=count)
+            holed = survey.without_cells(cells)
             for mode in ("exclude", "mask"):
                 s = dataclasses.replace(settings, missing_cells=mode)
                 n = located = within = right = 0

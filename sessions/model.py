@@ -14,6 +14,8 @@ Frames and conventions (used everywhere in magloc):
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +98,15 @@ class Survey:
         """1-based numbers of the cells with no samples (or a NaN mean)."""
         bad = (self.count <= 0) | ~np.all(np.isfinite(self.signature_nav), axis=1)
         return [int(i) + 1 for i in np.flatnonzero(bad)]
+
+    def without_cells(self, cells: Iterable[int]) -> Survey:
+        """A copy with the given 1-based cells unsurveyed (NaN mean, count 0), as if they had been skipped."""
+        z = self.signature_nav.copy()
+        count = self.count.copy()
+        for c in cells:
+            z[c - 1] = np.nan
+            count[c - 1] = 0
+        return dataclasses.replace(self, signature_nav=z, count=count)
 
     def cell_centres_m(self) -> np.ndarray:
         """Positions of the cell centres along the corridor, metres from the edge of cell 1."""

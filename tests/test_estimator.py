@@ -236,13 +236,7 @@ def test_nan_samples_still_localize(world, walk_factory, profile: str) -> None:
 @pytest.mark.parametrize("missing", [[10], [14, 15], [1]])
 def test_segments_are_never_placed_over_missing_cells(world, walk_factory, profile: str, missing) -> None:
     """missing_cells='exclude' (the paper profile's): no window over a missing cell is matched."""
-    survey = world.survey
-    z = survey.signature_nav.copy()
-    count = survey.count.copy()
-    for c in missing:
-        z[c - 1] = np.nan
-        count[c - 1] = 0
-    holed = dataclasses.replace(survey, signature_nav=z, count=count)
+    holed = world.survey.without_cells(missing)
     assert holed.missing_cells == missing
     settings = LocalizerSettings.for_profile(profile, missing_cells="exclude")
     loc = localize(holed, walk_factory(0, ROUND_TRIP), settings)
@@ -256,15 +250,6 @@ def test_segments_are_never_placed_over_missing_cells(world, walk_factory, profi
             assert hi <= (c - 1.5) * G + 1e-9 or lo >= (c + 0.5) * G - 1e-9, (r.index, lo, hi, c)
 
 
-def _holed(survey, missing: list[int]):
-    z = survey.signature_nav.copy()
-    count = survey.count.copy()
-    for c in missing:
-        z[c - 1] = np.nan
-        count[c - 1] = 0
-    return dataclasses.replace(survey, signature_nav=z, count=count)
-
-
 @pytest.mark.parametrize(("missing", "min_surveyed"), [([10], 0.9), ([10, 11], 0.75), ([15, 16], 0.75)])
 def test_masked_missing_cells_are_matched_on_their_surveyed_points(
     world, walk_factory, missing, min_surveyed: float
@@ -273,7 +258,7 @@ def test_masked_missing_cells_are_matched_on_their_surveyed_points(
     points; on round trips every located segment is then within one cell with the right direction, and
     more of them are than when those windows are excluded.  (Segments here are ~14 points: two missing
     cells need mask_min_surveyed below the default 0.9.)"""
-    holed = _holed(world.survey, missing)
+    holed = world.survey.without_cells(missing)
     counts = {}
     for mode in ("exclude", "mask"):
         right = over = 0
@@ -304,7 +289,7 @@ def test_with_tracking_only_continuity_places_a_segment_over_missing_cells(world
     (its end at the next, confirmed fix), within 2 m of the truth.  (Not every case ends this well: with
     cells 15–17 missing the chain it hangs on is itself wrong, docs/algorithm.md.)"""
     missing = [10, 11]
-    holed = _holed(world.survey, missing)
+    holed = world.survey.without_cells(missing)
     walk = walk_factory(0, ROUND_TRIP)
     settings = LocalizerSettings.belt(track=True, join_doubtful_g=1.1, missing_cells="exclude")
     loc = localize(holed, walk, settings)

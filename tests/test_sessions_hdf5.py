@@ -149,3 +149,14 @@ def test_survey_writer_resumes(tmp_path):
         assert w.missing == [2, 4]
     with pytest.raises(SessionError, match="cannot resume"):
         SurveyWriter(path, n_cells=5, cell_length_m=1.0)
+
+
+def test_without_cells_marks_them_unsurveyed() -> None:
+    from sessions.synthetic import make_corridor, simulate_survey
+
+    survey = simulate_survey(make_corridor(15.0, seed=1), n_cells=10, cell_length_m=1.5, samples=20, seed=1)
+    holed = survey.without_cells([3, 7])
+    assert holed.missing_cells == [3, 7]
+    assert survey.missing_cells == []  # the original is untouched
+    assert np.isnan(holed.signature_nav[[2, 6]]).all() and (holed.count[[2, 6]] == 0).all()
+    np.testing.assert_array_equal(holed.signature_nav[[0, 1, 3]], survey.signature_nav[[0, 1, 3]])
