@@ -246,7 +246,6 @@ class LocalizerSettings:
             run_alpha=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,
-            missing_cells="mask",
         )
         return dataclasses.replace(base, **overrides).validate()
 
