@@ -480,6 +480,10 @@ def test_a_joined_or_track_lost_segment_says_how_it_was_placed(walk_factory, wor
         1.5,
     )
     assert "placed by the walk's continuity alone" in by_walk
+    from viewer.scene import _selection_caption
+
+    assert "placed by continuity" in _selection_caption(dataclasses.replace(seg, g=None), 1.5)
+    assert "accepted" in _selection_caption(seg, 1.5)
 
 
 def test_view_takes_the_localizer_settings_like_localize() -> None:

@@ -1228,6 +1228,8 @@ class ViewerState:
 def _selection_caption(seg: SegmentResult, gamma4: float) -> str:
     """The selected segment's one-line caption in the 3-D view: where, g vs γ4, the verdict."""
     g = "—" if seg.g is None else f"{seg.g:.2f}"
+    if seg.located and seg.g is None:  # tracking placed it by continuity, with no magnetic fit
+        return f"▶ {seg.index}: cells {seg.start_cell}→{seg.end_cell} · placed by continuity (no fit)"
     if seg.located:
         return f"▶ {seg.index}: cells {seg.start_cell}→{seg.end_cell} · g {g} vs γ4 {gamma4:g} → accepted"
     why = f": {seg.rejected_because}" if seg.rejected_because else ""
