@@ -180,6 +180,7 @@ def localize(
             free, free_method, free_reason, _ = _placed(run, seg, bz, None)
             if _track_lost(match, reason, free, free_reason, prior, s.track_lost_margin):
                 match, method, reason = free, f"{free_method}, track lost", None
+                state.initialized = False  # the fixes before were wrong: start again from this one (5.1)
         located = match is not None and reason is None
         if located and match is not None:
             if not state.initialized:
