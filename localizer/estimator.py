@@ -166,6 +166,15 @@ def localize(
     sig = prepare_signature(z, G, s.subcell, s.edge_cells)
     z_mean = np.nanmean(z, axis=0)
     prep = prepare_walk(walk, scale, s)
+    shortest = s.resolved_gamma3() * s.alpha_min  # a full-length segment walked at α_min, metres
+    if math.floor(shortest / G + 1e-9) + 1 < s.min_points:
+        log.warning(
+            "segments of %.1f m (γ3 at α_min) give fewer than min_points = %d points of %.2f m: with a low α̂ "
+            "every segment may be '?'; use a longer --segment-length",
+            shortest,
+            s.min_points,
+            G,
+        )
     grid = np.array(s.alpha_grid())
     state = EstimatorState()
     results: list[SegmentResult] = []

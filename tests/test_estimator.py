@@ -476,3 +476,14 @@ def test_tracking_places_segments_over_a_wrongly_surveyed_stretch_by_continuity(
         # dead reckoning over two segments: within the 2 m, not always within one 1.495 m cell
         assert t.located and t.start_error_m is not None and abs(t.start_error_m) <= 2.0
         assert t.direction == t.true_direction
+
+
+def test_segments_too_short_for_min_points_at_alpha_min_are_warned_of(world, walk_factory, caplog) -> None:
+    walk = walk_factory(0, ONE_WAY)
+    with caplog.at_level("WARNING", logger="localizer.estimator"):
+        localize(world.survey, walk, LocalizerSettings.belt(segment_length_m=7.0))
+    assert any("fewer than min_points" in r.message for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="localizer.estimator"):
+        localize(world.survey, walk, LocalizerSettings.belt())
+    assert not any("fewer than min_points" in r.message for r in caplog.records)
