@@ -29,7 +29,7 @@ from .search import (
     rotation_about,
     search,
 )
-from .segments import Segment
+from .segments import Segment, span
 from .settings import LocalizerSettings
 from .units import field_scale
 
@@ -317,14 +317,13 @@ def _joined(
     s = run.settings
     k = seg.index - 1
     segs = run.prep.segments
+    steps = run.prep.steps
     if seg.cut_reason == "length (13)" and k + 1 < len(segs):
         nb, forward = segs[k + 1], True
-        union = replace(seg, stop_step=nb.stop_step, t_end_s=nb.t_end_s, peak_sum=seg.peak_sum + nb.peak_sum)
+        union = span(steps, seg, nb)
     elif k > 0 and segs[k - 1].cut_reason == "length (13)":
         nb, forward = segs[k - 1], False
-        union = replace(
-            seg, first_step=nb.first_step, t_start_s=nb.t_start_s, peak_sum=seg.peak_sum + nb.peak_sum
-        )
+        union = span(steps, nb, seg)
     else:
         return None
     if not forward and prior is not None:  # the join starts where the previous segment did
@@ -563,12 +562,7 @@ def run_alpha(
         first, last = results[run[0]], results[run[-1]]
         if len(run) < 2 or first.start_m is None or first.direction is None:
             continue
-        seg = replace(
-            prep.segments[run[0]],
-            stop_step=prep.segments[run[-1]].stop_step,
-            t_end_s=prep.segments[run[-1]].t_end_s,
-            peak_sum=float(sum(prep.segments[i].peak_sum for i in run)),
-        )
+        seg = span(prep.steps, prep.segments[run[0]], prep.segments[run[-1]])
         length = seg.length_m(state.alpha_hat)
         if length < min_length_m:
             continue

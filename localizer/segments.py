@@ -142,6 +142,12 @@ def _balanced(segments: list[Segment], steps: Steps, gamma3: float) -> list[Segm
     return out
 
 
+def span(steps: Steps, first: Segment, last: Segment) -> Segment:
+    """One segment of the steps from ``first``'s first step to ``last``'s last (consecutive segments
+    joined: its index is ``first``'s, its cut reason ``last``'s)."""
+    return _segment(steps, first.index, first.first_step, last.stop_step, last.cut_reason)
+
+
 def _segment(steps: Steps, index: int, first: int, stop: int, reason: str) -> Segment:
     """The segment of steps ``first .. stop - 1``."""
     return Segment(
