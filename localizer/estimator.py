@@ -622,26 +622,19 @@ def _backward_pass(
                 length = sig.n_cells * sig.cell_length_m
                 if -sig.cell_length_m <= start <= length + sig.cell_length_m:  # α̂ may be a little off
                     start = min(max(start, 0.0), length)
-                    out[i] = _by_continuity(r, sig, start, nxt.start_m, nxt.direction)
+                    out[i] = _relocated(
+                        r,
+                        sig,
+                        start,
+                        nxt.start_m,
+                        nxt.direction,
+                        "tracking backwards (continuity: the field does not fit there)",
+                        None,
+                        scale,
+                    )
             continue
-        out[i] = replace(
-            r,
-            located=True,
-            start_cell=int(sig.cell_of(match.start_m)),
-            end_cell=int(sig.cell_of(match.end_m)),
-            start_m=match.start_m,
-            end_m=match.end_m,
-            direction=match.direction,
-            alpha=match.alpha,
-            h=match.h * scale,
-            g=match.g,
-            rejected_because=None,
-            method="tracking backwards",
-            f1=match.f1,
-            f2=match.f2,
-            n_points=match.n_points,
-            C=match.C,
-            match=match,
+        out[i] = _relocated(
+            r, sig, match.start_m, match.end_m, match.direction, "tracking backwards", match, scale
         )
     return out
 
@@ -663,10 +656,18 @@ def _anchored(results: list[SegmentResult], j: int, sigma: float) -> bool:
     )
 
 
-def _by_continuity(
-    r: SegmentResult, sig: Signature, start_m: float, end_m: float, direction: str
+def _relocated(
+    r: SegmentResult,
+    sig: Signature,
+    start_m: float,
+    end_m: float,
+    direction: str,
+    method: str,
+    match: Match | None,
+    scale: float,
 ) -> SegmentResult:
-    """A segment placed by the walk's continuity alone: no magnetic fit (α*, h*, g, C are dropped)."""
+    """``r`` placed again by the backward pass: from ``match``, or (``match`` None) by the walk's
+    continuity alone, with no magnetic fit (α*, h*, g, f̄ and C dropped)."""
     return replace(
         r,
         located=True,
@@ -675,15 +676,16 @@ def _by_continuity(
         start_m=start_m,
         end_m=end_m,
         direction=direction,
-        alpha=None,
-        h=None,
-        g=None,
+        alpha=None if match is None else match.alpha,
+        h=None if match is None else match.h * scale,
+        g=None if match is None else match.g,
         rejected_because=None,
-        method="tracking backwards (continuity: the field does not fit there)",
-        f1=None,
-        f2=None,
-        C=None,
-        match=None,
+        method=method,
+        f1=None if match is None else match.f1,
+        f2=None if match is None else match.f2,
+        n_points=r.n_points if match is None else match.n_points,
+        C=None if match is None else match.C,
+        match=match,
     )
 
 
