@@ -219,6 +219,7 @@ class _Costs:
     Ywr: np.ndarray  # (R, n, 3) the rows' centred, weighted points wᵢ ỹᵢ: any candidate's S follows
     cos_up: np.ndarray | None  # (R, P) b_zᵀ C e_z of eq. (6) in closed form ('full' fit only)
     sure: np.ndarray | None  # (R, P) where that closed form settles the gate; elsewhere an SVD decides
+    over_missing: np.ndarray | None  # (R, P) windows with a point on a missing cell; None: no cell missing
 
 
 _CANDIDATES_PER_CHUNK = 1 << 17  # rows × start positions per batch: bounds memory for very long corridors
@@ -310,7 +311,7 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: str, bz: np.ndarra
     if missing is not None:
         f[missing] = np.inf  # windows whose own points (not the padding) fall on a missing cell
     f[np.isnan(f)] = np.inf
-    return _Costs(f, Ywr, cos_up, sure)
+    return _Costs(f, Ywr, cos_up, sure, missing)
 
 
 def _masked_costs(
@@ -319,7 +320,7 @@ def _masked_costs(
     """``missing_cells='mask'``: the windows over a missing cell, which :func:`_costs` rules out, costed on
     their surveyed points only — Lemma 1 with weight 0 on the missing points (an SVD per window; they are
     few) — where at least ``min_surveyed`` of them (and 2) are surveyed; the gate (7) from the fitted C."""
-    missing = _over_missing(sig, layout.n)
+    missing = costs.over_missing
     if missing is None:
         return costs
     u = sig.subcell
