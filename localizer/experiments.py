@@ -223,6 +223,13 @@ def _quiet(name: str) -> Iterator[None]:
         logger.setLevel(level)
 
 
+def _missing_line(label: str, row: dict[str, Any]) -> str:
+    return (
+        f"{label:>16} {row['mode']:>8} {row['segments']:>8} {row['located']:>7} {row['within_1_cell']:>9} "
+        f"{row['direction_correct']:>9} {row['mean_abs_distance_error_pct']:>12.2f}"
+    )
+
+
 def missing_cells(settings: LocalizerSettings, seed: int) -> ExperimentResult:
     """Surveys with cells left out: the Table 4 round trips of persons A–C against each, with windows over
     a missing cell excluded (the paper) and masked (matched on their surveyed points)."""
@@ -241,48 +248,34 @@ def missing_cells(settings: LocalizerSettings, seed: int) -> ExperimentResult:
         f"{'missing cells':>16} {'mode':>8} {'segments':>8} {'located':>7} {'in 1 cell':>9} "
         f"{'dir right':>9} {'|dist err| %':>12}",
     ]
-    rows = []
-    totals: dict[str, list[float]] = {}
+    rows: list[dict[str, Any]] = []
     with _quiet("localizer.estimator"):  # one "cells are missing" warning per walk would drown the table
         for cells in MISSING_SETS:
             holed = survey.without_cells(cells)
             for mode in ("exclude", "mask"):
                 s = dataclasses.replace(settings, missing_cells=mode)
-                n = located = within = right = 0
-                errs = []
-                for walk, person in zip(walks, persons, strict=True):
-                    sm = evaluate(walk, localize(holed, walk, s), person.label).summary()
-                    n += sm["segments"]
-                    located += sm["located"]
-                    within += sm["within_1_cell"]
-                    right += sm["direction_correct"]
-                    errs.append(abs(float(sm["distance_error_pct"] or 0.0)))
-                t = totals.setdefault(mode, [0, 0, 0, 0, 0.0, 0])
-                t[0] += n
-                t[1] += located
-                t[2] += within
-                t[3] += right
-                t[4] += sum(errs)
-                t[5] += len(errs)
-                label = ",".join(str(c) for c in cells)
-                lines.append(
-                    f"{label:>16} {mode:>8} {n:>8} {located:>7} {within:>9} {right:>9} {np.mean(errs):>12.2f}"
+                sms = [
+                    evaluate(walk, localize(holed, walk, s), person.label).summary()
+                    for walk, person in zip(walks, persons, strict=True)
+                ]
+                row: dict[str, Any] = {"missing": list(cells), "mode": mode}
+                for key in ("segments", "located", "within_1_cell", "direction_correct"):
+                    row[key] = sum(int(sm[key]) for sm in sms)
+                row["mean_abs_distance_error_pct"] = float(
+                    np.mean([abs(float(sm["distance_error_pct"] or 0.0)) for sm in sms])
                 )
-                rows.append(
-                    {
-                        "missing": list(cells),
-                        "mode": mode,
-                        "segments": n,
-                        "located": located,
-                        "within_1_cell": within,
-                        "direction_correct": right,
-                        "mean_abs_distance_error_pct": float(np.mean(errs)),
-                    }
-                )
-    for mode, t in totals.items():
-        lines.append(
-            f"{'all':>16} {mode:>8} {t[0]:>8} {t[1]:>7} {t[2]:>9} {t[3]:>9} {t[4] / max(t[5], 1):>12.2f}"
+                rows.append(row)
+                lines.append(_missing_line(",".join(str(c) for c in cells), row))
+    for mode in ("exclude", "mask"):  # every row has the same number of walks: the mean of the means
+        mine = [r for r in rows if r["mode"] == mode]
+        total = {
+            k: sum(r[k] for r in mine) for k in ("segments", "located", "within_1_cell", "direction_correct")
+        }
+        total["mode"] = mode
+        total["mean_abs_distance_error_pct"] = float(
+            np.mean([r["mean_abs_distance_error_pct"] for r in mine])
         )
+        lines.append(_missing_line("all", total))
     return ExperimentResult("\n".join(lines), {"runs": rows})
 
 
