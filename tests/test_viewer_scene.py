@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from collections.abc import Iterator
@@ -23,35 +24,43 @@ MISSING_CELL = 32
 """Beyond the walked cells: the localizer never places a segment over a missing cell."""
 
 
+def _save_sessions(folder: Path, route: str, missing: list[int]) -> tuple[Path, Path]:
+    """A simulated corridor survey (``missing`` cells left out) and one walk along ``route``, saved."""
+    field = synthetic.make_corridor(CELLS * G, seed=3)
+    survey = synthetic.simulate_survey(field, n_cells=CELLS, cell_length_m=G, samples=200, seed=3)
+    save_survey(survey.without_cells(missing), folder / "survey.h5")
+    person = synthetic.random_person(4, "P")
+    walk = synthetic.simulate_walk(field, person, route=synthetic.parse_route(route), cell_length_m=G, seed=4)
+    save_walk(walk, folder / "walk.h5")
+    return folder / "survey.h5", folder / "walk.h5"
+
+
+@contextlib.contextmanager
+def _open_state(survey_path: Path, walk_paths: list[Path]) -> Iterator[ViewerState]:
+    import viser
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    st = ViewerState(server, survey_path, walk_paths, folder=survey_path.parent)
+    try:
+        yield st
+    finally:
+        st.close()
+        server.stop()
+
+
 @pytest.fixture(scope="module")
 def sessions(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
     folder = tmp_path_factory.mktemp("rec")
-    field = synthetic.make_corridor(CELLS * G, seed=3)
-    survey = synthetic.simulate_survey(field, n_cells=CELLS, cell_length_m=G, samples=200, seed=3)
-    sig, std, count = survey.signature_nav.copy(), survey.std_nav.copy(), survey.count.copy()
-    sig[MISSING_CELL - 1] = np.nan
-    count[MISSING_CELL - 1] = 0
-    survey = dataclasses.replace(survey, signature_nav=sig, std_nav=std, count=count)
-    save_survey(survey, folder / "survey.h5")
-    person = synthetic.random_person(4, "P")
-    walk = synthetic.simulate_walk(
-        field, person, route=synthetic.parse_route("1-30,30-12"), cell_length_m=G, seed=4
-    )
-    save_walk(walk, folder / "walk.h5")
+    survey, walk = _save_sessions(folder, "1-30,30-12", [MISSING_CELL])
     (folder / "broken.h5").write_bytes(b"not an hdf5 file at all")
-    return folder / "survey.h5", folder / "walk.h5", folder / "broken.h5"
+    return survey, walk, folder / "broken.h5"
 
 
 @pytest.fixture()
 def state(sessions: tuple[Path, Path, Path]) -> Iterator[ViewerState]:
-    import viser
-
     survey_path, walk_path, _ = sessions
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    st = ViewerState(server, survey_path, [walk_path], folder=survey_path.parent)
-    yield st
-    st.close()
-    server.stop()
+    with _open_state(survey_path, [walk_path]) as st:
+        yield st
 
 
 def test_corridor_cells_and_one_arrow_per_surveyed_cell(state: ViewerState) -> None:
@@ -514,22 +523,8 @@ def test_view_takes_the_localizer_settings_like_localize() -> None:
 def test_labels_of_neighbouring_question_mark_segments_do_not_overlap(tmp_path: Path) -> None:
     """Short '?' segments side by side (around the turns of a walk 1→20→5→25) get labels at alternating
     heights, so neighbours do not overlap."""
-    import viser
-
-    field = synthetic.make_corridor(CELLS * G, seed=3)
-    survey = synthetic.simulate_survey(field, n_cells=CELLS, cell_length_m=G, samples=200, seed=3)
-    walk = synthetic.simulate_walk(
-        field,
-        synthetic.random_person(4, "P"),
-        route=synthetic.parse_route("1-20,20-5,5-25"),
-        cell_length_m=G,
-        seed=4,
-    )
-    save_survey(survey, tmp_path / "survey.h5")
-    save_walk(walk, tmp_path / "walk.h5")
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    st = ViewerState(server, tmp_path / "survey.h5", [tmp_path / "walk.h5"], folder=tmp_path)
-    try:
+    survey, walk = _save_sessions(tmp_path, "1-20,20-5,5-25", [])
+    with _open_state(survey, [walk]) as st:
         loc = st.localization()
         assert loc is not None
         labels = st._segment_labels  # one per segment of the only walk, in order
@@ -543,6 +538,3 @@ def test_labels_of_neighbouring_question_mark_segments_do_not_overlap(tmp_path: 
         for i, j in pairs:
             zi, zj = float(labels[i].position[2]), float(labels[j].position[2])
             assert abs(zi - zj) == pytest.approx(0.25)
-    finally:
-        st.close()
-        server.stop()
