@@ -186,11 +186,11 @@ def map_transforms(grid: Any, map17: Any, walks: list[tuple[str, Any]]) -> dict[
             loc = localize(survey, walk, settings, walk_name=name)
             first = next((r for r in loc.segments if r.located and r.C is not None and r.h is not None), None)
             fits.append(first)
-        if fits[0] is None or fits[1] is None:
-            continue
         g, m = fits
-        R = m.C.T @ g.C  # type: ignore[union-attr]
-        t = m.C.T @ (np.asarray(g.h) - np.asarray(m.h))  # type: ignore[union-attr]
+        if g is None or m is None or g.C is None or m.C is None:
+            continue
+        R = m.C.T @ g.C
+        t = m.C.T @ (np.asarray(g.h) - np.asarray(m.h))
         wy, wt = _yaw_tilt_deg(R)
         out["from_walks"].append(
             {"walk": name, "yaw_deg": wy, "tilt_deg": wt, "offset_uT": [float(v) for v in t]}

@@ -85,12 +85,13 @@ def naive_decode_mtdata2(payload: bytes) -> dict[str, object]:
     return out
 
 
-def naive_decode_stream(data: bytes) -> list[dict[str, object]]:
+def naive_decode_stream(data: bytes, bids: tuple[int, ...] | None = (0xFF, 0x01)) -> list[dict[str, object]]:
     """Reference stream decoder: byte-by-byte preamble scan, byte-loop checksum, per-frame decode.
 
-    Same framing rules as ``codec.split_stream`` (skip junk; a preamble with extended length > 2048,
-    a bad checksum or a frame cut off by the end is skipped by one byte). Returns the decoded
-    MTData2 frames in order.
+    Same framing rules as ``codec.split_stream`` (skip junk; a preamble with a BID other than 0xFF /
+    0x01, an extended length > 2048, a bad checksum or a frame cut off by the end is skipped by one
+    byte). Returns the decoded
+    MTData2 frames in order. ``bids=None`` accepts any BID (framing without the BID test).
     """
     out: list[dict[str, object]] = []
     i = 0
@@ -99,7 +100,7 @@ def naive_decode_stream(data: bytes) -> list[dict[str, object]]:
         if data[i] != 0xFA:
             i += 1
             continue
-        if i + 4 > n:
+        if i + 4 > n or (bids is not None and data[i + 1] not in bids):
             i += 1
             continue
         length = data[i + 3]
@@ -150,6 +151,35 @@ def _synthetic_capture(n_frames: int = 500) -> bytes:
         ]
         frames.append(mtdata2_frame(packets))
     return b"".join(frames)
+
+
+def junk_losses(n_frames: int = 20_000, junk_every: int = 9, seed: int = 0) -> dict[str, int]:
+    """Real frames lost to line noise: the emulator's junk model (1-16 random bytes, the first 0xFA, after
+    every ``junk_every``-th frame) on a synthetic stream, decoded by ``decode_mtdata2_stream`` and by the
+    reference parser without the BID test. A frame is lost when its PacketCounter never comes out."""
+    import numpy as np
+
+    from .codec import decode_mtdata2_stream, mtdata2_frame
+
+    rng = np.random.default_rng(seed)
+    out = bytearray()
+    for k in range(n_frames):
+        out += mtdata2_frame(
+            [(0x1020, k & 0xFFFF), (0x4020, tuple(rng.normal(size=3))), (0xC020, (0.1, 0.2, 0.3))]
+        )
+        if k % junk_every == 0:
+            junk = bytearray(rng.integers(0, 256, int(rng.integers(1, 17)), dtype=np.uint8))
+            junk[0] = 0xFA
+            out += junk
+    data = bytes(out)
+    batch, _ = decode_mtdata2_stream(data)
+    got = set(batch.packet_counter[batch.present["PacketCounter"]].tolist())
+    any_bid = {int(f["PacketCounter"]) for f in naive_decode_stream(data, bids=None) if "PacketCounter" in f}  # type: ignore[call-overload]
+    return {
+        "junk_frames": n_frames,
+        "junk_lost": n_frames - len(got & set(range(n_frames))),
+        "junk_lost_any_bid": n_frames - len(any_bid & set(range(n_frames))),
+    }
 
 
 def capture_unit() -> tuple[bytes, str]:
@@ -211,6 +241,7 @@ def bench_decode(seconds: float = 2.0, repeats: int = 200) -> dict[str, float | 
         "stream_frames": unit_frames * repeats,
         "stream_bytes": len(stream),
         "source": source,
+        **junk_losses(),
     }
 
 

@@ -47,6 +47,7 @@ from .protocol import (
     BAUD_CODES,
     BAUD_RATES,
     BID_MASTER,
+    BIDS_ACCEPTED,
     CONFIGURATION_SIZE,
     COORDINATE_SYSTEMS,
     DATA_ID_COORDINATE_MASK,
@@ -189,6 +190,8 @@ class StreamStats:
         Bytes discarded (junk, false preambles, bad frames' first bytes, a truncated tail at close).
     checksum_errors : int
         Candidate frames whose checksum failed.
+    bid_errors : int
+        Preambles followed by a BID a stand-alone MT never sends (not 0xFF or 0x01).
     length_errors : int
         Candidate frames whose extended length exceeded 2048 bytes.
     resyncs : int
@@ -201,6 +204,7 @@ class StreamStats:
     frames: int = 0
     bytes_skipped: int = 0
     checksum_errors: int = 0
+    bid_errors: int = 0
     length_errors: int = 0
     resyncs: int = 0
     truncated: int = 0
@@ -254,6 +258,15 @@ class _Scanner:
                 if i >= n:
                     break
             avail = n - i
+            if avail >= 2 and buf[i + 1] not in BIDS_ACCEPTED:
+                stats.bid_errors += 1
+                if raising:
+                    raise FrameError(
+                        f"BID 0x{buf[i + 1]:02X} after a preamble at stream offset {self.offset + i}"
+                    )
+                self._skip(1)
+                i += 1
+                continue
             length = buf[i + 3] if avail >= 4 else -1
             head = 4
             if length == EXTENDED_LENGTH:
@@ -302,9 +315,9 @@ class FrameSplitter:
     """Push-style splitter of an Xbus byte stream into frames, with a bounded buffer.
 
     ``feed(chunk)`` returns the frames completed by ``chunk``. Junk is skipped up to the next
-    preamble; a preamble followed by an extended length above 2048 or by a bad checksum is a false
-    preamble: the splitter skips that one byte and rescans from the next. At most one incomplete
-    frame (< 2055 bytes) stays buffered between calls.
+    preamble; a preamble followed by a BID other than 0xFF / 0x01, an extended length above 2048 or
+    a bad checksum is a false preamble: the splitter skips that one byte and rescans from the next.
+    At most one incomplete frame (< 2055 bytes) stays buffered between calls.
 
     Parameters
     ----------
@@ -837,7 +850,7 @@ def _fast_frames(
             if bounds[-1] == n:  # reduceat's last segment runs to the end of the array anyway
                 bounds = bounds[:-1]
             sums = np.add.reduceat(arr, bounds, dtype=np.uint8)[0::2]  # uint8 arithmetic: sum mod 256
-            bad = np.flatnonzero(sums)
+            bad = np.flatnonzero((sums != 0) | ~np.isin(arr[f + 1], BIDS_ACCEPTED))
             good = len(f) if bad.size == 0 else int(bad[0])
             if good:
                 fs.append(f[:good])

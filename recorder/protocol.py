@@ -24,6 +24,10 @@ PREAMBLE = 0xFA
 """First byte of every frame."""
 BID_MASTER = 0xFF
 """Bus identifier of the master device; what a stand-alone MT uses for its own messages."""
+BIDS_ACCEPTED = (BID_MASTER, 0x01)
+"""BIDs a stand-alone MT sends: 0xFF, or 0x01 when it was addressed as 0x01 (xbus-protocol.md). A
+preamble followed by any other byte is a false preamble: this rejects 254 of 256 random candidates
+before their 8-bit checksum is even tried, so junk rarely passes for a frame and swallows a real one."""
 EXTENDED_LENGTH = 0xFF
 """LEN value announcing a 2-byte big-endian extended length."""
 MAX_PAYLOAD = 2048

@@ -219,6 +219,37 @@ def test_resync_after_false_preamble_inside_a_frame() -> None:
     assert stats.bytes_skipped == 2 and stats.resyncs == 1
 
 
+def _false_frame_swallowing(real: bytes, bid: int) -> bytes:
+    """Junk ``FA bid 36 LEN ...`` whose LEN and checksum make it a valid frame that ends with ``real``."""
+    junk = bytearray([0xFA, bid, 0x36, 0, 0x11, 0x22, 0])
+    junk[3] = len(junk) - 4 + len(real) - 1  # the candidate's last byte is real's checksum
+    junk[-1] = (-(sum(junk[1:-1]) + 0xFA)) & 0xFF  # real[1:] sums to 0; its preamble 0xFA is payload here
+    assert sum(junk[1:]) + sum(real) & 0xFF == 0
+    return bytes(junk)
+
+
+@pytest.mark.parametrize("bid", [0x37, 0xFA, 0x00])
+def test_junk_with_a_foreign_bid_does_not_swallow_the_next_frame(bid: int) -> None:
+    real = build_frame(0x36, b"\x10\x20\x02\x00\x07")
+    stream = codec.goto_config() + _false_frame_swallowing(real, bid) + real
+    for frames, stats in (split_stream(stream), codec.decode_mtdata2_stream(stream)):
+        if isinstance(frames, list):
+            assert [(f.bid, f.mid) for f in frames] == [(0xFF, 0x30), (0xFF, 0x36)]
+        else:
+            assert frames.packet_counter.tolist() == [7]
+        assert stats.bid_errors >= 1 and stats.bytes_skipped == 7
+
+
+def test_frames_with_bid_01_are_accepted_as_a_stand_alone_mt_sends_them() -> None:
+    real = build_frame(0x36, b"\x10\x20\x02\x00\x07")
+    swallowed = _false_frame_swallowing(real, 0x01)
+    frames, stats = split_stream(swallowed + real)  # the Xbus checksum cannot tell this one from a frame
+    assert [(f.bid, len(f.payload)) for f in frames] == [(0x01, len(swallowed) - 5 + len(real))]
+    assert stats.bid_errors == 0
+    with pytest.raises(FrameError, match="BID 0x37"):
+        split_stream(_false_frame_swallowing(real, 0x37) + real, ErrorPolicy.RAISE)
+
+
 def test_raise_policy_stops_at_first_bad_byte() -> None:
     splitter = FrameSplitter(ErrorPolicy.RAISE)
     assert splitter.feed(codec.goto_config()) == [Frame(0xFF, 0x30, b"")]
