@@ -20,10 +20,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     r = sub.add_parser("recover", help="rewrite an unfinished (killed) MCAP walk as a finished file")
     r.add_argument("file", help="the MCAP walk")
     r.add_argument("--out", help="output file (default: rewrite FILE in place)")
+    r.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     r.set_defaults(func=_recover)
     c = sub.add_parser("convert", help="convert an MCAP walk to an HDF5 walk")
     c.add_argument("file", help="the MCAP walk (finished or not)")
     c.add_argument("--out", required=True, help="the HDF5 walk to write")
+    c.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     c.set_defaults(func=_convert)
 
 
@@ -283,7 +285,8 @@ def _survey(args: argparse.Namespace) -> int:
 def _register_walk(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("walk", help="log an MTi continuously to a crash-safe MCAP walk file")
     _port_options(p, 100)
-    p.add_argument("--out", required=True, help="the MCAP walk file to write")
+    p.add_argument("--out", required=True, help="the MCAP walk file to write (never an existing one)")
+    p.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     p.add_argument(
         "--label", action="append", default=[], help="KEY=VALUE label (e.g. person=P1), or a note; repeatable"
@@ -309,11 +312,14 @@ def _walk(args: argparse.Namespace) -> int:
     import signal
     import threading
 
+    from sessions.outputs import check_output
+
     from .errors import PortError
     from .walklog import record_walk
 
     if args.duration is not None and not args.duration > 0:
         raise OptionError(f"--duration must be positive, got {args.duration}")
+    check_output(args.out, (), args.overwrite)  # an earlier recording is never replaced by accident
     labels = parse_labels(args.label)
     labels.setdefault("source", "magloc walk")
     stop = threading.Event()
@@ -370,7 +376,10 @@ def _walk(args: argparse.Namespace) -> int:
 
 def _recover(args: argparse.Namespace) -> int:
     from sessions.mcap_walk import mcap_is_finished, recover_mcap
+    from sessions.outputs import check_output
 
+    if args.out is not None:
+        check_output(args.out, [args.file], args.overwrite)
     out = args.out or args.file
     finished = mcap_is_finished(args.file)
     kept = recover_mcap(args.file, out)
@@ -381,7 +390,9 @@ def _recover(args: argparse.Namespace) -> int:
 
 def _convert(args: argparse.Namespace) -> int:
     from sessions import load_walk, save_walk
+    from sessions.outputs import check_output
 
+    check_output(args.out, [args.file], args.overwrite)
     walk = load_walk(args.file)
     save_walk(walk, args.out)
     print(

@@ -21,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("file", help="the CSV file")
     s.add_argument("--out", required=True, help="the survey file to write (HDF5)")
+    s.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     s.add_argument("--cell-length", type=float, required=True, help="G, the cell length in metres")
     s.add_argument("--unit", help="uT, nT or a.u. (required unless the column names say it)")
     s.add_argument(
@@ -48,6 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("source", nargs="?", help="android-csv: the folder; getsensordata: the log file")
     w.add_argument("--format", required=True, choices=WALK_FORMATS, help="the input layout")
     w.add_argument("--out", required=True, help="the walk file to write (HDF5)")
+    w.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     w.add_argument("--unit", default=None, help="the magnetometer's unit: uT, nT or a.u. (getsensordata: uT)")
     w.add_argument("--acc", help="csv: the accelerometer file (m/s^2)")
     w.add_argument("--mag", help="csv: the magnetometer file")
@@ -81,7 +83,9 @@ def _print_report(lines: list[str]) -> None:
 def _survey(args: argparse.Namespace) -> int:
     from .hdf5 import save_survey
     from .importers import import_survey_csv, parse_floats, split_names
+    from .outputs import check_output
 
+    check_output(args.out, [args.file], args.overwrite)
     path_xy = parse_floats(args.path, "--path", args.file) if args.path else None
     survey, report = import_survey_csv(
         args.file,
@@ -130,7 +134,9 @@ def _walk(args: argparse.Namespace) -> int:
         parse_floats,
         split_names,
     )
+    from .outputs import check_output
 
+    check_output(args.out, [args.source, args.acc, args.mag, args.gyr], args.overwrite)
     rate = _parse_rate(args.rate, args.source or args.acc or "")
     if args.format == "android-csv":
         if not args.source or args.unit is None:

@@ -14,6 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     s = ssub.add_parser("survey", help="simulate a corridor field and survey it cell by cell")
     s.add_argument("--out", required=True, help="survey file to write (HDF5)")
+    s.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     s.add_argument("--cells", type=int, default=60, help="number of cells (default 60)")
     s.add_argument("--cell-length", type=float, default=1.495, help="cell length G in m (default 1.495)")
     s.add_argument("--samples", type=int, default=1000, help="readings averaged per cell (default 1000)")
@@ -44,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     w = ssub.add_parser("walk", help="simulate a belt-worn walker over a simulated survey's corridor")
     w.add_argument("--survey", required=True, help="a survey written by 'magloc simulate survey'")
     w.add_argument("--out", required=True, help="walk file to write (HDF5)")
+    w.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     w.add_argument(
         "--route",
         default=None,
@@ -76,8 +78,10 @@ def _survey(args: argparse.Namespace) -> int:
 
     from . import save_survey
     from .errors import SessionError
+    from .outputs import check_output
     from .synthetic import make_corridor, simulate_survey
 
+    check_output(args.out, (), args.overwrite)
     try:
         if args.cells < 1:
             raise ValueError(f"--cells must be at least 1, got {args.cells}")
@@ -133,6 +137,7 @@ def _walk(args: argparse.Namespace) -> int:
 
     from . import load_survey, save_walk
     from .errors import SessionError
+    from .outputs import check_output
     from .synthetic import (
         check_route,
         corridor_from_survey,
@@ -143,6 +148,7 @@ def _walk(args: argparse.Namespace) -> int:
         simulate_walk,
     )
 
+    check_output(args.out, [args.survey], args.overwrite)
     survey = load_survey(args.survey)
     field = corridor_from_survey(survey, source=args.survey)
     try:

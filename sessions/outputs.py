@@ -1,0 +1,43 @@
+"""Where a command may write: never over one of its own inputs, never over an existing file unless asked.
+
+Every command that writes a session file (``import``, ``simulate``, ``walk``, ``convert``, ``recover
+--out``) calls :func:`check_output` before it reads or records anything, so a mistyped ``--out`` costs
+nothing: the survey CSV given as ``--out``, or yesterday's walk of another person, stays as it was.
+``magloc survey`` is the exception by design: an existing survey file is resumed, not replaced.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from .errors import SessionError
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return a.resolve() == b.resolve()
+
+
+def check_output(
+    out: str | os.PathLike[str], inputs: Iterable[str | os.PathLike[str] | None] = (), overwrite: bool = False
+) -> Path:
+    """The path ``out`` if a command may write it; else a ``SessionError`` naming the reason.
+
+    Refused: one of ``inputs`` (always, even with ``overwrite``), a folder, a path in a folder that does
+    not exist, and an existing file unless ``overwrite``.
+    """
+    path = Path(out)
+    for source in inputs:
+        if source is not None and _same_file(path, Path(source)):
+            raise SessionError(out, "is also the input being read; choose another --out (nothing written)")
+    if path.is_dir():
+        raise SessionError(out, "is a folder; --out takes a file name")
+    if not path.parent.is_dir():
+        raise SessionError(out, f"folder {str(path.parent)!r} does not exist")
+    if path.exists() and not overwrite:
+        raise SessionError(out, "exists; pass --overwrite to replace it (nothing was written)")
+    return path
