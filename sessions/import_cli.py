@@ -7,6 +7,17 @@ import sys
 from typing import Literal
 
 WALK_FORMATS = ("android-csv", "getsensordata", "csv")
+FORMAT_OPTIONS = {
+    "acc": "csv",
+    "mag": "csv",
+    "gyr": "csv",
+    "time_column": "csv",
+    "time_unit": "csv",
+    "columns": "csv",
+    "fix_positions": "getsensordata",
+    "no_trim": "android-csv",
+}
+"""Walk options that only one --format reads: given with another, they are an error, not ignored."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -136,6 +147,10 @@ def _walk(args: argparse.Namespace) -> int:
     )
     from .outputs import check_output
 
+    for dest, fmt in FORMAT_OPTIONS.items():
+        if getattr(args, dest) not in (None, False) and args.format != fmt:
+            option = "--" + dest.replace("_", "-")
+            raise SessionError("", f"{option} is an option of --format {fmt}, not of --format {args.format}")
     check_output(args.out, [args.source, args.acc, args.mag, args.gyr], args.overwrite)
     rate = _parse_rate(args.rate, args.source or args.acc or "")
     if args.format == "android-csv":

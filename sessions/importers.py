@@ -117,6 +117,8 @@ MIXED_RATE_TOLERANCE = 0.05  # streams whose median rates differ by more than th
 CLOCK_OFFSET_REPORT_S = 0.05  # per-stream clock anchors further apart than this are reported
 MAX_LISTED = 5  # line numbers / cells listed in one report line
 _EPS = 1e-9
+MAX_CELLS = 1_000_000  # 1000 km of 1 m cells: more is a wrong --cell-length or distance unit, not a building
+RATE_RANGE_HZ = (1.0, 20_000.0)  # sensor rates outside this are a wrong time unit, not a phone or an MTi
 
 _UNIT_SUFFIX = re.compile(r"(?:[\s_]+|\s*[\[(]\s*)(ut|µt|μt|nt|a\.u\.|au)\s*[\])]?$")
 _LENGTH_SUFFIX = re.compile(r"\s*[\[(]\s*(m|s|ms|us|ns)\s*[\])]$")
@@ -344,6 +346,10 @@ def _named_columns(table: _Table, names: Sequence[str]) -> list[int]:
     headers = [h.strip().lower() for h in table.header]
     indices: list[int] = []
     missing: list[str] = []
+    keys = [n.strip().lower() for n in names]
+    repeated = sorted({k for k in keys if keys.count(k) > 1})
+    if repeated:
+        raise SessionError(table.path, f"--columns names {', '.join(map(repr, repeated))} more than once")
     for name in names:
         key = name.strip().lower()
         if headers.count(key) == 1:
@@ -587,6 +593,12 @@ def import_survey_csv(
     cells = default_cells if n_cells is None else int(n_cells)
     if cells < 1:
         raise SessionError(source, f"--n-cells must be at least 1, got {cells}")
+    if cells > MAX_CELLS:
+        raise SessionError(
+            source,
+            f"{cells} cells of {cell_length_m:g} m ({cells * cell_length_m:.3g} m) is more than {MAX_CELLS}: "
+            "check --cell-length, --n-cells and the unit of the distance column",
+        )
     along, field_kept = along[keep], field_values[keep]
     outside = along >= cells * cell_length_m + _EPS
     if np.any(outside):
@@ -767,7 +779,9 @@ def _align(
     timed = {name: s.time_s + offsets[name] for name, s in cleaned.items()}
     start = max(t[0] for t in timed.values())
     end = min(t[-1] for t in timed.values())
+    span_note = ""
     if window_s is not None:
+        span_note = ", within the recording window of Timestamp.csv"
         start, end = max(start, window_s[0]), min(end, window_s[1])
     if not end > start:
         spans = ", ".join(f"{n} {t[0]:.3f}..{t[-1]:.3f} s" for n, t in timed.items())
@@ -777,6 +791,15 @@ def _align(
     acc_kept = (acc_t >= start - _EPS) & (acc_t <= end + _EPS)
     medians = {name: float(np.median(np.diff(t))) for name, t in timed.items()}
     rates = {name: 1.0 / m for name, m in medians.items()}
+    lo, hi = RATE_RANGE_HZ
+    odd = {name: r for name, r in rates.items() if np.isfinite(r) and not lo <= r <= hi}
+    if odd:
+        listed = ", ".join(f"{name} {r:.3g} Hz" for name, r in odd.items())
+        raise SessionError(
+            source,
+            f"implausible sample rate ({listed}; expected {lo:g} Hz to {hi / 1000:g} kHz): "
+            "is the time unit right (--time-unit)?",
+        )
     if rate_hz is None:
         base = acc_t[acc_kept]
         rate = 1.0 / float(np.median(np.diff(base))) if base.size > 1 else rates["accelerometer"]
@@ -784,6 +807,8 @@ def _align(
         rate = rates["accelerometer"] if rate_hz == "auto" else float(rate_hz)
         if not rate > 0:
             raise SessionError(source, f"--rate must be positive, got {rate_hz}")
+        if rate > hi:
+            raise SessionError(source, f"--rate {rate:g} Hz is above {hi / 1000:g} kHz")
         base = start + np.arange(int(np.floor((end - start) * rate + _EPS)) + 1) / rate
     if base.size < 2:
         raise SessionError(source, f"only {base.size} sample(s) in the common time span")
@@ -812,7 +837,7 @@ def _align(
                 "trimmed",
                 early + late,
                 f"{name}: {early} samples before and {late} after the common time span "
-                f"({end - start:.3f} s) dropped",
+                f"({end - start:.3f} s{span_note}) dropped",
             )
     out: dict[str, np.ndarray] = {}
     for name, s in cleaned.items():
@@ -1222,7 +1247,14 @@ def _read_csv_stream(
         v_index = _named_columns(table, columns)
     else:
         v_index, _ = _find_columns(table, VECTOR_COLUMNS, ["x", "y", "z"])
-    unit = time_unit or _time_unit_from_name(table.header[t_index])
+    named = _time_unit_from_name(table.header[t_index])
+    if time_unit is not None and named is not None and time_unit != named:
+        raise SessionError(
+            path,
+            f"--time-unit {time_unit} contradicts column {table.header[t_index].strip()!r} (in {named}); "
+            "leave --time-unit out or rename the column",
+        )
+    unit = time_unit or named
     if unit is None:
         raise SessionError(
             path,

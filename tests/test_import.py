@@ -309,6 +309,72 @@ def test_walk_csv_uniform_rate_and_time_units(tmp_path: Path) -> None:
     assert auto.sample_rate_hz == pytest.approx(100.0, rel=1e-6)
 
 
+def test_walk_csv_time_unit_contradiction_and_implausible_rates(tmp_path: Path) -> None:
+    t = np.arange(0, 5, 0.01)
+    acc = _sensor_csv(tmp_path / "acc.csv", t, _acc(t))  # time_ms
+    mag = _sensor_csv(tmp_path / "mag.csv", t, _mag(t))
+    with pytest.raises(SessionError, match="--time-unit s contradicts column 'time_ms'"):
+        import_walk_csv(acc, mag, unit="uT", time_unit="s")
+    assert import_walk_csv(acc, mag, unit="uT", time_unit="ms")[0].n_samples == t.size
+    with pytest.raises(SessionError, match="above 20 kHz"):
+        import_walk_csv(acc, mag, unit="uT", rate_hz=1e9)
+    slow_acc = _sensor_csv(tmp_path / "sa.csv", t, _acc(t), header="t,x,y,z", scale=1e3)  # ms as s
+    slow_mag = _sensor_csv(tmp_path / "sm.csv", t, _mag(t), header="t,x,y,z", scale=1e3)
+    with pytest.raises(SessionError, match=r"implausible sample rate \(accelerometer 0.1 Hz.*--time-unit"):
+        import_walk_csv(slow_acc, slow_mag, unit="uT", time_unit="s")
+    with pytest.raises(SessionError, match="implausible sample rate.*1e\\+05 Hz"):
+        import_walk_csv(slow_acc, slow_mag, unit="uT", time_unit="us")
+
+
+def test_repeated_column_names_and_too_many_cells_are_errors(tmp_path: Path) -> None:
+    rows, _ = _survey_2d_lines(np.random.default_rng(3))
+    grid = _write(tmp_path / "grid.csv", rows)
+    with pytest.raises(SessionError, match="--columns names 'x' more than once"):
+        import_survey_csv(
+            grid, unit="uT", cell_length_m=1.0, path_xy=[0, 0, 4, 0], columns=["x", "X", "mx", "my", "mz"]
+        )
+    far = _write(tmp_path / "far.csv", ["position_m,mag_x,mag_y,mag_z", "1e9,1,2,3"])
+    with pytest.raises(SessionError, match="more than 1000000: check --cell-length"):
+        import_survey_csv(far, unit="uT", cell_length_m=0.001)
+    with pytest.raises(SessionError, match="more than 1000000"):
+        import_survey_csv(grid, unit="uT", cell_length_m=1.0, path_xy=[0, 0, 4, 0], n_cells=10**12)
+
+
+def test_cli_walk_options_of_another_format_are_errors(
+    tmp_path: Path, cli, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _android_folder(tmp_path / "w")
+    out = tmp_path / "o.h5"
+    base = [
+        "import",
+        "walk",
+        "--format",
+        "android-csv",
+        str(tmp_path / "w"),
+        "--unit",
+        "uT",
+        "--out",
+        str(out),
+    ]
+    for extra, message in (
+        (["--acc", "a.csv"], "--acc is an option of --format csv, not of --format android-csv"),
+        (["--time-unit", "ms"], "--time-unit is an option of --format csv"),
+        (["--fix-positions", "1,2"], "--fix-positions is an option of --format getsensordata"),
+    ):
+        assert cli(base + extra) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"magloc import: error: {message}"] or (len(err) == 1 and message in err[0])
+    assert not out.exists()
+    assert (
+        cli(["import", "walk", "--format", "csv", "--mag", "m.csv", "--unit", "uT", "--out", str(out)]) == 2
+    )
+    assert (
+        capsys.readouterr().err.strip()
+        == "magloc import: error: --format csv needs --acc A.csv --mag M.csv and --unit"
+    )
+    assert cli(base + ["--no-trim"]) == 0
+
+
 def test_walk_csv_column_errors(tmp_path: Path) -> None:
     t = np.arange(0, 2, 0.01)
     acc = _sensor_csv(tmp_path / "acc.csv", t, _acc(t), header="stamp,a1,a2,a3")
