@@ -10,6 +10,7 @@ import argparse
 import importlib
 import logging
 import sys
+import typing
 
 from sessions.errors import MaglocError
 
@@ -20,8 +21,15 @@ EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors as one line (the usage block stays behind ``--help``)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(EXIT_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="magloc",
         description="Indoor localization from ambient magnetic fields: record, simulate, localize, view.",
     )

@@ -34,21 +34,25 @@ def add_settings_arguments(p: argparse.ArgumentParser) -> None:
     for f in dataclasses.fields(LocalizerSettings):
         if f.name == "track":
             continue
-        flag = "--" + f.name.replace("_", "-")
+        flags = ["--" + f.name.replace("_", "-"), *ALIASES.get(f.name, ())]
         kind = hints[f.name]
         doc = _field_doc(f.name)
         if kind is bool:
-            g.add_argument(flag, dest=f.name, type=_parse_bool, default=None, metavar="yes|no", help=doc)
+            g.add_argument(*flags, dest=f.name, type=_parse_bool, default=None, metavar="yes|no", help=doc)
         elif kind is int:
-            g.add_argument(flag, dest=f.name, type=int, default=None, help=doc)
+            g.add_argument(*flags, dest=f.name, type=int, default=None, help=doc)
         elif kind is str:
-            g.add_argument(flag, dest=f.name, type=str, default=None, help=doc)
+            g.add_argument(*flags, dest=f.name, type=str, default=None, help=doc)
         elif kind == float | None:  # an optional number: 'none' (or 'off') unsets it
             g.add_argument(
-                flag, dest=f.name, type=_parse_optional_float, default=None, metavar="X|none", help=doc
+                *flags, dest=f.name, type=_parse_optional_float, default=None, metavar="X|none", help=doc
             )
         else:
-            g.add_argument(flag, dest=f.name, type=float, default=None, help=doc)
+            g.add_argument(*flags, dest=f.name, type=float, default=None, help=doc)
+
+
+ALIASES = {"segment_length_m": ("--segment-length",), "cell_length_m": ("--cell-length",)}
+"""Shorter spellings the issue texts and docs use (``--segment-length 10``)."""
 
 
 def _field_doc(name: str) -> str:

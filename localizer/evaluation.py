@@ -60,13 +60,16 @@ class WalkEvaluation:
         h_err = None
         if self.h_true is not None and self.h_hat is not None:
             h_err = float(np.linalg.norm(np.subtract(self.h_hat, self.h_true)))
+        has_truth = any(s.true_start_cell is not None for s in self.segments)  # else: None, not 0
         return {
             "segments": len(self.segments),
             "locatable": sum(1 for s in self.segments if s.locatable),
             "located": len(located),
-            "within_1_cell": within_1,
-            "within_2_m": within_2m,
-            "direction_correct": sum(1 for s in dir_known if s.direction == s.true_direction),
+            "within_1_cell": within_1 if has_truth else None,
+            "within_2_m": within_2m if has_truth else None,
+            "direction_correct": (
+                sum(1 for s in dir_known if s.direction == s.true_direction) if has_truth else None
+            ),
             "distance_error_pct": dist_err,
             "alpha_error": alpha_err,
             "h_error": h_err,

@@ -64,8 +64,9 @@ def evaluation_table(ev: WalkEvaluation) -> str:
         )
     sm = ev.summary()
     lines.append(
-        f"summary: {sm['located']}/{sm['segments']} located, {sm['within_1_cell']} within one cell, "
-        f"{sm['within_2_m']} within 2 m, {sm['direction_correct']} directions right; distance "
+        f"summary: {sm['located']}/{sm['segments']} located, {_f(sm['within_1_cell'], 'd')} within one "
+        f"cell, {_f(sm['within_2_m'], 'd')} within 2 m, {_f(sm['direction_correct'], 'd')} directions right; "
+        "distance "
         f"{ev.total_distance_m:.1f} m vs {_f(ev.true_total_distance_m, '.1f')} m "
         f"({_f(sm['distance_error_pct'], '+.2f')} %); |alpha^ - alpha| {_f(sm['alpha_error'], '.4f')}; "
         f"|h^ - h| {_f(sm['h_error'], '.3f')}"

@@ -163,7 +163,32 @@ class LocalizerSettings:
         n = int(round((self.alpha_max - self.alpha_min) / self.alpha_step)) + 1  # eq. (11) bounds, (14) grid
         return [self.alpha_min + i * self.alpha_step for i in range(n)]
 
+    _POSITIVE = (
+        "gamma2", "gamma3", "gamma4", "gamma5", "a1", "a2", "b1", "b2", "segment_length_m",
+        "turn_threshold_deg", "turn_step_deg", "step_min_interval_s", "step_max_interval_s",
+        "join_doubtful_g", "join_short_fraction", "track_sigma_m",
+    )  # fmt: skip
+    _NON_NEGATIVE = (
+        "edge_cells", "smooth_steps", "exclusion_m", "standstill_s", "step_min_prominence",
+        "track_independence", "track_lost_margin",
+    )  # fmt: skip
+
     def validate(self) -> LocalizerSettings:
+        for name in self._POSITIVE:
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise LocalizerError(f"{name} must be positive, got {value}")
+        for name in self._NON_NEGATIVE:
+            value = getattr(self, name)
+            if not value >= 0:
+                raise LocalizerError(f"{name} must be >= 0, got {value}")
+        if not -1.0 <= self.gamma1 <= 1.0:
+            raise LocalizerError(f"gamma1 is a cosine: need -1 <= gamma1 <= 1, got {self.gamma1}")
+        if self.step_max_interval_s <= self.step_min_interval_s:
+            raise LocalizerError(
+                f"need step_min_interval_s < step_max_interval_s, got {self.step_min_interval_s}, "
+                f"{self.step_max_interval_s}"
+            )
         if not 0 < self.alpha_min <= self.alpha_max:
             raise LocalizerError(f"need 0 < alpha_min <= alpha_max, got {self.alpha_min}, {self.alpha_max}")
         if self.alpha_step <= 0:
@@ -296,6 +321,12 @@ def load_config(path: str | Path) -> dict[str, Any]:
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
         raise LocalizerError(f"{p}: not valid {'JSON' if p.suffix == '.json' else 'TOML'}: {exc}") from None
     if isinstance(data, dict) and isinstance(data.get("localizer"), dict):
+        outside = sorted(k for k in data if k != "localizer")
+        if outside:
+            raise LocalizerError(
+                f"{p}: setting(s) {', '.join(outside)} outside the [localizer] table would be ignored; "
+                "put them inside it"
+            )
         data = data["localizer"]
     if not isinstance(data, dict):
         raise LocalizerError(f"{p}: expected a table of settings")

@@ -49,7 +49,12 @@ def session_kind(path: str | os.PathLike[str]) -> str:
         with h5py.File(p, "r") as f:
             kind = f.attrs.get("magloc_format", "")
     except OSError:
-        raise SessionError(p, "neither an HDF5 nor an MCAP session file") from None
+        with open(p, "rb") as fh:
+            hdf5 = fh.read(8) == b"\x89HDF\r\n\x1a\n"
+        problem = (
+            "unreadable HDF5 (truncated or damaged?)" if hdf5 else "neither an HDF5 nor an MCAP session file"
+        )
+        raise SessionError(p, problem) from None
     kind = kind.decode() if isinstance(kind, bytes) else str(kind)
     if kind not in ("survey", "walk"):
         raise SessionError(p, "not a magloc session (no 'magloc_format' attribute)")

@@ -610,7 +610,10 @@ def import_survey_csv(
     empty = [int(i) + 1 for i in np.flatnonzero(count == 0)]
     if empty:
         report.add(
-            "empty_cells", len(empty), f"{_list_some(empty, 'cells')} have no point (stored as count 0 / NaN)"
+            "empty_cells",
+            len(empty),
+            f"{_list_some(empty, 'cells' if len(empty) > 1 else 'cell')} "
+            f"{'have' if len(empty) > 1 else 'has'} no point (stored as count 0 / NaN)",
         )
     median_norm = _check_magnitude(source, mean[count > 0], unit, "survey")
     if columns is not None:

@@ -103,7 +103,12 @@ def test_survey_empty_cells_kept_as_nan_and_reported(tmp_path: Path) -> None:
     assert survey.missing_cells == [2, 3]
     assert np.all(np.isnan(survey.signature_nav[1:3]))
     assert report.count("empty_cells") == 2
-    assert "cells 2, 3" in report.lines()[0]
+    assert "cells 2, 3 have no point" in report.lines()[0]
+    one, _ = import_survey_csv(
+        _write(tmp_path / "hole.csv", ["s,bx,by,bz", "0.5,1,2,3", "2.5,1,2,3"]), unit="uT", cell_length_m=1.0
+    )
+    assert one.missing_cells == [2]
+    assert "cell 2 has no point" in one.metadata["import_report"]
 
 
 def test_survey_origin_and_points_before_it(tmp_path: Path) -> None:

@@ -170,6 +170,36 @@ def test_evaluate_text_table(capsys, saved) -> None:
     assert "summary:" in out and "within one cell" in out
 
 
+def test_evaluate_without_truth_prints_dashes_not_zeros(capsys, saved) -> None:
+    import dataclasses
+
+    from sessions import load_walk, save_walk
+
+    bare = saved.directory / "bare.h5"
+    save_walk(dataclasses.replace(load_walk(saved.one_way), truth=None), bare)
+    code, out, err = _run(capsys, "evaluate", "--survey", saved.survey, bare)
+    assert code == 0, err
+    assert "the walk stores no truth" in out
+    summary = out.strip().splitlines()[-1]
+    assert "- within one cell, - within 2 m, - directions right" in summary, summary
+    code, out, _ = _run(capsys, "evaluate", "--survey", saved.survey, bare, "--json")
+    sm = json.loads(out)["walks"][0]["summary"]
+    assert sm["within_1_cell"] is None and sm["within_2_m"] is None and sm["direction_correct"] is None
+
+
+def test_usage_errors_are_one_line_and_name_the_option_typed(capsys, saved) -> None:
+    with pytest.raises(SystemExit) as exc:
+        _run(capsys, "localize", "--survey", saved.survey, saved.round_trip, "--segment-length", "abc")
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("magloc localize: error: argument --segment-length-m/")
+    assert "--segment-length: expected a number or none, got 'abc' (see magloc localize --help)" in err
+    code, out, err = _run(
+        capsys, "localize", "--survey", saved.survey, saved.round_trip, "--segment-length", "0"
+    )
+    _assert_one_line_error(code, out, err, "localize", "segment_length_m must be positive")
+
+
 def _cells(data: Any) -> list[Any]:
     return [(s["start_cell"], s["located"]) for s in data["segments"]]
 
@@ -248,6 +278,13 @@ def _assert_one_line_error(code: int, out: str, err: str, command: str, *fragmen
         ("profile.toml", 'profile = "bogus"\n', "unknown profile 'bogus'"),
         ("range.toml", "alpha_min = 0.06\n", "need 0 < alpha_min <= alpha_max"),
         ("fit.toml", 'fit = "best"\n', "fit must be 'full' or 'yaw'"),
+        ("negative.toml", "segment_length_m = -5\n", "segment_length_m must be positive, got -5"),
+        ("cosine.toml", "gamma1 = 1.5\n", "need -1 <= gamma1 <= 1"),
+        (
+            "outside.toml",
+            'profile = "handheld"\n[localizer]\nsegment_length_m = 10\n',
+            "setting(s) profile outside the [localizer] table would be ignored",
+        ),
     ],
 )
 def test_bad_config_is_one_line_and_exit_2(

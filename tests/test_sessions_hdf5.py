@@ -106,6 +106,11 @@ def test_truncated(tmp_path):
     (tmp_path / "t.h5").write_bytes(data[: len(data) // 2])
     with pytest.raises(SessionError, match="t.h5"):
         load_survey(tmp_path / "t.h5")
+    with pytest.raises(SessionError, match=r"t.h5: unreadable HDF5 \(truncated or damaged\?\)"):
+        session_kind(tmp_path / "t.h5")  # what `magloc session info` calls first
+    (tmp_path / "x.bin").write_bytes(b"hello world, not hdf5")
+    with pytest.raises(SessionError, match="neither an HDF5 nor an MCAP session file"):
+        session_kind(tmp_path / "x.bin")
 
 
 def test_wrong_kind_and_version(tmp_path):
