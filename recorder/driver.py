@@ -32,6 +32,13 @@ from . import codec
 from .errors import DeviceError, DeviceTimeout, PortError, RecorderError, XbusError
 from .protocol import DATA_ID_FULL_TYPE_MASK, DATA_IDS_BY_NAME, FREQ_MAX, MID
 
+try:
+    from termios import error as _TermiosError  # a vanished pty fails tcflush with this, not OSError
+except ImportError:  # not POSIX
+    _TermiosError = OSError  # type: ignore[misc,assignment]
+PORT_ERRORS = (serial.SerialException, OSError, _TermiosError)
+"""What pyserial raises when the port goes away under it."""
+
 log = logging.getLogger(__name__)
 
 MAG_MAX_HZ = 100
@@ -255,7 +262,7 @@ class MtiDriver:
             self._ser = serial.serial_for_url(
                 self.port, baudrate=self.baud, timeout=0.02, write_timeout=2.0, exclusive=self.exclusive
             )
-        except (serial.SerialException, OSError, ValueError) as exc:
+        except (*PORT_ERRORS, ValueError) as exc:
             raise _port_error(self.port, exc) from None
         self._splitter = codec.FrameSplitter(codec.ErrorPolicy.COUNT)
         self._baseline = (0, 0, 0, 0)
@@ -266,7 +273,7 @@ class MtiDriver:
         if self._ser is not None:
             try:
                 self._ser.close()
-            except (serial.SerialException, OSError):
+            except PORT_ERRORS:
                 pass
             self._ser = None
 
@@ -289,7 +296,7 @@ class MtiDriver:
         try:
             self.serial.write(frame)
             self.serial.flush()
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise PortError(f"{self.port}: write failed ({exc}); was the device unplugged?") from None
 
     def _read_raw(self) -> bytes:
@@ -297,7 +304,7 @@ class MtiDriver:
         try:
             waiting = ser.in_waiting
             data = ser.read(waiting if waiting > 0 else 1)
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise PortError(f"{self.port}: the device vanished while reading ({exc})") from None
         self.stats.bytes_read += len(data)
         return data
@@ -314,8 +321,9 @@ class MtiDriver:
         """Drop what is buffered (host side and in the splitter)."""
         try:
             self.serial.reset_input_buffer()
-        except (serial.SerialException, OSError) as exc:
-            raise PortError(f"{self.port}: {exc}") from None
+        except PORT_ERRORS as exc:
+            reason = exc.args[-1] if isinstance(exc, _TermiosError) and exc.args else exc
+            raise PortError(f"{self.port}: the device vanished ({reason})") from None
         self._splitter = codec.FrameSplitter(codec.ErrorPolicy.COUNT)
         self._baseline = (0, 0, 0, 0)
         self._pending = []

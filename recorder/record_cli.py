@@ -223,6 +223,7 @@ def _survey(args: argparse.Namespace) -> int:
     import datetime as dt
 
     from sessions import SurveyWriter
+    from sessions.outputs import check_output
 
     from .survey import run_survey
 
@@ -231,6 +232,7 @@ def _survey(args: argparse.Namespace) -> int:
             f"need --cells >= 1, --cell-length > 0 and --samples >= 2, got {args.cells}, "
             f"{args.cell_length}, {args.samples}"
         )
+    check_output(args.out, (), overwrite=True)  # an existing survey is resumed, not replaced
     driver, info = _connect(args)
     try:
         metadata = {
@@ -273,6 +275,7 @@ def _survey(args: argparse.Namespace) -> int:
                 interactive=sys.stdin.isatty(),
                 accept_warnings=args.accept_warnings,
                 cell_length_m=args.cell_length,
+                mag_rate_hz=min(driver.rate_hz, args.mag_max_hz),
             )
     finally:
         driver.close()

@@ -37,6 +37,10 @@ class SurveyInputError(RecorderError):
     """A line of operator input that is not a command."""
 
 
+class ShortCell(DeviceTimeout):
+    """Some samples came, but not enough before the cell's deadline (drops, a slow link): measure again."""
+
+
 @dataclass(frozen=True)
 class SurveyThresholds:
     """When a cell is flagged.
@@ -54,7 +58,9 @@ class SurveyThresholds:
     min_cells_for_ratio : int
         Cells needed before the ratio test applies.
     sample_timeout_s : float
-        Longest wait for the samples of one cell before giving up (no data = device problem).
+        Shortest wait for the samples of one cell; the wait is at least twice the time the samples take
+        at the magnetometer's rate, plus 2 s. A cell short of samples then is not stored (measure it
+        again); no sample at all is a device problem and ends the survey.
     """
 
     acc_std_max: float = 0.25
@@ -124,7 +130,8 @@ def collect_cell(
         if have >= n_samples:
             break
         if time.monotonic() > deadline:
-            raise DeviceTimeout(
+            error = DeviceTimeout if have == 0 else ShortCell
+            raise error(
                 f"{driver.port}: only {have} of {n_samples} magnetometer samples for cell {cell} "
                 f"within {timeout_s:g} s"
             )
@@ -215,7 +222,7 @@ def _parse_command(text: str, n_cells: int) -> tuple[str, int]:
     if word in ("r", "redo"):
         return "redo", 0
     if word in ("k", "keep"):
-        return "keep", 0
+        raise SurveyInputError("k (keep) only answers the question after a warned cell")
     try:
         cell = int(word)
     except ValueError:
@@ -244,25 +251,33 @@ def run_survey(
     thresholds: SurveyThresholds | None = None,
     accept_warnings: bool = False,
     cell_length_m: float = 0.0,
+    mag_rate_hz: float = 100.0,
 ) -> int:
     """Survey the missing cells of ``writer`` with the measuring ``driver``; returns the cells recorded.
 
     Interactive (a terminal): prompts on ``err``; Enter records the proposed cell, a number jumps to a
-    cell, ``s`` skips it, ``r`` redoes the last one, ``q`` quits; a warned cell asks redo/keep/skip.
+    cell, ``s`` skips it, ``r`` redoes the last one, ``q`` quits; a warned cell asks redo/keep/skip; when
+    every cell is recorded, a number measures that cell again and Enter finishes.
     Scripted: one input line per cell (empty = the proposed cell, a number = that cell, ``q`` = stop);
     one output line per cell; a warned cell is rejected (not stored; the next line redoes it) unless
-    ``accept_warnings``.
+    ``accept_warnings``; a survey already complete reads lines too (a number redoes that cell).
+    A cell short of samples (``ShortCell``) is not stored and is proposed again. The summary line is
+    printed however the run ends (Ctrl-C included).
     """
     thresholds = thresholds or SurveyThresholds()
+    timeout_s = max(thresholds.sample_timeout_s, 2.0 * n_samples / max(mag_rate_hz, 1e-9) + 2.0)
     console = _Console(driver, input)
     n_cells = writer.n_cells
     previous_std: list[float] = []
     recorded = 0
     last: int | None = None
     target = _next_missing(writer.missing, 0)
-    if target is None:
-        print(f"survey complete: all {n_cells} cells are recorded", file=err)
-        return 0
+    started_complete = target is None
+    if started_complete:
+        print(
+            f"survey complete: all {n_cells} cells are recorded; a cell number measures that cell again",
+            file=err,
+        )
 
     def progress(have: int, want: int) -> None:
         if interactive or err.isatty():
@@ -273,71 +288,83 @@ def run_survey(
                 err.write("\n")
             err.flush()
 
-    while target is not None:
-        if interactive:
-            where = f" (centre at {(target - 0.5) * cell_length_m:.3f} m)" if cell_length_m else ""
-            err.write(
-                f"cell {target}/{n_cells}{where}: place the bar, press Enter "
-                "(NUMBER = go to cell, s = skip, r = redo last, q = quit): "
-            )
-            err.flush()
-        line = console.readline()
-        if line is None:
-            break
-        try:
-            command, cell = _parse_command(line, n_cells)
-        except SurveyInputError as exc:
-            print(f"magloc survey: {exc}", file=err)
-            continue
-        if command == "quit":
-            break
-        if command == "skip":
-            target = _next_missing([c for c in writer.missing if c != target], target)
-            continue
-        if command == "redo":
-            if last is None:
-                print("magloc survey: nothing recorded yet to redo", file=err)
-                continue
-            target = last
+    try:
+        while target is not None or interactive or started_complete:
             if interactive:
+                if target is None:
+                    err.write(
+                        f"all {n_cells} cells are recorded: NUMBER = measure a cell again, Enter = finish: "
+                    )
+                else:
+                    where = f" (centre at {(target - 0.5) * cell_length_m:.3f} m)" if cell_length_m else ""
+                    err.write(
+                        f"cell {target}/{n_cells}{where}: place the bar, press Enter "
+                        "(NUMBER = go to cell, s = skip, r = redo last, q = quit): "
+                    )
+                err.flush()
+            line = console.readline()
+            if line is None:
+                break
+            try:
+                command, cell = _parse_command(line, n_cells)
+            except SurveyInputError as exc:
+                print(f"magloc survey: {exc}", file=err)
                 continue
-        if command == "cell":
-            target = cell
-            if interactive:
-                continue
-        result = collect_cell(
-            driver, target, n_samples, timeout_s=thresholds.sample_timeout_s, progress=progress
-        )
-        warnings = check_cell(result, previous_std, thresholds)
-        for w in warnings:
-            print(f"magloc survey: warning: cell {target}: {w}", file=err)
-        keep = not warnings or accept_warnings
-        if warnings and interactive and not accept_warnings:
-            err.write(f"{result.line(n_cells, 'WARNED')}\nredo (r, default), keep (k) or skip (s)? ")
-            err.flush()
-            answer = (console.readline() or "r").strip().lower()
-            if answer in ("k", "keep"):
-                keep = True
-            elif answer in ("s", "skip"):
+            if command == "quit" or (target is None and command != "cell"):
+                break
+            if command == "skip" and target is not None:
                 target = _next_missing([c for c in writer.missing if c != target], target)
                 continue
-            else:
+            if command == "redo":
+                if last is None:
+                    print("magloc survey: nothing recorded yet to redo", file=err)
+                    continue
+                target = last
+                if interactive:
+                    continue
+            if command == "cell":
+                target = cell
+                if interactive:
+                    continue
+            assert target is not None
+            try:
+                result = collect_cell(driver, target, n_samples, timeout_s=timeout_s, progress=progress)
+            except ShortCell as exc:
+                print(f"magloc survey: {exc}; cell {target} not stored, measure it again", file=err)
                 continue
-        if not keep:
-            print(result.line(n_cells, "rejected: " + "; ".join(warnings)), file=output, flush=True)
-            continue
-        writer.write_cell(target, result.mean_nav, result.std_nav, result.count)
-        previous_std.append(float(result.std_nav.max()))
-        recorded += 1
-        last = target
-        print(result.line(n_cells, "ok" if not warnings else "kept with warnings"), file=output, flush=True)
-        target = _next_missing(writer.missing, target)
-    missing = writer.missing
-    print(
-        f"survey: {recorded} cell(s) recorded this run, {n_cells - len(missing)}/{n_cells} done"
-        + (f", missing: {_ranges(missing)}" if missing else ""),
-        file=err,
-    )
+            warnings = check_cell(result, previous_std, thresholds)
+            for w in warnings:
+                print(f"magloc survey: warning: cell {target}: {w}", file=err)
+            keep = not warnings or accept_warnings
+            if warnings and interactive and not accept_warnings:
+                err.write(f"{result.line(n_cells, 'WARNED')}\nredo (r, default), keep (k) or skip (s)? ")
+                err.flush()
+                answer = (console.readline() or "r").strip().lower()
+                if answer in ("k", "keep"):
+                    keep = True
+                elif answer in ("s", "skip"):
+                    target = _next_missing([c for c in writer.missing if c != target], target)
+                    continue
+                else:
+                    continue
+            if not keep:
+                print(result.line(n_cells, "rejected: " + "; ".join(warnings)), file=output, flush=True)
+                continue
+            replaced = target not in writer.missing
+            writer.write_cell(target, result.mean_nav, result.std_nav, result.count)
+            previous_std.append(float(result.std_nav.max()))
+            recorded += 1
+            last = target
+            status = "ok" if not warnings else "kept with warnings"
+            print(result.line(n_cells, status + (" (replaced)" if replaced else "")), file=output, flush=True)
+            target = _next_missing(writer.missing, target)
+    finally:
+        missing = writer.missing
+        print(
+            f"survey: {recorded} cell(s) recorded this run, {n_cells - len(missing)}/{n_cells} done"
+            + (f", missing: {_ranges(missing)}" if missing else ""),
+            file=err,
+        )
     return recorded
 
 

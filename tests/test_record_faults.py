@@ -117,6 +117,26 @@ def test_vanished_device_keeps_the_file_and_fails_with_one_line(emulate, tmp_pat
     assert walk.n_samples == int(s["samples"]) and 80 <= walk.n_samples <= 110
 
 
+def test_device_vanishing_while_the_survey_waits_for_enter_is_one_line(emulate, tmp_path: Path) -> None:
+    _, path = emulate("--vanish-after", "1.0")
+    out = tmp_path / "s.h5"
+    proc = subprocess.Popen(
+        [*MAGLOC, "survey", "--port", path, "--cells", "6", "--cell-length", "1.5", "--samples", "50"]
+        + ["--out", str(out)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    time.sleep(2.5)  # the device is gone before the operator presses Enter
+    _, err = proc.communicate("\n", timeout=30)
+    assert proc.returncode == 2, err
+    assert "Traceback" not in err
+    errors = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(errors) == 1 and errors[0].startswith("magloc survey: error:") and "vanished" in errors[0]
+
+
 def test_sigkill_during_a_walk_loses_at_most_about_one_second(tmp_path: Path) -> None:
     emu = MtiEmulator(EmulatorSettings(cells=10))
     path = emu.start()
