@@ -322,7 +322,8 @@ def _walk(args: argparse.Namespace) -> int:
 
     if args.duration is not None and not args.duration > 0:
         raise OptionError(f"--duration must be positive, got {args.duration}")
-    check_output(args.out, (), args.overwrite)  # an earlier recording is never replaced by accident
+    # never replace an earlier recording by accident
+    check_output(args.out, (), args.overwrite, writes="MCAP")
     labels = parse_labels(args.label)
     labels.setdefault("source", "magloc walk")
     stop = threading.Event()
@@ -382,7 +383,7 @@ def _recover(args: argparse.Namespace) -> int:
     from sessions.outputs import check_output
 
     if args.out is not None:
-        check_output(args.out, [args.file], args.overwrite)
+        check_output(args.out, [args.file], args.overwrite, writes="MCAP")
     out = args.out or args.file
     finished = mcap_is_finished(args.file)
     kept = recover_mcap(args.file, out)

@@ -61,8 +61,9 @@ def session_kind(path: str | os.PathLike[str]) -> str:
     return kind
 
 
-def load_walk(path: str | os.PathLike[str]) -> Walk:
-    """Read a walk from HDF5 or MCAP (chosen by the file's magic bytes, not its name)."""
+def load_walk(path: str | os.PathLike[str], *, growing: bool = False) -> Walk:
+    """Read a walk from HDF5 or MCAP (chosen by the file's magic bytes, not its name); ``growing``: an
+    MCAP still being recorded (its missing footer is not warned about)."""
     p = Path(path)
     if p.is_file():
         with open(p, "rb") as fh:
@@ -70,5 +71,5 @@ def load_walk(path: str | os.PathLike[str]) -> Walk:
         if head == MCAP_MAGIC:
             from .mcap_walk import read_walk_mcap
 
-            return read_walk_mcap(p)
+            return read_walk_mcap(p, growing=growing)
     return load_walk_hdf5(p)

@@ -488,8 +488,9 @@ def _fill_missing(rows: np.ndarray, name: str, path: Path) -> np.ndarray:
     return out
 
 
-def read_walk_mcap(path: str | os.PathLike[str]) -> Walk:
-    """Read a walk written by :class:`McapWalkWriter`.
+def read_walk_mcap(path: str | os.PathLike[str], *, growing: bool = False) -> Walk:
+    """Read a walk written by :class:`McapWalkWriter` (``growing``: a file still being written, whose
+    missing footer is expected and not warned about).
 
     An unfinished file (a killed writer) is recovered: every message up to the last flush is used and a
     warning is logged.  Time comes from SampleTimeFine (unwrapped), gaps from PacketCounter.  Missing
@@ -506,14 +507,15 @@ def read_walk_mcap(path: str | os.PathLike[str]) -> Walk:
     if not imu_channels:
         if not scan.finished:
             raise SessionError(
-                p, f"not a readable MCAP walk: it {scan.problem} and has no /imu channel before"
+                p, f"not a readable MCAP walk: it {scan.problem}, and no /imu channel comes before that"
             )
         raise SessionError(p, "MCAP file has no /imu channel (not a magloc walk)")
     messages = [m for m in scan.messages if m.channel_id in imu_channels]
     if not messages:
         raise SessionError(p, "MCAP walk holds no IMU sample (cut before its first flush?)")
     if not scan.finished:
-        log.warning(
+        log.log(
+            logging.DEBUG if growing else logging.WARNING,
             "%s: recovered an unfinished MCAP walk (%s): %d messages up to its last flush",
             p,
             scan.problem or "no footer",

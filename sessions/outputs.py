@@ -22,15 +22,29 @@ def _same_file(a: Path, b: Path) -> bool:
         return a.resolve() == b.resolve()
 
 
+SUFFIXES = {"HDF5": (".h5", ".hdf5"), "MCAP": (".mcap",)}
+"""File name endings of the two session formats."""
+
+
 def check_output(
-    out: str | os.PathLike[str], inputs: Iterable[str | os.PathLike[str] | None] = (), overwrite: bool = False
+    out: str | os.PathLike[str],
+    inputs: Iterable[str | os.PathLike[str] | None] = (),
+    overwrite: bool = False,
+    writes: str = "HDF5",
 ) -> Path:
     """The path ``out`` if a command may write it; else a ``SessionError`` naming the reason.
 
     Refused: one of ``inputs`` (always, even with ``overwrite``), a folder, a path in a folder that does
-    not exist, and an existing file unless ``overwrite``.
+    not exist, an existing file unless ``overwrite``, and a name ending like the other format than the one
+    written (``writes``: "HDF5" or "MCAP"; ``--out w.mcap`` for an HDF5 walk). Other endings are allowed:
+    files are recognised by their first bytes, not their names.
     """
     path = Path(out)
+    for other, endings in SUFFIXES.items():
+        if other != writes and path.suffix.lower() in endings:
+            raise SessionError(
+                out, f"this command writes {writes}, not {other}: name it {path.stem}{SUFFIXES[writes][0]}"
+            )
     for source in inputs:
         if source is not None and _same_file(path, Path(source)):
             raise SessionError(out, "is also the input being read; choose another --out (nothing written)")

@@ -38,6 +38,11 @@ def test_check_output_refusals(tmp_path: Path) -> None:
     with pytest.raises(SessionError, match="does not exist"):
         check_output(tmp_path / "no" / "o.h5")
     assert check_output(tmp_path / "o.h5", [src]) == tmp_path / "o.h5"
+    with pytest.raises(SessionError, match="this command writes HDF5, not MCAP: name it w.h5"):
+        check_output(tmp_path / "w.mcap")
+    with pytest.raises(SessionError, match="this command writes MCAP, not HDF5: name it w.mcap"):
+        check_output(tmp_path / "w.H5", writes="MCAP")
+    assert check_output(tmp_path / "w.dat", writes="MCAP") == tmp_path / "w.dat"  # other names are fine
 
 
 def _one_error_line(done: subprocess.CompletedProcess[str], command: str, message: str) -> None:
@@ -70,18 +75,18 @@ def test_existing_outputs_need_overwrite_and_are_kept_without_it(tmp_path: Path)
 
 
 @pytest.mark.parametrize(
-    "argv",
+    ("argv", "name"),
     [
-        ["walk", "--port", "/dev/magloc-no-such-port"],
-        ["simulate", "survey", "--cells", "5"],
-        ["convert", "{tmp}/in.csv"],
+        (["walk", "--port", "/dev/magloc-no-such-port"], "earlier.mcap"),
+        (["simulate", "survey", "--cells", "5"], "earlier.h5"),
+        (["convert", "{tmp}/in.csv"], "earlier.h5"),
     ],
 )
 def test_recordings_and_conversions_refuse_an_existing_out_before_doing_anything(
-    tmp_path: Path, argv: list[str]
+    tmp_path: Path, argv: list[str], name: str
 ) -> None:
     _csv(tmp_path / "in.csv")
-    earlier = tmp_path / "earlier.mcap"
+    earlier = tmp_path / name
     earlier.write_bytes(b"an earlier recording")
     args = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     done = magloc(*args, "--out", str(earlier))

@@ -370,7 +370,7 @@ def test_follower_adds_then_replaces_a_growing_walk(
 
 
 def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
-    sessions: tuple[Path, Path, Path], tmp_path: Path
+    sessions: tuple[Path, Path, Path], tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     """``viewer.follow.follow`` against ``McapWalkWriter`` writing in a thread (the recorder's writer).
 
@@ -378,6 +378,7 @@ def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
     timer; two thirds in, it waits (bounded) until the page shows a located segment, then writes the
     rest and finishes.  What the page showed while the file was unfinished is recorded and checked.
     """
+    import logging
     import threading
 
     import viser
@@ -385,6 +386,7 @@ def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
     from sessions.mcap_walk import McapWalkWriter, mcap_is_finished
     from viewer.follow import follow
 
+    caplog.set_level(logging.DEBUG)
     survey_path, walk_path, _ = sessions
     full = load_walk(walk_path)
     mcap_path = tmp_path / "live.mcap"
@@ -448,6 +450,12 @@ def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
         while shown()[0] < full.n_samples and time.monotonic() < deadline:
             time.sleep(0.05)
         assert shown()[0] == full.n_samples  # the finished file, all of it
+        # a growing file and a walk with no steps yet are normal while recording: nothing to warn about,
+        # and what the localizer notes (the survey's missing cell) is said once, not at every reading
+        loud = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+        assert not [m for m in loud if "unfinished" in m or "cannot read" in m or "walking steps" in m], loud
+        assert len(loud) == len(set(loud)) and len(loud) <= 2, loud
+        assert any("recovered an unfinished MCAP walk" in r.getMessage() for r in caplog.records)
     finally:
         stop.set()
         follower_thread.join(timeout=10.0)

@@ -157,7 +157,7 @@ def run_view(
     banner: str = "magloc view",
 ) -> int:
     """Serve the page until Ctrl-C / SIGTERM (or ``stop``); prints the URL first."""
-    from .follow import Follower
+    from .follow import Follower, say_once
 
     folder_path = model.recordings_folder(folder)
     stop = stop or threading.Event()
@@ -179,8 +179,9 @@ def run_view(
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
     try:
-        while not stop.wait(0.5):
-            pass
+        with say_once():
+            while not stop.wait(0.5):
+                pass
     except KeyboardInterrupt:
         print(f"{banner}: stopped", file=sys.stderr)
     finally:

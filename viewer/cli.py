@@ -7,6 +7,17 @@ import argparse
 from localizer.cli import add_settings_arguments, settings_from_args
 
 
+def port_number(text: str) -> int:
+    """An argparse type: a TCP port, 0..65535 (0 = any free port)."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0..65535, got {port}")
+    return port
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("view", help="inspect a survey, walks and their localization in a web page")
     p.add_argument("survey", help="survey file (HDF5)")
@@ -14,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)"
     )
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 = any free port)")
+    p.add_argument("--port", type=port_number, default=8080, help="port (default 8080; 0 = any free port)")
     p.add_argument(
         "--folder", help="folder the page's file picker lists (default $MAGLOC_RECORDINGS or ./recordings)"
     )
@@ -26,7 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--out", help="recordings folder (default $MAGLOC_RECORDINGS or ./recordings)")
     d.add_argument("--fast", action="store_true", help="a short non-interactive run (CI): small, no viewer")
     d.add_argument("--no-view", action="store_true", help="do not start the viewer at the end")
-    d.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; 0 = any free port)")
+    d.add_argument(
+        "--port", type=port_number, default=8080, help="viewer port (default 8080; 0 = any free port)"
+    )
     d.add_argument(
         "--simulated",
         action="store_true",
@@ -47,7 +60,7 @@ def _extend_walk(sub: argparse._SubParsersAction) -> None:
         "--view", metavar="SURVEY", help="follow the recording live in the browser against SURVEY"
     )
     walk.add_argument(
-        "--view-port", type=int, default=8080, help="viewer port for --view (0 = any free port)"
+        "--view-port", type=port_number, default=8080, help="viewer port for --view (0 = any free port)"
     )
     record = walk.get_default("func")
 
@@ -80,8 +93,18 @@ def _extend_walk(sub: argparse._SubParsersAction) -> None:
 
 
 def _view(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from sessions import SessionError
+
     from .app import run_view
 
+    # A path that is not there is a typo: say so and stop. A file that is there but cannot be read keeps
+    # the server up with the error and the folder's picker on the page (docs/viewer.md).
+    if not Path(args.survey).exists():
+        raise SessionError(args.survey, "no such file (the survey to view)")
+    if args.folder is not None and not Path(args.folder).is_dir():
+        raise SessionError(args.folder, "no such folder (--folder)")
     return run_view(
         args.survey,
         args.walks,

@@ -6,6 +6,7 @@ file can be read while ``magloc walk`` is still writing it.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -13,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Iterator
 
     import viser
 
@@ -22,6 +23,35 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 FOLLOW_INTERVAL_S = 1.5
+
+
+class _SayOnce(logging.Filter):
+    """Lets each distinct log message through once: a page re-localizes its walks at every reading of a
+    growing file (and at every re-run), and the localizer's notes (a missing survey cell) would repeat."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: set[tuple[str, int, str]] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        key = (record.name, record.levelno, record.getMessage())
+        if key in self.seen:
+            return False
+        self.seen.add(key)
+        return True
+
+
+@contextlib.contextmanager
+def say_once() -> Iterator[None]:
+    """While inside: every handler of the root logger shows each distinct message once."""
+    filters = [(h, _SayOnce()) for h in logging.getLogger().handlers]  # one per handler: each says it once
+    for h, once in filters:
+        h.addFilter(once)
+    try:
+        yield
+    finally:
+        for h, once in filters:
+            h.removeFilter(once)
 
 
 class Follower:
@@ -56,11 +86,11 @@ class Follower:
         if signature == self._signature:
             return False
         try:
-            walk = load_walk(self.path)
+            walk = load_walk(self.path, growing=True)
         except (MaglocError, OSError, ValueError, KeyError) as exc:
             message = f"{self.path}: cannot read yet: {exc}"
             if message != self.last_error:
-                log.warning("%s", message)
+                log.info("%s", message)  # normal before the recorder's first flush; shown on the page
             self.last_error = message
             self.state.set_status(f"following {self.path.name}: cannot read yet: {exc}")
             return False
@@ -74,7 +104,7 @@ class Follower:
             f"(reading {self.readings + 1})"
         )
         if self._index is None:
-            entry = self.state.add_walk_path(self.path, refresh=False)
+            entry = self.state.add_walk_path(self.path, refresh=False, walk=walk, live=True)
             self._index = self.state.walks.index(entry)
             self.state.selected_walk = self._index
         self.state.replace_walk(self._index, walk)
@@ -123,9 +153,10 @@ def follow(
         on_state(state)
     stop = stop or threading.Event()
     try:
-        while not stop.is_set():
-            t0 = time.monotonic()
-            follower.poll()
-            stop.wait(max(0.0, interval_s - (time.monotonic() - t0)))
+        with say_once():
+            while not stop.is_set():
+                t0 = time.monotonic()
+                follower.poll()
+                stop.wait(max(0.0, interval_s - (time.monotonic() - t0)))
     finally:
         state.close()

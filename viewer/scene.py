@@ -580,16 +580,21 @@ class ViewerState:
 
     # ------------------------------------------------------------------------------------------ walks
 
-    def add_walk_path(self, path: Path, *, refresh: bool = True) -> model.WalkEntry:
-        """Read and localize a walk file; a bad file becomes an entry with its error shown."""
+    def add_walk_path(
+        self, path: Path, *, refresh: bool = True, walk: Any = None, live: bool = False
+    ) -> model.WalkEntry:
+        """Read (or take ``walk``, already read) and localize a walk file; a bad file becomes an entry with
+        its error shown. ``live``: a walk being recorded, whose early errors (no steps yet) are only shown
+        on the page, not logged."""
         with self.lock:
-            entry = model.load_walk_entry(path)
-            if entry.error:
-                log.error("%s", entry.error)
+            if walk is not None:
+                entry = model.WalkEntry(name=path.name, path=path, walk=walk)
             else:
+                entry = model.load_walk_entry(path)
+            if not entry.error:
                 model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
-                if entry.error:
-                    log.error("%s", entry.error)
+            if entry.error:
+                log.log(logging.DEBUG if live else logging.ERROR, "%s", entry.error)
             existing = [i for i, e in enumerate(self.walks) if e.path == entry.path]
             if existing:
                 self.walks[existing[0]] = entry
