@@ -660,8 +660,8 @@ def check_throughput(rate_hz: float, baud: int) -> None:
             (b for b in (230_400, 460_800, 921_600, 2_000_000) if b * 0.95 >= need), default=4_000_000
         )
         raise OutputConfigError(
-            f"{rate_hz:g} Hz needs about {need / 1000:.0f} kbit/s but {baud} baud carries {baud / 1000:.1f}; "
-            f"use --baud {enough}"
+            f"{rate_hz:g} Hz needs about {need / 1000:.0f} kbit/s but {baud} baud carries "
+            f"{baud / 1000:.1f} kbit/s; use --baud {enough}"
         )
 
 

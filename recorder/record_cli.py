@@ -303,7 +303,12 @@ def parse_labels(items: list[str]) -> dict[str, str]:
     for item in items:
         key, sep, value = item.partition("=")
         if sep and key.strip() and " " not in key.strip():
-            labels[key.strip()] = value.strip()
+            key, value = key.strip(), value.strip()
+            if not value:
+                raise OptionError(f"--label {key}= has no value")
+            if key in labels:
+                raise OptionError(f"--label {key} given twice ({labels[key]!r} and {value!r})")
+            labels[key] = value
         else:
             notes.append(item)
     if notes:

@@ -41,7 +41,7 @@ def session_kind(path: str | os.PathLike[str]) -> str:
         raise SessionError(p, "no such file")
     with open(p, "rb") as fh:
         head = fh.read(len(MCAP_MAGIC))
-    if head == MCAP_MAGIC:
+    if head and MCAP_MAGIC.startswith(head):
         return "walk"
     import h5py
 
@@ -68,7 +68,7 @@ def load_walk(path: str | os.PathLike[str], *, growing: bool = False) -> Walk:
     if p.is_file():
         with open(p, "rb") as fh:
             head = fh.read(len(MCAP_MAGIC))
-        if head == MCAP_MAGIC:
+        if head and MCAP_MAGIC.startswith(head):  # the whole magic, or a file cut inside it
             from .mcap_walk import read_walk_mcap
 
             return read_walk_mcap(p, growing=growing)

@@ -42,6 +42,9 @@ def _open_for_reading(path: str | os.PathLike[str], kind: str) -> h5py.File:
     with open(path, "rb") as fh:
         head = fh.read(8)
     if head != _HDF5_MAGIC:
+        if head.startswith(b"\x89MCAP") or (head and b"\x89MCAP0\r\n".startswith(head)):
+            what = "an MCAP walk" if len(head) == 8 else f"a truncated MCAP file ({len(head)} bytes)"
+            raise SessionError(path, f"is {what}, expected an HDF5 magloc {kind}")
         raise SessionError(path, f"not an HDF5 file (expected a magloc {kind} session)")
     try:
         f = h5py.File(path, "r")

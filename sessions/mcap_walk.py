@@ -441,6 +441,10 @@ def _scan(path: Path) -> _Scan:
         raise SessionError(path, "no such file")
     if path.is_dir():
         raise SessionError(path, "is a directory, not a walk file")
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+    if head == b"\x89HDF\r\n\x1a\n":
+        raise SessionError(path, "is an HDF5 file (a magloc survey or walk), not an MCAP walk")
     scan = _Scan()
     try:
         for record in _stream_records(path):

@@ -57,5 +57,6 @@ def _info(args: argparse.Namespace) -> int:
         print(json.dumps(out))
     else:
         for key, value in out.items():
-            print(f"{key:16s} {value}")
+            text = f"{value:.6g}" if isinstance(value, float) else value  # --json keeps full precision
+            print(f"{key:16s} {text}")
     return 0

@@ -231,3 +231,26 @@ def test_garbage_is_a_session_error(tmp_path: Path, content: bytes) -> None:
 def test_missing_file_is_a_session_error(tmp_path: Path) -> None:
     with pytest.raises(SessionError, match="no such file"):
         read_walk_mcap(tmp_path / "nope.mcap")
+
+
+def test_a_file_of_the_other_format_or_cut_inside_the_magic_is_named_as_such(tmp_path: Path) -> None:
+    from sessions import load_survey, save_survey, session_kind
+    from sessions.mcap_walk import recover_mcap
+    from sessions.synthetic import make_corridor, simulate_survey
+
+    rng = np.random.default_rng(2)
+    counter, stf, acc, gyr, mag = _batch(rng, 100, stf0=0)
+    walk = tmp_path / "w.mcap"
+    with McapWalkWriter(walk, device="d", labels={}, sample_rate_hz=100) as w:
+        w.add_samples(counter, stf, acc, gyr, mag)
+    with pytest.raises(SessionError, match="is an MCAP walk, expected an HDF5 magloc survey"):
+        load_survey(walk)
+    survey = tmp_path / "s.h5"
+    save_survey(simulate_survey(make_corridor(5.0, seed=1), n_cells=5, cell_length_m=1.0, seed=1), survey)
+    with pytest.raises(SessionError, match="is an HDF5 file .* not an MCAP walk"):
+        recover_mcap(survey, tmp_path / "r.mcap")
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(walk.read_bytes()[:5])
+    assert session_kind(cut) == "walk"
+    with pytest.raises(SessionError, match="not a readable MCAP"):
+        load_walk(cut)  # read as the MCAP it starts as, not as 'not an HDF5 file'

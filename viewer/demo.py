@@ -383,6 +383,11 @@ def run_demo(
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ViewerError(f"cannot create the recordings folder {folder}: {exc.strerror}") from None
+    earlier = sorted(
+        p for pattern in ("demo-*.h5", "demo-*.mcap", "demo-*.tmp") for p in folder.glob(pattern)
+    )
+    for old in earlier:  # the demo's own files: a fresh run, not a mix of this run's and the last one's
+        old.unlink()
     t0 = time.monotonic()
     how = "simulated, not through the emulator" if simulated else "virtual MTi emulator + the real recorder"
     print(
@@ -391,13 +396,13 @@ def run_demo(
         file=stream,
         flush=True,
     )
+    if earlier:
+        print(f"  (replaced the {len(earlier)} demo-* files of an earlier demo there)", file=stream)
     walk_h5: dict[str, Path] = {}
     if simulated:
         survey_path, walk_h5 = simulate_sessions(plan, folder, stream)
     else:
         survey_path = folder / "demo-survey.h5"
-        if survey_path.exists():
-            survey_path.unlink()  # a finished survey would be "resumed" with nothing to do
         print("1. survey the emulated corridor (scripted: the bar is moved before each cell)", file=stream)
         survey_through_recorder(plan, survey_path, stream)
         print(f"2. record {len(plan.persons)} walks through the recorder", file=stream)
