@@ -75,8 +75,20 @@ def _field_docs() -> dict[str, str]:
             nxt = body[i + 1]
             value = getattr(nxt, "value", None)
             if isinstance(nxt, ast.Expr) and isinstance(value, ast.Constant):
-                docs[str(getattr(node.target, "id", ""))] = str(value.value).split("\n")[0].replace("%", "%%")
+                docs[str(getattr(node.target, "id", ""))] = _first_sentence(str(value.value)).replace(
+                    "%", "%%"
+                )
     return docs
+
+
+def _first_sentence(doc: str, limit: int = 240) -> str:
+    """A docstring's first sentence on one line, so a help text does not stop mid-sentence."""
+    import re
+
+    text = " ".join(doc.split())
+    end = re.search(r"\.(?=\s+[A-Z])", text)  # "eq. (8)" and "e.g. 'gyro'" do not end a sentence
+    sentence = text[: end.start() + 1] if end else text
+    return sentence if len(sentence) <= limit else sentence[: limit - 1].rstrip() + "…"
 
 
 def _parse_bool(text: str) -> bool:
@@ -143,7 +155,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     x.add_argument("--seed", type=int, default=2014, help="seed of the simulated world")
     x.add_argument("--runs", type=int, default=100, help="table6: Monte-Carlo runs per entry")
     x.add_argument("--noise", type=float, default=None, help="table6: noise (a.u.); default: calibrated")
-    x.add_argument("--data", default=None, help="kaist: folder of the KAIST recordings")
+    x.add_argument(
+        "--data", default=None, help="kaist: kaist-n1-7f/ or the folder holding it (default ../shared/data)"
+    )
     add_settings_arguments(x)
     x.set_defaults(func=_experiment)
 

@@ -109,7 +109,9 @@ def _direction_test(
     m_y: np.ndarray, z_mean: np.ndarray, C_right: np.ndarray, h: np.ndarray, bz: np.ndarray, gamma5: float
 ) -> str | None:
     """Eqs. (19)–(20) (with the sign of ĥ corrected): 'right', 'left' or None (undetermined)."""
-    turn = rotation_about(bz, math.pi)  # C(b_z, π), eq. (17); eqs. (15)–(18) with z_mean, y_mean
+    turn = rotation_about(
+        bz, math.pi
+    )  # C(b_z, π), eq. (17); eq. (15) right and eq. (18) left hypotheses with z_mean, y_mean
     e_right = float(np.linalg.norm(m_y - C_right @ z_mean - h))  # eq. (19)
     e_left = float(np.linalg.norm(m_y - turn @ C_right @ z_mean - h))  # eq. (20)
     if e_right <= min(gamma5, e_left):
@@ -362,14 +364,14 @@ def _one_point(sig: Signature, joint: Match, start_m: float, length_m: float, i:
 
 def _fuse(state: EstimatorState, match: Match, bz: np.ndarray) -> None:
     """Initialise (Section 5.1) or fuse (eq. (22)) the estimator's state with a located segment."""
-    # eqs. (16)–(17): keep Ĉ for walking right; a leftward fix is C(b_z, π) Ĉ
+    # eq. (16) keeps Ĉ for walking right; eq. (17): a leftward fix is C(b_z, π) Ĉ
     C_right = match.C if match.direction == "right" else rotation_about(bz, math.pi) @ match.C
     if not state.initialized:
         state.initialized = True
         state.alpha_hat, state.h_hat, state.P = match.alpha, match.h.copy(), match.g  # Section 5.1
         state.C_right_first, state.h_first = C_right, match.h.copy()
     else:
-        g, P = match.g, state.P  # eq. (22)
+        g, P = match.g, state.P  # eq. (22): α̂, ĥ weighted by the other's confidence, P as in a filter
         state.alpha_hat = (g * state.alpha_hat + P * match.alpha) / (P + g)
         state.h_hat = (g * state.h_hat + P * match.h) / (P + g)
         state.P = P * g / (P + g)

@@ -65,7 +65,7 @@ def kabsch(
     D[..., 1, 1] = 1.0
     D[..., 2, 2] = d
     C = U @ D @ Vt  # eq. (9) solution, Lemma 1 with the transpose fixed
-    h = a_bar - np.einsum("...ij,...j->...i", C, b_bar)
+    h = a_bar - np.einsum("...ij,...j->...i", C, b_bar)  # eq. (1): y = C z_sig + h at the means
     e_a = np.einsum("...n,...ni,...ni->...", wn, a_t, a_t)
     e_b = np.einsum("...n,...ni,...ni->...", wn, b_t, b_t)
     f = e_a + e_b - 2.0 * (sig[..., 0] + sig[..., 1] + d * sig[..., 2])
@@ -189,7 +189,7 @@ def axis_cosine(s: Sequence[np.ndarray], terms: TraceTerms, b: np.ndarray) -> np
     i1 = terms.trace
     i1_sq = i1 * i1
     i2 = (i1_sq - terms.frobenius_sq) * 0.5  # i₁² = σ₁² + σ₂² + σ₃² + 2 i₂
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"):  # eq. (6): cos θ = b_zᵀ C e_z, C never formed
         return ((i1_sq - i2) * t2 - bs_a + i1 * b_cof) / (i1 * i2 - terms.det)
 
 

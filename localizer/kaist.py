@@ -28,6 +28,8 @@ def kaist_experiment(data: str | None) -> Any:
     from .experiments import ExperimentResult, data_dir
 
     root = data_dir(data) / "kaist-n1-7f"
+    if data and not root.is_dir() and (Path(data) / "floor-grid-0.5m.csv").is_file():
+        root = Path(data)  # --data named the KAIST folder itself
     if not root.is_dir():
         raise LocalizerError(f"{root}: the KAIST recordings are not there (give --data DIR)")
     grid, _ = import_survey_csv(root / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)

@@ -42,12 +42,19 @@ class LocalizerSettings:
     gamma5: float = 0.25
     """γ5 of eqs. (19)–(20), a.u.  Table 2 gives no value: 0.25 a.u. (a quarter of the earth field)."""
     a1: float = 0.5
+    """a₁ of eq. (8): weight of the f̄₁ term of the confidence g."""
     a2: float = 0.5
+    """a₂ of eq. (8): weight of the f̄₁/f̄₂ term of the confidence g."""
     b1: float = 1.0
+    """b₁ of eq. (8), 1/a.u.²: scale of f̄₁ inside its exponential."""
     b2: float = 1.0
+    """b₂ of eq. (8): scale of the ratio f̄₁/f̄₂ inside its exponential."""
     alpha_min: float = 0.03
+    """α_min of eq. (11): the shortest step per unit of peak acceleration searched (s²)."""
     alpha_max: float = 0.05
+    """α_max of eq. (11): the longest step per unit of peak acceleration searched (s²)."""
     alpha_step: float = 0.002
+    """Δα of eq. (14): the spacing of the α grid between α_min and α_max."""
 
     # --- segment generation (Section 4) ------------------------------------------------------------
     cell_length_m: float | None = None
