@@ -285,6 +285,13 @@ def _place(
     reason = None
     if match is None:
         reason = "no candidate passes the attitude gate (7)" if s.fit == "full" else "no candidate fits"
+        edge = s.edge_cells if s.subcell > 1 else 0.0
+        shortest, corridor = seg.length_m(s.alpha_min), (sig.n_cells - 1 + 2 * edge) * G
+        if shortest > corridor + 1e-9:  # no placement exists at all: say why, not just "no candidate"
+            reason = (
+                f"longer than the surveyed corridor: {shortest:.1f} m at alpha_min > {corridor:.1f} m "
+                "it offers between its end cells"
+            )
     elif match.g > s.gamma4:
         reason = f"g = {match.g:.3f} > gamma4 = {s.gamma4}"
     return match, method, reason, n_points

@@ -316,6 +316,17 @@ def test_survey_with_no_cells_is_refused(world, walk_factory) -> None:
         localize(empty, walk_factory(0, ONE_WAY))
 
 
+def test_a_segment_longer_than_the_survey_says_so(world, walk_factory) -> None:
+    survey = world.survey
+    short = dataclasses.replace(
+        survey, signature_nav=survey.signature_nav[:4], std_nav=survey.std_nav[:4], count=survey.count[:4]
+    )
+    loc = localize(short, walk_factory(0, ONE_WAY))
+    reasons = [r.rejected_because or "" for r in loc.segments]
+    assert reasons and all("longer than the surveyed corridor" in r for r in reasons if "too short" not in r)
+    assert any("longer than the surveyed corridor" in r for r in reasons)
+
+
 def test_mismatched_units_are_refused(world, walk_factory) -> None:
     walk = walk_factory(0, ONE_WAY)
     in_ut = dataclasses.replace(walk, mag_body=walk.mag_body * 49.0, mag_unit="uT")
