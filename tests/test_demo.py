@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -48,3 +49,19 @@ def test_demo_fast_records_localizes_and_summarizes(tmp_path: Path) -> None:
         assert walk.labels["person"] == person.label and walk.labels["route"] == person.route
     located = sum(int(row.split()[2].split("/")[0]) for row in table)
     assert located >= 1  # at least one segment placed across the three short walks
+    segments = sum(int(row.split()[2].split("/")[1]) for row in table)
+    if located < segments:  # every '?' of the table is explained, counted by reason
+        legend = [ln for ln in stdout.splitlines() if ln.startswith("? = not located: ")]
+        assert len(legend) == 1
+        counts = [int(n) for n in re.findall(r"(\d+) (?:too short|doubtful|with no fit)", legend[0])]
+        assert sum(counts) == segments - located, legend
+
+
+def test_unlocated_legend_counts_each_reason() -> None:
+    from viewer.demo import unlocated_legend
+
+    text = unlocated_legend(
+        ["too short: 2 points < min_points 6", "g = 1.6 > gamma4 = 1.5", "no candidate fits"], 6
+    )
+    assert text.startswith("? = not located: 1 too short (fewer than 6 points")
+    assert "1 doubtful" in text and "1 with no fit" in text

@@ -358,6 +358,21 @@ def summary_table(rows: list[WalkSummary]) -> str:
     return "\n".join(lines)
 
 
+def unlocated_legend(reasons: list[str], min_points: int) -> str:
+    """What the '?' cells of the summary mean, counted by reason."""
+    short = sum(r.startswith("too short") for r in reasons)
+    doubtful = sum(r.startswith("g = ") for r in reasons)
+    other = len(reasons) - short - doubtful
+    parts = []
+    if short:
+        parts.append(f"{short} too short (fewer than {min_points} points: a turn or the end of a leg)")
+    if doubtful:
+        parts.append(f"{doubtful} doubtful (confidence g above gamma4, rejected rather than guessed)")
+    if other:
+        parts.append(f"{other} with no fit")
+    return "? = not located: " + ", ".join(parts) + "; magloc localize or the viewer gives each reason"
+
+
 # ---------------------------------------------------------------------------------------------- driver
 
 
@@ -419,13 +434,17 @@ def run_demo(
     survey = load_survey(survey_path)
     settings = LocalizerSettings.belt()
     rows = []
+    reasons: list[str] = []
     for person in plan.persons:
         walk = load_walk(walk_h5[person.label])
         loc = localize(
             survey, walk, settings, survey_name=survey_path.name, walk_name=walk_h5[person.label].name
         )
         rows.append(summarize(person.label, person.route, walk, loc))
+        reasons += [r.rejected_because or "" for r in loc.segments if not r.located]
     print(summary_table(rows), file=stream)
+    if reasons:
+        print(unlocated_legend(reasons, settings.min_points), file=stream)
     print(f"done in {time.monotonic() - t0:.1f} s", file=stream, flush=True)
     walks = [str(walk_h5[p.label]) for p in plan.persons]
     view_cmd = shlex.join(["magloc", "view", str(survey_path), *walks])
