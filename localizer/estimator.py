@@ -177,6 +177,16 @@ def localize(
             s.min_points,
             G,
         )
+    corridor_m = (sig.n_cells - 1) * G
+    default_length = s.segment_length_m is None and s.gamma3 is None  # Table 2's γ3, not chosen by the user
+    if default_length and corridor_m > 0 and shortest > 0.5 * corridor_m:
+        log.warning(
+            "segments of %.1f m or more (Table 2's γ3 at α_min) on a corridor of %.1f m between its end "
+            "cells: few windows to tell apart, so many segments may be '?' or misplaced; "
+            "--segment-length of about a quarter of the corridor with --track usually places more",
+            shortest,
+            corridor_m,
+        )
     grid = np.array(s.alpha_grid())
     state = EstimatorState()
     results: list[SegmentResult] = []

@@ -316,6 +316,24 @@ def test_survey_with_no_cells_is_refused(world, walk_factory) -> None:
         localize(empty, walk_factory(0, ONE_WAY))
 
 
+def test_default_segments_long_for_the_corridor_are_warned_about(world, walk_factory, caplog) -> None:
+    import logging
+
+    survey = world.survey
+    short = dataclasses.replace(
+        survey, signature_nav=survey.signature_nav[:20], std_nav=survey.std_nav[:20], count=survey.count[:20]
+    )
+    walk = walk_factory(0, ONE_WAY)
+    with caplog.at_level(logging.WARNING, logger="localizer.estimator"):
+        localize(short, walk)
+    assert any("few windows to tell apart" in r.getMessage() for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="localizer.estimator"):
+        localize(short, walk, LocalizerSettings.belt(segment_length_m=7.0))  # chosen: no advice
+        localize(survey, walk)  # the full corridor: Table 2's segments fit it
+    assert not any("few windows" in r.getMessage() for r in caplog.records)
+
+
 def test_a_segment_longer_than_the_survey_says_so(world, walk_factory) -> None:
     survey = world.survey
     short = dataclasses.replace(
