@@ -78,6 +78,7 @@ def test_existing_outputs_need_overwrite_and_are_kept_without_it(tmp_path: Path)
     ("argv", "name"),
     [
         (["walk", "--port", "/dev/magloc-no-such-port"], "earlier.mcap"),
+        (["walk", "--port", "/dev/magloc-no-such-port", "--view", "{tmp}/in.csv"], "earlier.mcap"),
         (["simulate", "survey", "--cells", "5"], "earlier.h5"),
         (["convert", "{tmp}/in.csv"], "earlier.h5"),
     ],

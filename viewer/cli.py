@@ -70,10 +70,12 @@ def _extend_walk(sub: argparse._SubParsersAction) -> None:
         import threading
 
         from sessions import load_survey
+        from sessions.outputs import check_output
 
         from .app import start_server
         from .follow import follow
 
+        check_output(args.out, (), args.overwrite, writes="MCAP")  # before the page shows an old file
         load_survey(args.view)  # a bad survey is one clear line before anything is recorded
         server = start_server(port=args.view_port)
         print(f"viewer: http://127.0.0.1:{server.get_port()}/ (following {args.out})", flush=True)
