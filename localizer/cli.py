@@ -117,6 +117,11 @@ def _parse_optional_float(text: str) -> float | _Unset:
 
 
 def settings_from_args(args: argparse.Namespace) -> LocalizerSettings:
+    return settings_and_profile_from_args(args)[0]
+
+
+def settings_and_profile_from_args(args: argparse.Namespace) -> tuple[LocalizerSettings, str]:
+    """The settings the options describe, and the profile they start from (--profile, the config's, belt)."""
     overrides: dict[str, Any] = {}
     profile = args.profile
     if args.config:
@@ -127,7 +132,8 @@ def settings_from_args(args: argparse.Namespace) -> LocalizerSettings:
         value = getattr(args, f.name, None)
         if value is not None:
             overrides[f.name] = None if isinstance(value, _Unset) else value
-    return LocalizerSettings.for_profile(profile or "belt", **overrides)
+    profile = profile or "belt"
+    return LocalizerSettings.for_profile(profile, **overrides), profile
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -7,6 +7,7 @@ import dataclasses
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -36,11 +37,11 @@ def _save_sessions(folder: Path, route: str, missing: list[int]) -> tuple[Path, 
 
 
 @contextlib.contextmanager
-def _open_state(survey_path: Path, walk_paths: list[Path]) -> Iterator[ViewerState]:
+def _open_state(survey_path: Path, walk_paths: list[Path], **kw: Any) -> Iterator[ViewerState]:
     import viser
 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    st = ViewerState(server, survey_path, walk_paths, folder=survey_path.parent)
+    st = ViewerState(server, survey_path, walk_paths, folder=survey_path.parent, **kw)
     try:
         yield st
     finally:
@@ -266,6 +267,24 @@ def test_rerun_form_builds_settings_and_rejects_bad_values(state: ViewerState) -
     state.alpha_min_number.value = 0.06  # type: ignore[misc]
     state.rerun_from_gui()
     assert "invalid settings" in state.rerun_md.content and "0.06" in state.rerun_md.content
+
+
+def test_rerun_unchanged_keeps_the_pages_own_settings_and_another_profile_shows_its_defaults(
+    sessions: tuple[Path, Path, Path],
+) -> None:
+    survey_path, walk_path, _ = sessions
+    opened = LocalizerSettings.handheld(segment_length_m=10.0, gamma5=0.3)  # gamma5: not on the form
+    with _open_state(survey_path, [walk_path], settings=opened, profile="handheld") as st:
+        assert st.profile_dropdown.value == "handheld" and st.segment_number.value == 10.0
+        settings, profile = st.settings_from_gui()
+        assert profile == "handheld" and settings == opened  # re-running unchanged changes nothing
+        st.profile_dropdown.value = "belt"  # type: ignore[misc]
+        st._show_profile_defaults()  # what the dropdown's on_update does in the browser
+        assert st.alpha_max_number.value == LocalizerSettings.belt().alpha_max
+        settings, profile = st.settings_from_gui()
+        assert profile == "belt" and settings == LocalizerSettings.belt()
+        st.segment_number.value = 8.0  # type: ignore[misc]
+        assert st.settings_from_gui()[0].segment_length_m == 8.0
 
 
 def test_bad_walk_file_is_reported_on_the_page(state: ViewerState, sessions: tuple[Path, Path, Path]) -> None:

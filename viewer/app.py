@@ -126,12 +126,13 @@ def build_page(
     folder: Path,
     settings: LocalizerSettings | None = None,
     on_state: Any = None,
+    profile: str = "belt",
 ) -> ViewerState | None:
     """The viewer state on ``server``, or the error page (and None) when the survey is bad."""
     from .scene import ViewerState
 
     def make(path: Path) -> ViewerState:
-        state = ViewerState(server, path, walk_paths, folder=folder, settings=settings)
+        state = ViewerState(server, path, walk_paths, folder=folder, settings=settings, profile=profile)
         if on_state is not None:
             on_state(state)
         return state
@@ -155,6 +156,7 @@ def run_view(
     settings: LocalizerSettings | None = None,
     stop: threading.Event | None = None,
     banner: str = "magloc view",
+    profile: str = "belt",
 ) -> int:
     """Serve the page until Ctrl-C / SIGTERM (or ``stop``); prints the URL first."""
     from .follow import Follower, say_once
@@ -172,7 +174,13 @@ def run_view(
 
     walk_paths = [Path(w) for w in walks]
     state = build_page(
-        server, Path(survey), walk_paths, folder=folder_path, settings=settings, on_state=on_state
+        server,
+        Path(survey),
+        walk_paths,
+        folder=folder_path,
+        settings=settings,
+        on_state=on_state,
+        profile=profile,
     )
     print(f"{banner}: serving {url_of(server, host)} (Ctrl-C to stop)", flush=True)
     previous = None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from localizer.cli import add_settings_arguments, settings_from_args
+from localizer.cli import add_settings_arguments, settings_and_profile_from_args
 
 
 def port_number(text: str) -> int:
@@ -107,6 +107,7 @@ def _view(args: argparse.Namespace) -> int:
         raise SessionError(args.survey, "no such file (the survey to view)")
     if args.folder is not None and not Path(args.folder).is_dir():
         raise SessionError(args.folder, "no such folder (--folder)")
+    settings, profile = settings_and_profile_from_args(args)
     return run_view(
         args.survey,
         args.walks,
@@ -114,7 +115,8 @@ def _view(args: argparse.Namespace) -> int:
         port=args.port,
         folder=args.folder,
         follow_path=args.follow,
-        settings=settings_from_args(args),
+        settings=settings,
+        profile=profile,
     )
 
 

@@ -170,6 +170,7 @@ class ViewerState:
         folder: Path | None = None,
         settings: LocalizerSettings | None = None,
         errors: list[str] | None = None,
+        profile: str = "belt",
     ) -> None:
         from localizer.settings import LocalizerSettings
 
@@ -179,8 +180,9 @@ class ViewerState:
         self.errors: list[str] = list(errors or [])
         self.status = ""
         """A passing state shown above the errors (e.g. the live follower's), replaced, not kept."""
-        self.settings = settings or LocalizerSettings.belt()
-        self.profile = "belt"
+        self.settings = settings or LocalizerSettings.for_profile(profile)
+        self.profile = profile
+        """The profile the page's settings came from; re-running it keeps every setting the form lacks."""
         self.survey_path = Path(survey_path)
         self.survey: Survey = model.load_survey_checked(self.survey_path)
         self.walks: list[model.WalkEntry] = []
@@ -425,6 +427,12 @@ class ViewerState:
             self.gamma1_number = gui.add_number("γ1", initial_value=s.gamma1, step=0.01)
             self.gamma2_number = gui.add_number("γ2 (a.u.)", initial_value=s.gamma2, step=0.01)
             self.gamma4_number = gui.add_number("γ4", initial_value=s.gamma4, step=0.01)
+            self.segment_number = gui.add_number(
+                "segment length (m, 0 = γ3)",
+                initial_value=float(s.segment_length_m or 0.0),
+                min=0.0,
+                step=0.5,
+            )
             self.track_checkbox = gui.add_checkbox("track", initial_value=s.track)
             self.rerun_button = gui.add_button("re-run")
             self.rerun_md = gui.add_markdown("")
@@ -440,6 +448,7 @@ class ViewerState:
         self.time_slider.on_update(lambda _: self._on_slider())
         self.play_button.on_click(lambda _: _discard(self.toggle_play()))
         self.rerun_button.on_click(lambda _: self.rerun_from_gui())
+        self.profile_dropdown.on_update(lambda _: self._show_profile_defaults())
         self.load_button.on_click(lambda _: _discard(self.open_from_picker()))
         self.refresh_button.on_click(lambda _: _discard(self.refresh_file_list()))
         self.view_top.on_click(lambda ev: self._set_camera(ev.client, "top"))
@@ -633,6 +642,7 @@ class ViewerState:
 
         profile = str(self.profile_dropdown.value)
         G = float(self.g_number.value)
+        length = float(self.segment_number.value)
         overrides: dict[str, Any] = {
             "cell_length_m": G if G > 0 else None,
             "alpha_min": float(self.alpha_min_number.value),
@@ -640,12 +650,30 @@ class ViewerState:
             "gamma1": float(self.gamma1_number.value),
             "gamma2": float(self.gamma2_number.value),
             "gamma4": float(self.gamma4_number.value),
+            "segment_length_m": length if length > 0 else None,
             "track": bool(self.track_checkbox.value),
         }
         try:
+            if profile == self.profile:  # the page's own settings (command line, --config) with the form's
+                return dataclasses.replace(self.settings, **overrides).validate(), profile
             return LocalizerSettings.for_profile(profile, **overrides), profile
         except LocalizerError as exc:
             raise ViewerError(f"invalid settings: {exc}") from None
+
+    def _show_profile_defaults(self) -> None:
+        """A profile picked in the form: its values in the form fields (the page's own when it is that)."""
+        from localizer.settings import LocalizerSettings
+
+        profile = str(self.profile_dropdown.value)
+        s = self.settings if profile == self.profile else LocalizerSettings.for_profile(profile)
+        self.g_number.value = float(s.cell_length_m or 0.0)  # type: ignore[misc]
+        self.alpha_min_number.value = s.alpha_min  # type: ignore[misc]
+        self.alpha_max_number.value = s.alpha_max  # type: ignore[misc]
+        self.gamma1_number.value = s.gamma1  # type: ignore[misc]
+        self.gamma2_number.value = s.gamma2  # type: ignore[misc]
+        self.gamma4_number.value = s.gamma4  # type: ignore[misc]
+        self.segment_number.value = float(s.segment_length_m or 0.0)  # type: ignore[misc]
+        self.track_checkbox.value = s.track  # type: ignore[misc]
 
     def rerun_from_gui(self) -> None:
         try:
