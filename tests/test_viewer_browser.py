@@ -242,6 +242,21 @@ def test_page_shows_scene_plots_selection_and_timeline(browser: Any, sessions: P
         time.sleep(1.0)
         moved = _canvas_image(page)
         assert np.abs(moved - selected).mean() > 0.01  # the walker moved
+        # every plot draws its curves: uPlot's automatic range made a series with NaN gaps (the steps and
+        # "now" markers, an unknown truth) blank the whole plot, so the viewer fixes each y range
+        from PIL import Image
+
+        drawn = {}
+        plots = page.locator(".uplot")
+        for i in range(plots.count()):
+            title = plots.nth(i).locator(".u-title").inner_text()
+            img = np.asarray(
+                Image.open(io.BytesIO(plots.nth(i).locator("canvas").screenshot())).convert("RGB")
+            )
+            drawn[title] = int(((img.max(axis=2).astype(int) - img.min(axis=2)) > 80).sum())  # coloured ink
+        for key in ("accelerometer norm", "magnetometer", "Fig. 8", "Fig. 12", "ĥ_k components", "fit"):
+            title = next(t for t in drawn if key in t)
+            assert drawn[title] > 150, drawn
         _dismiss_notifications(page)
         assert page.locator(".mantine-Notification-root").filter(visible=True).count() == 0
         ARTIFACTS.mkdir(exist_ok=True)

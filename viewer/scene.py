@@ -78,8 +78,25 @@ _NO_WALK = "(no walk)"
 _NONE_FILE = "(choose a file)"
 
 
+FIT_TITLE = "fit: measured mapped back (Ĉᵀ(y−ĥ)) vs signature, a.u."
+
+
 def _x_scale() -> dict[str, Any]:
     return {"x": {"time": False}}
+
+
+def _set_plot(handle: Any, data: tuple[np.ndarray, ...]) -> None:
+    """Put ``data`` (x, then the series) on a uPlot with its y range fixed from the finite values.
+
+    uPlot's automatic range turns NaN (a series' gaps: steps marked at a few samples, a truth that is not
+    known) into an empty plot; with the range given, NaN points are simply not drawn."""
+    ys = [np.asarray(y, dtype=np.float64).ravel() for y in data[1:]]
+    values = np.concatenate(ys) if ys else np.zeros(0)
+    finite = values[np.isfinite(values)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi) * 0.05, 1e-3)
+    handle.data = data
+    handle.scales = {"x": {"time": False}, "y": {"auto": False, "range": [lo - pad, hi + pad]}}
 
 
 def _discard(value: object) -> None:
@@ -357,7 +374,7 @@ class ViewerState:
                 data=(np.zeros(2), np.zeros(2)),
                 series=({"label": "point"}, {"label": "—"}),
                 scales=_x_scale(),
-                title="fit: measured mapped back (Ĉᵀ(y−ĥ)) vs signature, a.u.",
+                title=FIT_TITLE,
                 aspect=2.0,
             )
             self.segments_md = gui.add_markdown("")
@@ -773,7 +790,7 @@ class ViewerState:
 
     @staticmethod
     def _replot(handle: Any, data: tuple[np.ndarray, ...]) -> Any:
-        handle.data = data
+        _set_plot(handle, data)
         handle.visible = True
         return handle
 
@@ -1005,7 +1022,7 @@ class ViewerState:
         a_hat = np.array([model.finite_or_nan(s.alpha_hat) for s in loc.segments])
         truth = e.walk.truth if e is not None and e.walk is not None else None
         a_true = np.full(k.shape, truth.alpha if truth is not None and truth.alpha is not None else np.nan)
-        self.alpha_plot.data = (k, a_star, a_hat, a_true)
+        _set_plot(self.alpha_plot, (k, a_star, a_hat, a_true))
         self.alpha_plot.series = (
             {"label": "segment"},
             {"label": "α*_k", "stroke": "#1f77b4", "points": {"show": True, "size": 8}, "width": 0},
@@ -1018,10 +1035,9 @@ class ViewerState:
             if truth is not None and truth.hard_iron_body is not None
             else np.full(3, np.nan)
         )
-        self.h_plot.data = (
-            k,
-            *(h_hat[:, i] for i in range(3)),
-            *(np.full(k.shape, h_true[i]) for i in range(3)),
+        _set_plot(
+            self.h_plot,
+            (k, *(h_hat[:, i] for i in range(3)), *(np.full(k.shape, h_true[i]) for i in range(3))),
         )
         self.h_plot.series = _xyz_series("segment", "ĥ{}", "h{} true")
         self.h_plot.title = f"ĥ_k components, {loc.unit} (truth dashed)"
@@ -1121,10 +1137,15 @@ class ViewerState:
             self.fit_matched.points = _arrow_points(matched_starts[surveyed], z_nav[surveyed])
             self.fit_measured.visible = self.fit_matched.visible = True
             idx = np.arange(1.0, y_nav.shape[0] + 1)
-            self.fit_plot.data = (idx, *(y_nav[:, i] for i in range(3)), *(z_nav[:, i] for i in range(3)))
+            _set_plot(
+                self.fit_plot, (idx, *(y_nav[:, i] for i in range(3)), *(z_nav[:, i] for i in range(3)))
+            )
             self.fit_plot.series = _xyz_series("point", "meas {}", "sig {}")
+            self.fit_plot.title = FIT_TITLE
         else:
             self.fit_measured.visible = self.fit_matched.visible = False
+            _set_plot(self.fit_plot, (np.array([1.0, 2.0]), *(np.full(2, np.nan) for _ in range(6))))
+            self.fit_plot.title = f"segment {s.index}: no fit to show (not located)"
 
     # ----------------------------------------------------------------------------------------- timeline
 
@@ -1203,7 +1224,7 @@ class ViewerState:
         now = np.full(tt.shape, np.nan)
         jn = int(np.clip(np.searchsorted(tt, self.time_s), 0, tt.size - 1))
         now[jn] = norm[jn]
-        self.acc_plot.data = (tt, norm, steps, now)
+        _set_plot(self.acc_plot, (tt, norm, steps, now))
         self.acc_plot.series = (
             {"label": "t (s)"},
             {"label": "‖acc‖", "stroke": "#555555"},
@@ -1213,7 +1234,7 @@ class ViewerState:
         mag = w.mag_body[sl]
         now_m = np.full(tt.shape, np.nan)
         now_m[jn] = mag[jn, 0]
-        self.mag_plot.data = (tt, mag[:, 0], mag[:, 1], mag[:, 2], now_m)
+        _set_plot(self.mag_plot, (tt, mag[:, 0], mag[:, 1], mag[:, 2], now_m))
         self.mag_plot.series = (
             {"label": "t (s)"},
             {"label": "x", "stroke": "#1f77b4"},
