@@ -565,3 +565,19 @@ def test_labels_of_neighbouring_question_mark_segments_do_not_overlap(tmp_path: 
         for i, j in pairs:
             zi, zj = float(labels[i].position[2]), float(labels[j].position[2])
             assert abs(zi - zj) == pytest.approx(0.25)
+
+
+def test_signature_plots_use_the_localizers_au_for_physical_units(sessions: tuple[Path, Path, Path]) -> None:
+    from sessions import load_survey
+
+    survey = load_survey(sessions[0])
+    z, _, scale = model.signature_au(survey)
+    assert scale == 1.0 and np.array_equal(z, survey.signature_nav, equal_nan=True)
+    for unit, factor in (("uT", 49.0), ("nT", 49_000.0)):
+        physical = dataclasses.replace(
+            survey, signature_nav=survey.signature_nav * factor, std_nav=survey.std_nav * factor, unit=unit
+        )
+        z, std, scale = model.signature_au(physical)  # 1 a.u. = 49 µT, as localizer.units converts
+        assert scale == factor
+        np.testing.assert_allclose(z, survey.signature_nav, equal_nan=True)
+        np.testing.assert_allclose(std, survey.std_nav, equal_nan=True)

@@ -86,19 +86,21 @@ def cell_flags(survey: Survey) -> list[CellFlag]:
 
 
 def signature_au(survey: Survey) -> tuple[np.ndarray, np.ndarray, float]:
-    """The signature and its std divided by the mean ‖z_sig‖ when not already in a.u.
+    """The signature and its std in the localizer's a.u. (µT and nT converted at 1 a.u. = 49 µT, Xsens'
+    definition: ``localizer.units``), so the plots, the fit overlay and the thresholds share one unit.
 
     Returns
     -------
     z_nav, std_nav : ndarray, shape (N_cell, 3)
         a.u. (NaN for missing cells).
     scale : float
-        What the survey's values were divided by (1 for a.u.).
+        What the survey's values were divided by (1 for a.u., 49 for µT, 49 000 for nT).
     """
+    from localizer.units import UT_PER_AU
+
     if survey.unit == "a.u.":
         return survey.signature_nav, survey.std_nav, 1.0
-    norms = np.linalg.norm(survey.signature_nav, axis=1)
-    scale = float(np.nanmean(norms)) or 1.0
+    scale = UT_PER_AU * (1e3 if survey.unit == "nT" else 1.0)
     return survey.signature_nav / scale, survey.std_nav / scale, scale
 
 

@@ -576,9 +576,15 @@ class ViewerState:
         )
 
     def _signature_text(self) -> str:
+        unit = self.survey.unit
+        note = (
+            ""
+            if unit == "a.u."
+            else f"Surveyed in {unit}; plotted in a.u. (1 a.u. = 49 µT, as the localizer).  \n"
+        )
         if not self.flags:
-            return "No suspicious cells (none missing, std and counts near the median)."
-        lines = [f"**{len(self.flags)} flagged cell(s)** (red):"]
+            return note + "No suspicious cells (none missing, std and counts near the median)."
+        lines = [note + f"**{len(self.flags)} flagged cell(s)** (red):"]
         lines += [f"- cell {f.cell}: {f.reason}" for f in self.flags[:20]]
         if len(self.flags) > 20:
             lines.append(f"- … and {len(self.flags) - 20} more")
@@ -980,12 +986,14 @@ class ViewerState:
             return f"**{e.name}**: {e.error or 'not localized'}"
         w, loc = e.walk, e.loc
         located = sum(1 for s in loc.segments if s.located)
-        h = loc.state.h_final * loc.scale
+        h = np.asarray(loc.state.h_final, dtype=np.float64) * loc.scale
+        alpha = model.finite_or_nan(loc.state.alpha_final)
+        alpha_text = f"{alpha:.4f}" if math.isfinite(alpha) else "— (nothing located)"
+        h_text = f"[{h[0]:+.3f} {h[1]:+.3f} {h[2]:+.3f}] {loc.unit}" if np.all(np.isfinite(h)) else "—"
         text = (
-            f"**{e.name}**: {w.n_samples} samples, {w.duration_s:.1f} s at {w.sample_rate_hz:g} Hz; "
+            f"**{e.name}**: {w.n_samples} samples, {w.duration_s:.1f} s at {w.sample_rate_hz:.4g} Hz; "
             f"{loc.steps.count} steps; {located}/{len(loc.segments)} segments located; "
-            f"distance {loc.total_distance_m:.1f} m; α̂ {model.finite_or_nan(loc.state.alpha_final):.4f}; "
-            f"ĥ [{h[0]:+.3f} {h[1]:+.3f} {h[2]:+.3f}] {loc.unit}; grid {loc.n_cells} cells of "
+            f"distance {loc.total_distance_m:.1f} m; α̂ {alpha_text}; ĥ {h_text}; grid {loc.n_cells} cells of "
             f"{loc.cell_length_m:g} m"
         )
         ev = e.evaluation
