@@ -12,9 +12,8 @@ from pathlib import Path
 
 from .errors import MaglocError, SessionError
 from .hdf5 import FORMAT_VERSION, SurveyWriter, load_survey, load_walk_hdf5, save_survey, save_walk
+from .magic import MCAP_MAGIC, sniff
 from .model import MAG_UNITS, Survey, Walk, WalkTruth
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 __all__ = [
     "FORMAT_VERSION",
@@ -39,9 +38,8 @@ def session_kind(path: str | os.PathLike[str]) -> str:
     p = Path(path)
     if not p.is_file():
         raise SessionError(p, "no such file")
-    with open(p, "rb") as fh:
-        head = fh.read(len(MCAP_MAGIC))
-    if head and MCAP_MAGIC.startswith(head):
+    what = sniff(p)
+    if what in ("mcap", "mcap-cut"):
         return "walk"
     import h5py
 
@@ -49,10 +47,10 @@ def session_kind(path: str | os.PathLike[str]) -> str:
         with h5py.File(p, "r") as f:
             kind = f.attrs.get("magloc_format", "")
     except OSError:
-        with open(p, "rb") as fh:
-            hdf5 = fh.read(8) == b"\x89HDF\r\n\x1a\n"
         problem = (
-            "unreadable HDF5 (truncated or damaged?)" if hdf5 else "neither an HDF5 nor an MCAP session file"
+            "unreadable HDF5 (truncated or damaged?)"
+            if what == "hdf5"
+            else "neither an HDF5 nor an MCAP session file"
         )
         raise SessionError(p, problem) from None
     kind = kind.decode() if isinstance(kind, bytes) else str(kind)
@@ -65,11 +63,8 @@ def load_walk(path: str | os.PathLike[str], *, growing: bool = False) -> Walk:
     """Read a walk from HDF5 or MCAP (chosen by the file's magic bytes, not its name); ``growing``: an
     MCAP still being recorded (its missing footer is not warned about)."""
     p = Path(path)
-    if p.is_file():
-        with open(p, "rb") as fh:
-            head = fh.read(len(MCAP_MAGIC))
-        if head and MCAP_MAGIC.startswith(head):  # the whole magic, or a file cut inside it
-            from .mcap_walk import read_walk_mcap
+    if p.is_file() and sniff(p) in ("mcap", "mcap-cut"):  # the whole magic, or a file cut inside it
+        from .mcap_walk import read_walk_mcap
 
-            return read_walk_mcap(p, growing=growing)
+        return read_walk_mcap(p, growing=growing)
     return load_walk_hdf5(p)

@@ -19,12 +19,11 @@ import h5py
 import numpy as np
 
 from .errors import SessionError
+from .magic import sniff
 from .model import Survey, Walk, WalkTruth, check_unit
 
 FORMAT_VERSION = 1
 CREATED_BY = "magloc"
-
-_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
 def _attr_str(value: Any) -> str:
@@ -39,12 +38,13 @@ def _open_for_reading(path: str | os.PathLike[str], kind: str) -> h5py.File:
         raise SessionError(path, "no such file")
     if path.is_dir():
         raise SessionError(path, "is a directory, not a session file")
-    with open(path, "rb") as fh:
-        head = fh.read(8)
-    if head != _HDF5_MAGIC:
-        if head.startswith(b"\x89MCAP") or (head and b"\x89MCAP0\r\n".startswith(head)):
-            what = "an MCAP walk" if len(head) == 8 else f"a truncated MCAP file ({len(head)} bytes)"
-            raise SessionError(path, f"is {what}, expected an HDF5 magloc {kind}")
+    what = sniff(path)
+    if what == "mcap":
+        raise SessionError(path, f"is an MCAP walk, expected an HDF5 magloc {kind}")
+    if what == "mcap-cut":
+        size = path.stat().st_size
+        raise SessionError(path, f"is a truncated MCAP file ({size} bytes), expected an HDF5 magloc {kind}")
+    if what != "hdf5":
         raise SessionError(path, f"not an HDF5 file (expected a magloc {kind} session)")
     try:
         f = h5py.File(path, "r")

@@ -28,6 +28,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from .errors import SessionError
+from .magic import sniff
 from .model import Walk, check_unit
 
 log = logging.getLogger(__name__)
@@ -441,9 +442,7 @@ def _scan(path: Path) -> _Scan:
         raise SessionError(path, "no such file")
     if path.is_dir():
         raise SessionError(path, "is a directory, not a walk file")
-    with open(path, "rb") as fh:
-        head = fh.read(8)
-    if head == b"\x89HDF\r\n\x1a\n":
+    if sniff(path) == "hdf5":
         raise SessionError(path, "is an HDF5 file (a magloc survey or walk), not an MCAP walk")
     scan = _Scan()
     try:
