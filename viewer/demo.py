@@ -177,9 +177,7 @@ def walks_through_recorder(plan: DemoPlan, folder: Path, out: TextIO) -> dict[st
             duration = emu.prepare_walk()
             port = emu.start()
             emulators.append(emu)
-            path = folder / f"demo-walk-{person.label}.mcap"
-            if path.exists():
-                path.unlink()
+            path = folder / f"demo-walk-{person.label}.mcap"  # run_demo removed an earlier run's demo-* files
             cmd = [
                 *magloc_command(),
                 "walk",
