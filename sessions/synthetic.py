@@ -62,6 +62,8 @@ _SHOCK_BACKWARD = 0.25  # the shock direction: up and this much backwards (decel
 _CADENCE_JITTER = 0.03  # relative sd of the step period
 _LEG_HEADING_SD_DEG = 1.5  # body yaw relative to the corridor axis, per leg
 _MIN_RATE_HZ = 20.0
+_BAR_ACC_NOISE = 0.02  # m/s², the bar's accelerometer noise (sd per axis)
+_BAR_GYR_NOISE = 0.003  # rad/s, the bar's gyroscope noise
 
 
 def _rng(seed_or_rng: int | np.random.Generator, tag: int) -> np.random.Generator:
@@ -170,19 +172,25 @@ class CorridorField:
         ndarray, shape (N, 3) (or (3,) for a scalar)
             Field, navigation frame, a.u.
         """
-        x = np.asarray(x_m, dtype=np.float64)
-        scalar = x.ndim == 0
-        x = np.atleast_1d(x)
-        if x.ndim != 1:
-            raise ValueError(f"Expected `x_m` to have shape (N,), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("`x_m` holds NaN or infinite positions")
+        x = _check_positions(x_m)
         out = self.earth_nav[None, :] + self.anomaly_nav(x)
-        return out[0] if scalar else out
+        return out[0] if np.ndim(x_m) == 0 else out
+
+    def field_nav_each(self, x_m: np.ndarray) -> np.ndarray:
+        """The field at each position exactly as ``field_nav`` gives it for that position alone, (N, 3).
+
+        Vectorised over the positions, and equal bit for bit to ``field_nav([x])[0]`` for each x: BLAS
+        rounds a dipole's 3-term dot product differently for one position (a dot) than for many (a
+        matrix-vector product), and the survey has always evaluated its cells one at a time.
+        """
+        x = np.atleast_1d(_check_positions(x_m))
+        return self.earth_nav[None, :] + self._anomaly(x, one_at_a_time=True)
 
     def anomaly_nav(self, x_m: np.ndarray) -> np.ndarray:
         """The building's contribution (field minus earth field), shape (N, 3), a.u."""
-        x = np.atleast_1d(np.asarray(x_m, dtype=np.float64))
+        return self._anomaly(np.atleast_1d(np.asarray(x_m, dtype=np.float64)), one_at_a_time=False)
+
+    def _anomaly(self, x: np.ndarray, *, one_at_a_time: bool) -> np.ndarray:
         out = np.zeros((x.shape[0], 3))
         for component in np.unique(self.bump_component):
             sel = self.bump_component == component
@@ -195,6 +203,7 @@ class CorridorField:
                     self.sharp_size_m[i],
                     self.sharp_offset_dir[i],
                     self.sharp_vector[i],
+                    one_at_a_time=one_at_a_time,
                 )
             else:
                 out += (
@@ -231,6 +240,16 @@ class CorridorField:
         )
 
 
+def _check_positions(x_m: np.ndarray | float) -> np.ndarray:
+    """``x_m`` as float64, shape (N,) or (); ValueError for other shapes and for NaN or inf."""
+    x = np.asarray(x_m, dtype=np.float64)
+    if np.atleast_1d(x).ndim != 1:
+        raise ValueError(f"Expected `x_m` to have shape (N,), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("`x_m` holds NaN or infinite positions")
+    return x
+
+
 def _sum_bumps(
     x: np.ndarray, centres: np.ndarray, widths: np.ndarray, amps: np.ndarray, chunk: int = 20000
 ) -> np.ndarray:
@@ -258,14 +277,25 @@ def _sum_bumps(
 
 
 def _dipole_field(
-    x: np.ndarray, position_m: float, distance_m: float, offset_dir: np.ndarray, moment: np.ndarray
+    x: np.ndarray,
+    position_m: float,
+    distance_m: float,
+    offset_dir: np.ndarray,
+    moment: np.ndarray,
+    *,
+    one_at_a_time: bool = False,
 ) -> np.ndarray:
-    """Field of a point dipole at (position, 0, 0) + distance · offset_dir, along the line y = z = 0."""
+    """Field of a point dipole at (position, 0, 0) + distance · offset_dir, along the line y = z = 0.
+
+    ``one_at_a_time``: the dot products m·r̂ as for each position alone (a stack of (1, 3) @ (3,)
+    products), which BLAS rounds differently from the (N, 3) @ (3,) product.
+    """
     source = np.array([position_m, 0.0, 0.0]) + distance_m * offset_dir
     r = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1) - source[None, :]
     dist = np.linalg.norm(r, axis=1)
     rhat = r / dist[:, None]
-    return (3.0 * (rhat @ moment)[:, None] * rhat - moment[None, :]) / dist[:, None] ** 3
+    along = (rhat[:, None, :] @ moment)[:, 0] if one_at_a_time else rhat @ moment
+    return (3.0 * along[:, None] * rhat - moment[None, :]) / dist[:, None] ** 3
 
 
 def _door_profile(x: np.ndarray, position_m: float, width_m: float, edge_m: float = 0.08) -> np.ndarray:
@@ -456,8 +486,8 @@ def bar_samples(
     noise_au: float,
     rng: np.random.Generator,
     drift_au: float = 0.0005,
-    acc_noise: float = 0.02,
-    gyr_noise: float = 0.003,
+    acc_noise: float = _BAR_ACC_NOISE,
+    gyr_noise: float = _BAR_GYR_NOISE,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What the sensor on the plastic bar reads standing at ``x_m`` (axes = navigation frame).
 
@@ -492,9 +522,25 @@ def bar_samples(
     if not (rate_hz > 0):
         raise ValueError(f"rate must be positive, got {rate_hz}")
     z = field.field_nav(np.array([float(x_m)]))[0]
+    return _bar_readings(
+        z, n, noise_au=noise_au, rng=rng, drift_au=drift_au, acc_noise=acc_noise, gyr_noise=gyr_noise
+    )
+
+
+def _bar_readings(
+    z_nav: np.ndarray,
+    n: int,
+    *,
+    noise_au: float,
+    rng: np.random.Generator,
+    drift_au: float,
+    acc_noise: float,
+    gyr_noise: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`bar_samples` for a known field value ``z_nav`` (3,), a.u.: (acc, gyr, mag), each (n, 3)."""
     ramp = (np.arange(n) - 0.5 * (n - 1)) / max(n - 1, 1)  # −0.5 … 0.5, mean zero
     drift = ramp[:, None] * rng.normal(0.0, drift_au, 3)[None, :]
-    mag = z[None, :] + drift + rng.normal(0.0, noise_au, (n, 3))
+    mag = z_nav[None, :] + drift + rng.normal(0.0, noise_au, (n, 3))
     acc = np.array([0.0, 0.0, GRAVITY])[None, :] + rng.normal(0.0, acc_noise, (n, 3))
     gyr = rng.normal(0.0, gyr_noise, (n, 3))
     return acc, gyr, mag
@@ -548,12 +594,23 @@ def simulate_survey(
             f"corridor field's {field.length_m:.3f} m"
         )
     rng = _rng(seed, _TAG_SURVEY)
+    if not (rate_hz > 0):
+        raise ValueError(f"rate must be positive, got {rate_hz}")
     centres = (np.arange(n_cells) + 0.5) * cell_length_m
+    # The field at all centres in one pass (the same numbers as cell by cell), then the readings of
+    # each cell in order from the one random stream.
+    z_cells = field.field_nav_each(centres)
     mean = np.empty((n_cells, 3))
     std = np.empty((n_cells, 3))
-    for i, x in enumerate(centres):
-        _, _, mag = bar_samples(
-            field, float(x), samples, rate_hz=rate_hz, noise_au=noise_au, rng=rng, drift_au=drift_au
+    for i in range(n_cells):
+        _, _, mag = _bar_readings(
+            z_cells[i],
+            samples,
+            noise_au=noise_au,
+            rng=rng,
+            drift_au=drift_au,
+            acc_noise=_BAR_ACC_NOISE,
+            gyr_noise=_BAR_GYR_NOISE,
         )
         mean[i] = mag.mean(axis=0)
         std[i] = mag.std(axis=0, ddof=1)
