@@ -153,23 +153,34 @@ def _emulate(args: argparse.Namespace) -> int:
     import os
     import signal
 
+    from sessions.outputs import warn_cell_length
+
     from .emulator import MtiEmulator
 
+    warn_cell_length(args.cell_length)
     emulator = MtiEmulator(emulator_settings(args), control=args.control)
-    if args.walk:  # simulate now (and fail now on a bad route), not at the first GoToMeasurement
-        emulator.prepare_walk()
+
+    def stop(signum: int, frame: object) -> None:
+        emulator.request_stop()
+
+    # The handlers go in before the pty path is printed: whoever reads that line may signal at once.
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    walk_s = emulator.prepare_walk() if args.walk else 0.0  # simulate now: a bad route fails now
     path = emulator.open()
     if args.link:
         if os.path.lexists(args.link):
             os.remove(args.link)
         os.symlink(path, args.link)
     print(path, flush=True)
-
-    def stop(signum: int, frame: object) -> None:
-        emulator.request_stop()
-
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
+    if args.walk:
+        print(
+            f"emulate: the walker walks {walk_s:.1f} s (route {args.route or f'1-{args.cells}'}) from the "
+            "first GoToMeasurement, then "
+            + ("stands still" if args.after_walk == "stand" else "stops streaming"),
+            file=sys.stderr,
+            flush=True,
+        )
     try:
         emulator.run()
     finally:
@@ -202,6 +213,11 @@ def _register_survey(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="store cells with warnings (scripted mode rejects them by default)",
     )
+    p.add_argument(
+        "--allow-gaps",
+        action="store_true",
+        help="exit 0 even if cells are still missing when the run ends (default: exit 2 and say which)",
+    )
     p.set_defaults(func=_survey)
 
 
@@ -223,17 +239,19 @@ def _survey(args: argparse.Namespace) -> int:
     import datetime as dt
 
     from sessions import SurveyWriter
-    from sessions.outputs import check_output
+    from sessions.outputs import check_output, warn_cell_length
 
-    from .survey import run_survey
+    from .survey import SurveyIncomplete, ranges, run_survey
 
     if args.cells < 1 or not args.cell_length > 0 or args.samples < 2:
         raise OptionError(
             f"need --cells >= 1, --cell-length > 0 and --samples >= 2, got {args.cells}, "
             f"{args.cell_length}, {args.samples}"
         )
+    warn_cell_length(args.cell_length)
     check_output(args.out, (), overwrite=True)  # an existing survey is resumed, not replaced
     driver, info = _connect(args)
+    missing: list[int] = []
     try:
         metadata = {
             "device_id": info.device_id_hex,
@@ -243,7 +261,7 @@ def _survey(args: argparse.Namespace) -> int:
             "baud": str(args.baud),
             "rate_hz": str(args.rate),
             "samples": str(args.samples),
-            "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
             "frame": "nav (bar aligned with the corridor)",
             "source": "magloc survey",
         }
@@ -277,8 +295,16 @@ def _survey(args: argparse.Namespace) -> int:
                 cell_length_m=args.cell_length,
                 mag_rate_hz=min(driver.rate_hz, args.mag_max_hz),
             )
+            missing = writer.missing
     finally:
         driver.close()
+    if missing and not args.allow_gaps:
+        raise SurveyIncomplete(
+            f"{len(missing)} of {args.cells} cells missing ({ranges(missing)}); "
+            f"the {args.cells - len(missing)} recorded are kept in {args.out}: "
+            "run again with the same --out to measure the rest "
+            "(or --allow-gaps to accept the gaps)"
+        )
     return 0
 
 

@@ -37,6 +37,10 @@ class SurveyInputError(RecorderError):
     """A line of operator input that is not a command."""
 
 
+class SurveyIncomplete(RecorderError):
+    """A survey run ended with cells missing (and ``--allow-gaps`` was not given)."""
+
+
 class ShortCell(DeviceTimeout):
     """Some samples came, but not enough before the cell's deadline (drops, a slow link): measure again."""
 
@@ -258,11 +262,15 @@ def run_survey(
     Interactive (a terminal): prompts on ``err``; Enter records the proposed cell, a number jumps to a
     cell, ``s`` skips it, ``r`` redoes the last one, ``q`` quits; a warned cell asks redo/keep/skip; when
     every cell is recorded, a number measures that cell again and Enter finishes.
-    Scripted: one input line per cell (empty = the proposed cell, a number = that cell, ``q`` = stop);
-    one output line per cell; a warned cell is rejected (not stored; the next line redoes it) unless
-    ``accept_warnings``; a survey already complete reads lines too (a number redoes that cell).
-    A cell short of samples (``ShortCell``) is not stored and is proposed again. The summary line is
-    printed however the run ends (Ctrl-C included).
+
+    Scripted: every input line gets exactly one line on ``output`` (a measured cell, ``rejected``,
+    ``short``, ``skipped`` or ``refused``), except ``q`` and end of input, which stop.  Empty = the
+    proposed cell, a number = that cell, ``r`` = the last cell again, ``s`` = skip.  A cell that is
+    rejected (warnings, unless ``accept_warnings``) or short of samples is *pending*: it is not stored,
+    and the next measurement must be that cell at its own place — ``r`` or its number; ``s`` skips it;
+    anything else (Enter included: the script may have moved the bar on) is refused.  So no cell is ever
+    stored at another cell's place.  A survey already complete reads lines too (a number redoes a cell).
+    The summary line is printed on ``err`` however the run ends (Ctrl-C included).
     """
     thresholds = thresholds or SurveyThresholds()
     timeout_s = max(thresholds.sample_timeout_s, 2.0 * n_samples / max(mag_rate_hz, 1e-9) + 2.0)
@@ -271,6 +279,7 @@ def run_survey(
     previous_std: list[float] = []
     recorded = 0
     last: int | None = None
+    pending: int | None = None  # a rejected or short cell, to be measured again at its own place
     target = _next_missing(writer.missing, 0)
     started_complete = target is None
     if started_complete:
@@ -288,10 +297,25 @@ def run_survey(
                 err.write("\n")
             err.flush()
 
+    def reply(text: str) -> None:
+        """The one line that answers an input line: on stdout when scripted, on stderr at a terminal."""
+        if interactive:
+            print(f"magloc survey: {text}", file=err, flush=True)
+        else:
+            print(text, file=output, flush=True)
+
+    def again(cell: int) -> str:
+        return f"measure cell {cell} again: r or {cell} with the bar at cell {cell}, s skips it"
+
     try:
         while target is not None or interactive or started_complete:
             if interactive:
-                if target is None:
+                if pending is not None:
+                    err.write(
+                        f"cell {pending}/{n_cells} AGAIN: place the bar at cell {pending}, press Enter "
+                        "(s = skip it, q = quit): "
+                    )
+                elif target is None:
                     err.write(
                         f"all {n_cells} cells are recorded: NUMBER = measure a cell again, Enter = finish: "
                     )
@@ -308,21 +332,39 @@ def run_survey(
             try:
                 command, cell = _parse_command(line, n_cells)
             except SurveyInputError as exc:
-                print(f"magloc survey: {exc}", file=err)
+                reply(f"refused: {exc}")
                 continue
-            if command == "quit" or (target is None and command != "cell"):
+            if command == "quit":
                 break
-            if command == "skip" and target is not None:
+            if pending is not None:
+                # Only the pending cell itself (r, its number; Enter at a terminal, whose prompt names it)
+                # or skipping it moves on.
+                if command == "skip":
+                    if not interactive:
+                        reply(f"cell {pending}/{n_cells} skipped")
+                    target = _next_missing([c for c in writer.missing if c != pending], pending)
+                    pending = None
+                    continue
+                named = command == "redo" or (command == "cell" and cell == pending)
+                if not (named or (interactive and command == "next")):
+                    reply(f"refused: cell {pending}/{n_cells} was not stored; {again(pending)}")
+                    continue
+                target = pending
+            elif target is None and command != "cell":
+                break
+            elif command == "skip" and target is not None:
+                if not interactive:
+                    reply(f"cell {target}/{n_cells} skipped")
                 target = _next_missing([c for c in writer.missing if c != target], target)
                 continue
-            if command == "redo":
+            elif command == "redo":
                 if last is None:
-                    print("magloc survey: nothing recorded yet to redo", file=err)
+                    reply("refused: nothing recorded yet to redo")
                     continue
                 target = last
                 if interactive:
                     continue
-            if command == "cell":
+            elif command == "cell":
                 target = cell
                 if interactive:
                     continue
@@ -330,7 +372,8 @@ def run_survey(
             try:
                 result = collect_cell(driver, target, n_samples, timeout_s=timeout_s, progress=progress)
             except ShortCell as exc:
-                print(f"magloc survey: {exc}; cell {target} not stored, measure it again", file=err)
+                pending = target
+                reply(f"cell {target}/{n_cells} short: {exc}; not stored; {again(target)}")
                 continue
             warnings = check_cell(result, previous_std, thresholds)
             for w in warnings:
@@ -344,12 +387,16 @@ def run_survey(
                     keep = True
                 elif answer in ("s", "skip"):
                     target = _next_missing([c for c in writer.missing if c != target], target)
+                    pending = None
                     continue
                 else:
+                    pending = target
                     continue
             if not keep:
-                print(result.line(n_cells, "rejected: " + "; ".join(warnings)), file=output, flush=True)
+                pending = target
+                reply(result.line(n_cells, f"rejected: {'; '.join(warnings)}; not stored; {again(target)}"))
                 continue
+            pending = None
             replaced = target not in writer.missing
             writer.write_cell(target, result.mean_nav, result.std_nav, result.count)
             previous_std.append(float(result.std_nav.max()))
@@ -362,13 +409,13 @@ def run_survey(
         missing = writer.missing
         print(
             f"survey: {recorded} cell(s) recorded this run, {n_cells - len(missing)}/{n_cells} done"
-            + (f", missing: {_ranges(missing)}" if missing else ""),
+            + (f", missing: {ranges(missing)}" if missing else ""),
             file=err,
         )
     return recorded
 
 
-def _ranges(cells: list[int]) -> str:
+def ranges(cells: list[int]) -> str:
     """``[1, 2, 3, 7, 9, 10]`` -> ``"1-3,7,9-10"``."""
     runs: list[list[int]] = []
     for c in cells:

@@ -94,9 +94,10 @@ def _print_report(lines: list[str]) -> None:
 def _survey(args: argparse.Namespace) -> int:
     from .hdf5 import save_survey
     from .importers import import_survey_csv, parse_floats, split_names
-    from .outputs import check_output
+    from .outputs import check_output, warn_cell_length
 
     check_output(args.out, [args.file], args.overwrite)
+    warn_cell_length(args.cell_length)
     path_xy = parse_floats(args.path, "--path", args.file) if args.path else None
     survey, report = import_survey_csv(
         args.file,

@@ -262,7 +262,7 @@ class McapWalkWriter:
         self._imu = self._writer.register_channel(IMU_TOPIC, "json", self._imu_schema)
         self._log = self._writer.register_channel(LOG_TOPIC, "json", self._log_schema)
         self.start_ns = time.time_ns()
-        self.start_time = _dt.datetime.fromtimestamp(self.start_ns / 1e9, _dt.timezone.utc).isoformat()
+        self.start_time = _dt.datetime.fromtimestamp(self.start_ns / 1e9, _dt.UTC).isoformat()
         metadata = {
             "format_version": str(FORMAT_VERSION),
             "device": device,

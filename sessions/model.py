@@ -37,6 +37,19 @@ def check_unit(unit: str) -> str:
     return unit
 
 
+PLAUSIBLE_CELL_LENGTH_M = (0.05, 5.0)
+"""Cell lengths (m) accepted without a warning; 150 would be centimetres typed as metres."""
+
+
+def cell_length_warning(cell_length_m: float) -> str | None:
+    """Why ``cell_length_m`` (metres) is implausible for a corridor survey, or None."""
+    low, high = PLAUSIBLE_CELL_LENGTH_M
+    if low <= cell_length_m <= high:
+        return None
+    hint = " (centimetres typed as metres?)" if cell_length_m > high else ""
+    return f"a cell length of {cell_length_m:g} m is outside the plausible {low:g}-{high:g} m{hint}"
+
+
 @dataclass(frozen=True, eq=False)
 class Survey:
     """A corridor's magnetic signature: one 3-axis mean per cell, in the navigation frame.

@@ -55,3 +55,14 @@ def check_output(
     if path.exists() and not overwrite:
         raise SessionError(out, "exists; pass --overwrite to replace it (nothing was written)")
     return path
+
+
+def warn_cell_length(cell_length_m: float) -> None:
+    """One warning line on stderr for a cell length no corridor survey would use (the command goes on)."""
+    import sys
+
+    from .model import cell_length_warning
+
+    text = cell_length_warning(cell_length_m)
+    if text:
+        print(f"magloc: warning: {text}", file=sys.stderr)

@@ -78,10 +78,11 @@ def _survey(args: argparse.Namespace) -> int:
 
     from . import save_survey
     from .errors import SessionError
-    from .outputs import check_output
+    from .outputs import check_output, warn_cell_length
     from .synthetic import make_corridor, simulate_survey
 
     check_output(args.out, (), args.overwrite)
+    warn_cell_length(args.cell_length)
     try:
         if args.cells < 1:
             raise ValueError(f"--cells must be at least 1, got {args.cells}")

@@ -61,14 +61,14 @@ def _run(tmp_path: Path, lines: str, driver: FakeDriver, n_cells: int = 3, **kw)
 
 
 def test_a_cell_short_of_samples_is_not_stored_and_is_measured_again(tmp_path: Path) -> None:
-    done, out, err = _run(tmp_path, "\n\n\n\n", FakeDriver(short={2}))
+    # Enter after the short cell is refused (the script may have moved the bar on); r measures it again
+    done, out, err = _run(tmp_path, "\n\n\nr\n\n", FakeDriver(short={2}))
     assert done == 3
-    assert (
-        "only 10 of 20 magnetometer samples for cell 2" in err
-        and "cell 2 not stored, measure it again" in err
-    )
     lines = out.splitlines()
-    assert [ln.split()[1] for ln in lines] == ["1/3", "2/3", "3/3"]
+    assert lines[1].startswith("cell 2/3 short: fake: only 10 of 20 magnetometer samples for cell 2")
+    assert lines[1].endswith("not stored; measure cell 2 again: r or 2 with the bar at cell 2, s skips it")
+    assert lines[2].startswith("refused: cell 2/3 was not stored")
+    assert [ln.split()[1] for ln in lines] == ["1/3", "2/3", "cell", "2/3", "3/3"]
     survey = load_survey(tmp_path / "s.h5")
     np.testing.assert_allclose(survey.signature_nav[:, 0], [0.1, 0.3, 0.4], atol=1e-3)  # attempt 2 dropped
 
@@ -93,8 +93,9 @@ def test_a_complete_survey_measures_a_named_cell_again_and_says_it_replaced_it(t
 
 def test_keep_is_not_a_main_prompt_command(tmp_path: Path) -> None:
     done, out, err = _run(tmp_path, "k\n\n", FakeDriver(), n_cells=1)
-    assert "k (keep) only answers the question after a warned cell" in err
-    assert done == 1 and len(out.splitlines()) == 1
+    lines = out.splitlines()
+    assert lines[0] == "refused: k (keep) only answers the question after a warned cell"
+    assert done == 1 and len(lines) == 2 and lines[1].startswith("cell 1/1 ")
 
 
 def test_the_summary_is_printed_when_interrupted(tmp_path: Path) -> None:

@@ -182,10 +182,10 @@ def run_view(
         on_state=on_state,
         profile=profile,
     )
-    print(f"{banner}: serving {url_of(server, host)} (Ctrl-C to stop)", flush=True)
     previous = None
-    if threading.current_thread() is threading.main_thread():
+    if threading.current_thread() is threading.main_thread():  # before the URL: a reader may signal at once
         previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
+    print(f"{banner}: serving {url_of(server, host)} (Ctrl-C to stop)", flush=True)
     try:
         with say_once():
             while not stop.wait(0.5):

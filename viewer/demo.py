@@ -83,6 +83,8 @@ FAST = DemoPlan(
 WALK_RATE_HZ = 100
 SURVEY_BAUD = 2_000_000
 WALK_MARGIN_S = 0.5
+SURVEY_ATTEMPTS = 5
+"""Times the demo measures a rejected cell again (the bar stays at that cell) before the survey fails."""
 
 
 def magloc_command() -> list[str]:
@@ -141,12 +143,16 @@ def survey_through_recorder(plan: DemoPlan, path: Path, out: TextIO) -> None:
         )
         assert proc.stdin is not None and proc.stdout is not None
         for cell in range(1, plan.cells + 1):
-            emu.move_to_cell(cell)  # carry the virtual bar, then press "Enter" for that cell
-            proc.stdin.write(f"{cell}\n")
-            proc.stdin.flush()
-            line = proc.stdout.readline()
-            if not line:
-                break
+            emu.move_to_cell(cell)  # carry the virtual bar, then name the cell it stands at
+            for _attempt in range(SURVEY_ATTEMPTS):
+                proc.stdin.write(f"{cell}\n")
+                proc.stdin.flush()
+                line = proc.stdout.readline()  # one line answers each input line
+                if not line or line.rstrip().endswith(" ok"):
+                    break
+                print(f"    {line.strip()} (measuring it again)", file=out, flush=True)
+            if not line.rstrip().endswith(" ok"):
+                break  # the survey ends with this cell missing and says so
             if cell == 1 or cell == plan.cells or cell % 10 == 0:
                 print(f"    {line.strip()}", file=out, flush=True)
         proc.stdin.write("q\n")
