@@ -703,3 +703,14 @@ def test_walk_csv_time_unit_in_brackets(tmp_path: Path) -> None:
     mag = _sensor_csv(tmp_path / "mag.csv", t, _mag(t), header="Time (s),x,y,z", scale=1.0)
     walk, report = import_walk_csv(acc, mag, unit="uT")
     assert walk.n_samples == t.size and report.issues == []
+
+
+def test_the_importers_facade_re_exports_the_modules_names() -> None:
+    import sessions.importers as facade
+    from sessions.import_tables import SURVEY_COLUMNS
+    from sessions.survey_import import import_survey_csv as survey_importer
+    from sessions.walk_formats.android import import_walk_android as android_importer
+
+    assert all(hasattr(facade, name) for name in facade.__all__)
+    assert facade.import_survey_csv is survey_importer and facade.import_walk_android is android_importer
+    assert facade.SURVEY_COLUMNS is SURVEY_COLUMNS

@@ -1,0 +1,121 @@
+"""Aligned streams and known positions → a :class:`Walk` with its labels and :class:`WalkTruth`."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from ..align import Stream, align_streams
+from ..errors import SessionError
+from ..import_report import ImportReport
+from ..import_tables import check_magnitude, normalise_unit
+from ..model import Walk, WalkTruth
+
+
+def endpoint_truth(
+    time_s: np.ndarray,
+    start_at: float | None,
+    end_at: float | None,
+    source: Path,
+) -> WalkTruth | None:
+    if start_at is None and end_at is None:
+        return None
+    if start_at is None or end_at is None:
+        raise SessionError(source, "--start-at and --end-at go together (the walk's two known endpoints)")
+    return WalkTruth(
+        time_s=np.array([time_s[0], time_s[-1]]),
+        position_m=np.array([start_at, end_at]),
+        kind="endpoints",
+        mounting="hand-held",
+    )
+
+
+def build_walk(
+    *,
+    source: Path,
+    fmt: str,
+    streams: dict[str, Stream],
+    report: ImportReport,
+    unit: str,
+    rate_hz: float | Literal["auto"] | None,
+    start_at: float | None,
+    end_at: float | None,
+    label: str | None,
+    epoch_reference: bool,
+    window_s: tuple[float, float] | None = None,
+    device: str = "",
+    extra_labels: dict[str, str] | None = None,
+    fixes: dict[str, np.ndarray] | None = None,
+) -> tuple[Walk, ImportReport]:
+    unit = normalise_unit(unit, source)
+    if "accelerometer" not in streams:
+        raise SessionError(source, "no accelerometer samples")
+    if "magnetometer" not in streams:
+        raise SessionError(source, "no magnetometer samples")
+    base, values, rate, gaps = align_streams(
+        streams, report, source=source, rate_hz=rate_hz, window_s=window_s
+    )
+    check_magnitude(source, values["magnetometer"], unit, "magnetometer")
+    time_s = base - base[0]
+    truth = endpoint_truth(time_s, start_at, end_at, source)
+    if fixes is not None and fixes["time_s"].size:
+        truth = fix_truth(fixes, base, truth, report)
+    start_time = ""
+    if epoch_reference:
+        start_time = _dt.datetime.fromtimestamp(float(base[0]), tz=_dt.UTC).isoformat(timespec="milliseconds")
+    labels = {"source": str(source.resolve()), "format": fmt, "import_report": report.summary()}
+    labels.update(extra_labels or {})
+    if label:
+        labels["person"] = label
+        labels["label"] = label
+    walk = Walk(
+        time_s=time_s,
+        acc_body=values["accelerometer"],
+        mag_body=values["magnetometer"],
+        gyr_body=values.get("gyroscope"),
+        mag_unit=unit,
+        sample_rate_hz=rate,
+        gaps=gaps,
+        labels=labels,
+        device=device,
+        start_time=start_time,
+        truth=truth,
+    )
+    return walk, report
+
+
+def fix_truth(
+    fixes: dict[str, np.ndarray], base: np.ndarray, endpoints: WalkTruth | None, report: ImportReport
+) -> WalkTruth:
+    """Landmark fixes (times on the common clock) as ``kind="fixes"``, with the endpoints if known."""
+    t = fixes["time_s"] - base[0]
+    outside = int(np.count_nonzero((fixes["time_s"] < base[0]) | (fixes["time_s"] > base[-1])))
+    if outside:
+        report.add(
+            "fix_outside_walk",
+            outside,
+            "landmark fixes outside the kept time span (kept, with times < 0 or > the duration)",
+        )
+    position = fixes["position_m"]
+    extra = {
+        k: np.asarray(v, dtype=np.float64) for k, v in fixes.items() if k not in ("time_s", "position_m")
+    }
+    if endpoints is not None and endpoints.time_s is not None and endpoints.position_m is not None:
+        t = np.concatenate([[endpoints.time_s[0]], t, [endpoints.time_s[1]]])
+        position = np.concatenate([[endpoints.position_m[0]], position, [endpoints.position_m[1]]])
+        extra = {k: np.concatenate([[np.nan], v, [np.nan]]) for k, v in extra.items()}
+        extra["endpoint"] = np.concatenate([[1.0], np.zeros(t.size - 2), [1.0]])
+    order = np.argsort(t, kind="stable")
+    return WalkTruth(
+        time_s=t[order],
+        position_m=position[order],
+        kind="fixes",
+        mounting="hand-held",
+        fixes_extra={k: v[order] for k, v in extra.items()},
+    )
+
+
+__all__ = ["build_walk", "endpoint_truth", "fix_truth"]
