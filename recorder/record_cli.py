@@ -358,11 +358,17 @@ def _walk(args: argparse.Namespace) -> int:
     labels = parse_labels(args.label)
     labels.setdefault("source", "magloc walk")
     stop = threading.Event()
-    previous = {
-        s: signal.signal(s, lambda signum, frame: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)
-    }
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    # During the handshake Ctrl-C / SIGTERM end the command at once (nothing is recorded yet); once
+    # recording, they only ask the recorder to finish the file.
+    previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         driver, info = _connect(args)
+        for s in previous:
+            signal.signal(s, lambda signum, frame: stop.set())
         print(
             f"walk: recording {info.describe()} at {driver.rate_hz:g} Hz to {args.out}"
             + (f" for {args.duration:g} s" if args.duration else " until Ctrl-C"),

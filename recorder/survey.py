@@ -288,14 +288,25 @@ def run_survey(
             file=err,
         )
 
+    bar_open = False  # a progress bar is drawn without its newline yet
+
     def progress(have: int, want: int) -> None:
+        nonlocal bar_open
         if interactive or err.isatty():
             width = 30
             done = int(width * have / want)
             err.write(f"\r  [{'#' * done}{'.' * (width - done)}] {have}/{want}")
-            if have >= want:
+            bar_open = have < want
+            if not bar_open:
                 err.write("\n")
             err.flush()
+
+    def end_bar() -> None:
+        """Finish a progress bar cut short (a short cell, Ctrl-C), so the next text has its own line."""
+        nonlocal bar_open
+        if bar_open:
+            err.write("\n")
+            bar_open = False
 
     def reply(text: str) -> None:
         """The one line that answers an input line: on stdout when scripted, on stderr at a terminal."""
@@ -372,6 +383,7 @@ def run_survey(
             try:
                 result = collect_cell(driver, target, n_samples, timeout_s=timeout_s, progress=progress)
             except ShortCell as exc:
+                end_bar()
                 pending = target
                 reply(f"cell {target}/{n_cells} short: {exc}; not stored; {again(target)}")
                 continue
@@ -406,6 +418,7 @@ def run_survey(
             print(result.line(n_cells, status + (" (replaced)" if replaced else "")), file=output, flush=True)
             target = _next_missing(writer.missing, target)
     finally:
+        end_bar()
         missing = writer.missing
         print(
             f"survey: {recorded} cell(s) recorded this run, {n_cells - len(missing)}/{n_cells} done"

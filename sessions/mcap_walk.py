@@ -442,8 +442,11 @@ def _scan(path: Path) -> _Scan:
         raise SessionError(path, "no such file")
     if path.is_dir():
         raise SessionError(path, "is a directory, not a walk file")
-    if sniff(path) == "hdf5":
+    kind = sniff(path)
+    if kind == "hdf5":
         raise SessionError(path, "is an HDF5 file (a magloc survey or walk), not an MCAP walk")
+    if kind == "":
+        raise SessionError(path, "not an MCAP file (it does not start with the MCAP magic)")
     scan = _Scan()
     try:
         for record in _stream_records(path):

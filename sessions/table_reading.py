@@ -31,9 +31,12 @@ def read_table(path: Path, report: ImportReport, *, what: str) -> Table:
     if path.is_dir():
         raise SessionError(path, f"is a directory, expected a {what} CSV file")
     try:
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
+        data = path.read_bytes()
     except OSError as exc:
         raise SessionError(path, f"unreadable: {exc.strerror}") from None
+    if b"\x00" in data[:4096] or data[:4096].decode("utf-8", "replace").count("\ufffd") > 8:
+        raise SessionError(path, f"is a binary file, not a {what} CSV (text) file")
+    text = data.decode("utf-8-sig", errors="replace")
     lines = text.splitlines()
     delimiter = ","
     header: list[str] | None = None

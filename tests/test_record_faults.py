@@ -347,6 +347,22 @@ def test_device_that_never_answers_is_one_line(emulate, tmp_path: Path) -> None:
     _one_error_line(done, "walk", "never answered GoToConfig")
 
 
+def test_ctrl_c_during_the_walk_handshake_ends_at_once(emulate, tmp_path: Path) -> None:
+    _, path = emulate("--silent")  # the handshake would retry for 4 x 3 s and more
+    proc = subprocess.Popen(
+        [*MAGLOC, "walk", "--port", path, "--out", str(tmp_path / "w.mcap"), "--timeout", "3"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=8)  # well before the handshake gives up
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "magloc walk: interrupted", err
+    assert not (tmp_path / "w.mcap").exists()
+
+
 def test_too_fast_for_the_baud_rate_is_one_line(tmp_path: Path) -> None:
     done = magloc("walk", "--port", "/dev/null", "--rate", "400", "--out", str(tmp_path / "w.mcap"))
     _one_error_line(done, "walk", "--baud 460800")

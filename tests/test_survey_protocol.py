@@ -230,3 +230,32 @@ def test_an_implausible_cell_length_is_warned_about(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     assert "warning: a cell length of 150 m is outside the plausible" in done.stderr
     assert "centimetres" in done.stderr
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_an_interrupted_progress_bar_leaves_the_summary_its_own_line(tmp_path: Path) -> None:
+    class Interrupting(FakeBar):
+        def read_batches(self, *, batch_s: float = 0.05) -> Iterator[object]:
+            batches = super().read_batches(batch_s=batch_s)
+            yield next(batches)  # half of the cell's samples, then Ctrl-C
+            raise KeyboardInterrupt
+
+    err = _Tty()
+    with SurveyWriter(tmp_path / "s.h5", n_cells=N_CELLS, cell_length_m=1.5) as writer:
+        with pytest.raises(KeyboardInterrupt):
+            run_survey(
+                Interrupting(),  # type: ignore[arg-type]
+                writer,
+                n_samples=100,
+                input=ScriptedInput([(lambda: None, "")]),
+                output=io.StringIO(),
+                err=err,
+                interactive=False,
+            )
+    lines = err.getvalue().split("\n")
+    assert lines[-2] == "survey: 0 cell(s) recorded this run, 0/6 done, missing: 1-6", lines
+    assert lines[-3].endswith("50/100")  # the bar, ended by its own newline
