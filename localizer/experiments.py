@@ -9,7 +9,6 @@ import logging
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -277,11 +276,3 @@ def missing_cells(settings: LocalizerSettings, seed: int) -> ExperimentResult:
         )
         lines.append(_missing_line("all", total))
     return ExperimentResult("\n".join(lines), {"runs": rows})
-
-
-def data_dir(explicit: str | None) -> Path:
-    """The folder of the shared real recordings: --data, else ../shared/data beside the project."""
-    if explicit:
-        return Path(explicit)
-    here = Path(__file__).resolve().parents[1]
-    return here.parent / "shared" / "data"

@@ -1,9 +1,10 @@
 """``magloc experiment kaist``: the KAIST N1 7th-floor corridor walks (real Android data, hand-held phone),
-imported from ``../shared/data/kaist-n1-7f`` and localized with the hand-held profile, both maps, with
-and without tracking, printed against the targets of the real-recordings issue."""
+imported from ``kaist-n1-7f/`` (found by :func:`kaist_folder`) and localized with the hand-held profile,
+both maps, with and without tracking, printed against the targets of the real-recordings issue."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -20,18 +21,39 @@ MAP2017_PATH = (8.05, 20.65, 71.05, 20.65)
 EAST = ("walk-190107-east", 0.6, 62.3)
 WEST = ("walk-190107-west", 62.3, 0.6)
 TRUE_LENGTH_M = 61.7
+KAIST = "kaist-n1-7f"
+
+
+def kaist_folder(data: str | None = None) -> Path:
+    """The KAIST recordings' folder. The first of: ``--data`` (``data``), then ``$MAGLOC_DATA`` — each names
+    the folder holding ``kaist-n1-7f/`` or that folder itself, and is used alone when given — then
+    ``../shared/data/kaist-n1-7f`` beside the checkout, then the checkout's ``tests/data/kaist-n1-7f`` (the
+    MIT-licensed copy the tests read)."""
+    given, what = (data, "give --data DIR") if data else (os.environ.get("MAGLOC_DATA"), "$MAGLOC_DATA")
+    if given:
+        root = Path(given) / KAIST
+        if not root.is_dir() and (Path(given) / "floor-grid-0.5m.csv").is_file():
+            root = Path(given)  # it named the KAIST folder itself
+        if not root.is_dir():
+            raise LocalizerError(f"{root}: the KAIST recordings are not there ({what})")
+        return root
+    checkout = Path(__file__).resolve().parents[1]
+    searched = [checkout.parent / "shared" / "data" / KAIST, checkout / "tests" / "data" / KAIST]
+    for root in searched:
+        if root.is_dir():
+            return root
+    raise LocalizerError(
+        f"the KAIST recordings are in neither {searched[0]} nor {searched[1]} "
+        "(give --data DIR or set $MAGLOC_DATA)"
+    )
 
 
 def kaist_experiment(data: str | None) -> Any:
     from sessions.importers import import_survey_csv, import_walk_android
 
-    from .experiments import ExperimentResult, data_dir
+    from .experiments import ExperimentResult
 
-    root = data_dir(data) / "kaist-n1-7f"
-    if data and not root.is_dir() and (Path(data) / "floor-grid-0.5m.csv").is_file():
-        root = Path(data)  # --data named the KAIST folder itself
-    if not root.is_dir():
-        raise LocalizerError(f"{root}: the KAIST recordings are not there (give --data DIR)")
+    root = kaist_folder(data)
     grid, _ = import_survey_csv(root / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
     map17, _ = import_survey_csv(
         root / "corridor-map-1m-2017.csv", unit="uT", cell_length_m=1.0, path_xy=MAP2017_PATH

@@ -1,4 +1,4 @@
-"""Importers on the real KAIST N1 7th-floor data in ../shared/data/kaist-n1-7f (skipped when absent)."""
+"""Importers on the real KAIST N1 7th-floor data (MIT licence; the copy in tests/data/kaist-n1-7f)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,7 @@ import sessions.cli
 from sessions import Walk, load_survey, load_walk
 from sessions.importers import ImportReport, import_survey_csv, import_walk_android
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kaist-n1-7f"
-
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"../shared/data not found: {DATA} is absent")
+DATA = Path(__file__).resolve().parent / "data" / "kaist-n1-7f"  # tests/data/README.md
 
 GRID_PATH = [8.4, 21.1, 71.4, 21.1]
 MAP_PATH = [8.05, 20.65, 71.05, 20.65]

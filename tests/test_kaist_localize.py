@@ -8,20 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from localizer.errors import LocalizerError
 from localizer.estimator import localize
 from localizer.evaluation import evaluate
-from localizer.kaist import EAST, GRID_PATH, MAP2017_PATH, TRUE_LENGTH_M, WEST
+from localizer.kaist import EAST, GRID_PATH, KAIST, MAP2017_PATH, TRUE_LENGTH_M, WEST, kaist_folder
 from localizer.settings import LocalizerSettings
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kaist-n1-7f"
+DATA = Path(__file__).resolve().parent / "data" / "kaist-n1-7f"  # tests/data/README.md
 
 
 @pytest.fixture(scope="module")
 def kaist():
-    if not DATA.is_dir():
-        pytest.skip(
-            f"../shared/data not found: {DATA} is absent (the KAIST recordings live beside the project)"
-        )
     from sessions.importers import import_survey_csv, import_walk_android
 
     grid, _ = import_survey_csv(DATA / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
@@ -96,3 +93,24 @@ def test_the_rotation_and_offset_fit_absorbs_the_2017_maps_axes(kaist) -> None:
     for fit in out["from_walks"]:
         assert abs(fit["yaw_deg"] - direct["yaw_deg"]) < 15.0
         assert float(np.linalg.norm(np.subtract(fit["offset_uT"], direct["offset_uT"]))) < 15.0
+
+
+def test_kaist_folder_search_order(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``magloc experiment kaist`` without --data: $MAGLOC_DATA alone when set, else ../shared/data beside
+    the checkout, else the checkout's tests/data; --data and $MAGLOC_DATA may name the folder itself."""
+    import localizer.kaist
+
+    checkout = Path(localizer.kaist.__file__).resolve().parents[1]
+    shared = checkout.parent / "shared" / "data" / KAIST
+    monkeypatch.delenv("MAGLOC_DATA", raising=False)
+    assert kaist_folder() == (shared if shared.is_dir() else checkout / "tests" / "data" / KAIST)
+    monkeypatch.setenv("MAGLOC_DATA", str(DATA.parent))
+    assert kaist_folder() == DATA
+    monkeypatch.setenv("MAGLOC_DATA", str(DATA))
+    assert kaist_folder() == DATA
+    monkeypatch.setenv("MAGLOC_DATA", str(tmp_path))
+    with pytest.raises(LocalizerError, match=r"the KAIST recordings are not there \(\$MAGLOC_DATA\)"):
+        kaist_folder()
+    assert kaist_folder(str(DATA)) == DATA  # --data wins over $MAGLOC_DATA
+    with pytest.raises(LocalizerError, match=r"the KAIST recordings are not there \(give --data DIR\)"):
+        kaist_folder(str(tmp_path))

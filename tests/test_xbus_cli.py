@@ -11,7 +11,7 @@ import pytest
 import magloc_cli
 from recorder import codec, xbus_cli
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "xbus" / "einride-mti-g-710"
+DATA = Path(__file__).resolve().parent / "data" / "xbus" / "einride-mti-g-710"  # tests/data/README.md
 
 
 @pytest.fixture
@@ -35,8 +35,6 @@ def run(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]):  #
 
 
 def _capture(k: int) -> Path:
-    if not DATA.is_dir():
-        pytest.skip(f"../shared/data not found: {DATA}")
     return DATA / str(k) / "output.bin"
 
 

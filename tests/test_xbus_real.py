@@ -1,4 +1,5 @@
-"""The codec against the five real MTi-G-710 captures (einride/xsens-go testdata) and broken copies."""
+"""The codec against the five real MTi-G-710 captures (einride/xsens-go testdata, copied into tests/data/xbus)
+and broken copies."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from recorder.codec import ErrorPolicy, FrameSplitter, decode_mtdata2, iter_pack
 from recorder.errors import ChecksumError, FrameError
 from recorder.protocol import COORDINATE_SYSTEMS, DATA_IDS, MAX_FRAME, PRECISIONS, ValueKind
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "xbus" / "einride-mti-g-710"
+DATA = Path(__file__).resolve().parent / "data" / "xbus" / "einride-mti-g-710"  # tests/data/README.md
 SETS = (1, 2, 3, 4, 5)
 
 # Golden-file spellings that differ from the Xsens SDK names used by the codec.
@@ -27,13 +28,7 @@ GOLDEN_PRECISION = {"Float32": "Float32", "Fp1220": "FP1220", "Fp1632": "FP1632"
 GOLDEN_COORD = {"ENU": "EastNorthUp", "NED": "NorthEastDown", "NWU": "NorthWestUp"}
 
 
-def _need_data() -> None:
-    if not DATA.is_dir():
-        pytest.skip(f"../shared/data not found: {DATA} (the real Xbus captures live beside the project root)")
-
-
 def _bin(k: int, name: str = "output.bin") -> bytes:
-    _need_data()
     return (DATA / str(k) / name).read_bytes()
 
 
