@@ -1,15 +1,27 @@
-"""The Xsens Xbus protocol as data: message ids, error codes, baud codes, MTData2 data ids, legacy layout.
+"""The Xsens Xbus protocol as data: message ids, error and baud codes, MTData2 data ids, legacy layout.
 
-Everything the codec (``recorder.codec``), the driver, the emulator, the docs and the tests know about
-the protocol lives in the tables of this module; no other module hard-codes an id, a size or a bit mask.
-Sources: /work/shared/reference/xbus-protocol.md (LLCP MT0101P 2020.A, Xsens SDK headers, ethz-asl).
+Everything the codec (``recorder.codec`` and the modules behind it), the driver, the emulator, the docs and
+the tests know about the protocol lives in the tables of this module; no other module hard-codes an id, a
+size or a bit mask.
+
+Sources (public):
+
+- LLCP: Xsens, *MT Low Level Communication Protocol Documentation*, document MT0101P, Rev. 2020.A
+  (https://mtidocs.movella.com; a copy is in github.com/markvilar/xsensmti-py,
+  ``docs/xsens/xsens_mti_low_level_documentation.pdf``).
+- The Xsens SDK headers ``xsxbusmessageid.h``, ``xsdataidentifier.h``, ``xsbaudcode.h`` and
+  ``xsresultvalue.h`` (github.com/xsenssupport/Xsens_MTi_ROS_Driver_and_Ntrip_Client,
+  ``src/xsens_ros_mti_driver/lib/xspublic/xstypes/``).
+- ethz-asl: github.com/ethz-asl/ethzasl_xsens_driver, ``src/xsens_driver/mtdef.py`` and ``mtdevice.py``.
+- MT0100P: Xsens, *MTi and MTx User Manual and Technical Documentation*, Rev. N (the legacy MTData
+  layout); MT0605P: *MTi 10-series and MTi 100-series User Manual* (rate limits).
 
 Tables
 ------
 ``MID``                  message ids (``@unique IntEnum``; a Req and its Set share a MID)
-``ERROR_CODES``          Error 0x42 code -> meaning (LLCP Table 5 plus XsResultValue extras)
+``ErrorCode``            Error 0x42 codes (``@unique IntEnum``); ``ERROR_CODES`` their meanings
 ``BAUD_CODES``           baud rate (bit/s) -> SetBaudrate code; ``BAUD_RATES`` the inverse
-``PRECISIONS``           bits 1-0 of a real-valued data id -> ``Precision``
+``PRECISIONS``           bits 1-0 of a real-valued data id -> ``Precision`` (struct format, dtype, scale)
 ``COORDINATE_SYSTEMS``   bits 3-2 of a data id -> "ENU" / "NED" / "NWU"
 ``DATA_IDS``             data id with its format bits cleared (``id & 0xFFF0``) -> ``DataType``
 ``LEGACY_FIELDS``        legacy MTData (0x32) fields in wire order, with the bits that select them
@@ -17,15 +29,18 @@ Tables
 
 from __future__ import annotations
 
+import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum, IntEnum, unique
+from typing import Any
 
 PREAMBLE = 0xFA
 """First byte of every frame."""
 BID_MASTER = 0xFF
 """Bus identifier of the master device; what a stand-alone MT uses for its own messages."""
 BIDS_ACCEPTED = (BID_MASTER, 0x01)
-"""BIDs a stand-alone MT sends: 0xFF, or 0x01 when it was addressed as 0x01 (xbus-protocol.md). A
+"""BIDs a stand-alone MT sends: 0xFF, or 0x01 when it was addressed as 0x01 (LLCP §5.1). A
 preamble followed by any other byte is a false preamble: this rejects 254 of 256 random candidates
 before their 8-bit checksum is even tried, so junk rarely passes for a frame and swallows a real one."""
 EXTENDED_LENGTH = 0xFF
@@ -101,33 +116,70 @@ class MID(IntEnum):
     SET_ERROR_MODE_ACK = 0xDB
 
 
+@unique
+class ErrorCode(IntEnum):
+    """The ERRORCODE byte of an Error (0x42) message (LLCP Table 5; ``XsResultValue`` of the SDK)."""
+
+    NO_BUS = 0x01
+    BUS_NOT_READY = 0x02
+    INVALID_PERIOD = 0x03
+    INVALID_MESSAGE = 0x04
+    PERIOD_TOO_SHORT = 0x18
+    NO_MEASUREMENT_RESPONSE = 0x1D
+    TIMER_OVERFLOW = 0x1E
+    BAUD_RATE_INVALID = 0x20
+    INVALID_PARAMETER = 0x21
+    TX_BUFFER_FULL = 0x23
+    TX_BUFFER_OVERFLOW = 0x24
+    DEVICE_ERROR = 0x28
+    DATA_OVERFLOW = 0x29
+    BUFFER_OVERFLOW = 0x2A
+    EXTERNAL_TRIGGER_ERROR = 0x2B
+    SAMPLE_STREAM_ERROR = 0x2C
+    POWER_DIP = 0x2D
+    POWER_OVERCURRENT = 0x2E
+    OVERHEATING = 0x2F
+    BATTERY_LOW = 0x30
+    INVALID_FILTER_PROFILE = 0x31
+    OUTPUT_CONFIGURATION_ERROR = 0x35
+
+    @property
+    def meaning(self) -> str:
+        """What the code means, as the Xsens documents say it."""
+        return ERROR_CODES[self]
+
+
 ERROR_CODES: dict[int, str] = {
     # LLCP Table 5 (p.20)
-    0x03: "period out of range",
-    0x04: "message invalid or not implemented",
-    0x1E: "timer overflow (output rate too high, or too much data sent to the MT while measuring)",
-    0x20: "baud rate out of range",
-    0x21: "invalid parameter",
-    0x28: "device error (followed by 4 device-error bytes)",
+    ErrorCode.INVALID_PERIOD: "period out of range",
+    ErrorCode.INVALID_MESSAGE: "message invalid or not implemented",
+    ErrorCode.TIMER_OVERFLOW: (
+        "timer overflow (output rate too high, or too much data sent to the MT while measuring)"
+    ),
+    ErrorCode.BAUD_RATE_INVALID: "baud rate out of range",
+    ErrorCode.INVALID_PARAMETER: "invalid parameter",
+    ErrorCode.DEVICE_ERROR: "device error (followed by 4 device-error bytes)",
     # XsResultValue extras (xstypes/xsresultvalue.h)
-    0x01: "no bus communication possible",
-    0x02: "bus not ready",
-    0x18: "timer overflow: period too short to collect all data",
-    0x1D: "no correct response from motion tracker during measurement",
-    0x23: "TX PC buffer is full",
-    0x24: "TX PC buffer overflow, cannot fit full message",
-    0x29: "device generates more data than the bus can handle (baud rate may be too low)",
-    0x2A: "sample buffer of the device was full during a communication outage",
-    0x2B: "external trigger is not behaving as configured",
-    0x2C: "sample stream detected an error in the ordering of sample data",
-    0x2D: "a dip in the power supply was detected and recovered from",
-    0x2E: "a current limiter has been activated, shutting down the device",
-    0x2F: "device temperature is not within operational limits",
-    0x30: "battery level reached lower limit",
-    0x31: "filter profile not available on the device, or a duplicate filter profile type",
-    0x35: "erroneous output configuration, device can not go to measurement",
+    ErrorCode.NO_BUS: "no bus communication possible",
+    ErrorCode.BUS_NOT_READY: "bus not ready",
+    ErrorCode.PERIOD_TOO_SHORT: "timer overflow: period too short to collect all data",
+    ErrorCode.NO_MEASUREMENT_RESPONSE: "no correct response from motion tracker during measurement",
+    ErrorCode.TX_BUFFER_FULL: "TX PC buffer is full",
+    ErrorCode.TX_BUFFER_OVERFLOW: "TX PC buffer overflow, cannot fit full message",
+    ErrorCode.DATA_OVERFLOW: "device generates more data than the bus can handle (baud rate may be too low)",
+    ErrorCode.BUFFER_OVERFLOW: "sample buffer of the device was full during a communication outage",
+    ErrorCode.EXTERNAL_TRIGGER_ERROR: "external trigger is not behaving as configured",
+    ErrorCode.SAMPLE_STREAM_ERROR: "sample stream detected an error in the ordering of sample data",
+    ErrorCode.POWER_DIP: "a dip in the power supply was detected and recovered from",
+    ErrorCode.POWER_OVERCURRENT: "a current limiter has been activated, shutting down the device",
+    ErrorCode.OVERHEATING: "device temperature is not within operational limits",
+    ErrorCode.BATTERY_LOW: "battery level reached lower limit",
+    ErrorCode.INVALID_FILTER_PROFILE: (
+        "filter profile not available on the device, or a duplicate filter profile type"
+    ),
+    ErrorCode.OUTPUT_CONFIGURATION_ERROR: "erroneous output configuration, device can not go to measurement",
 }
-"""Error 0x42 ERRORCODE byte -> meaning."""
+"""Error 0x42 ERRORCODE byte -> meaning (the keys are ``ErrorCode`` members, equal to their ints)."""
 
 DEVICE_ERROR_TYPES: dict[int, str] = {
     0: "unknown",
@@ -168,27 +220,86 @@ DEFAULT_BAUD = 115_200
 
 @dataclass(frozen=True)
 class Precision:
-    """Encoding of a real number in MTData2 (bits 1-0 of the data id).
+    """Encoding of one real component in MTData2 (bits 1-0 of the data id) and legacy MTData.
+
+    Every codec path (per frame, numpy batch, legacy, encoder) reads these attributes; none branches on
+    the precision code itself.
 
     Attributes
     ----------
+    code : int
+        Bits 1-0 of the data id (0 Float32, 1 Fp12.20, 2 Fp16.32, 3 Float64).
     name : str
         Xsens name: Float32, Fp1220, Fp1632, Float64.
-    size : int
-        Bytes per component.
+    struct_format : str
+        Big-endian ``struct`` items of one component: ``"f"``, ``"i"`` (value * 2**20), ``"Ih"`` (Fp16.32:
+        the U32 fraction, then the I16 integer part) or ``"d"``.
+    dtype : str
+        The same items as a numpy dtype: ``">f4"``, ``">i4"``, ``">u4,>i2"`` (fraction, integer) or ``">f8"``.
+    scale : float
+        Fixed point: value = integer / scale, or integer part + fraction / scale for Fp16.32 (two items);
+        1.0 for the floating-point formats.
     """
 
+    code: int
     name: str
-    size: int
+    struct_format: str
+    dtype: str
+    scale: float = 1.0
+
+    @property
+    def size(self) -> int:
+        """Bytes per component (4, 4, 6, 8)."""
+        return struct.calcsize(">" + self.struct_format)
+
+    @property
+    def fixed_point(self) -> bool:
+        """Whether the wire carries scaled integers rather than IEEE floats."""
+        return self.scale != 1.0
+
+    @property
+    def items(self) -> int:
+        """``struct`` items per component: 2 for Fp16.32 (fraction, integer part), else 1."""
+        return len(self.struct_format)
+
+    def decode(self, items: Sequence[Any]) -> tuple[float, ...]:
+        """The components from the ``struct`` items of any number of them (``items`` per component)."""
+        if self.items == 2:
+            return tuple(items[k + 1] + items[k] / self.scale for k in range(0, len(items), 2))
+        if self.fixed_point:
+            return tuple(v / self.scale for v in items)
+        return tuple(items)
+
+    def encode(self, components: Sequence[Any]) -> list[Any]:
+        """The ``struct`` items of ``components``, rounded to the nearest fixed-point step.
+
+        Raises ``TypeError``, ``ValueError`` or ``OverflowError`` for values that are not finite numbers
+        (``struct.pack`` then raises ``struct.error`` for those out of range).
+        """
+        if self.items == 2:
+            out: list[Any] = []
+            for c in components:
+                x = round(float(c) * self.scale)
+                out += (x & 0xFFFFFFFF, x >> 32)  # two's complement over 48 bits: fraction, integer part
+            return out
+        if self.fixed_point:
+            return [round(float(c) * self.scale) for c in components]
+        return list(components)
 
 
 PRECISIONS: dict[int, Precision] = {
-    0x0: Precision("Float32", 4),
-    0x1: Precision("Fp1220", 4),  # signed I32 = value * 2**20
-    0x2: Precision("Fp1632", 6),  # U32 fraction (BE) then I16 integer part (BE): value = int + frac / 2**32
-    0x3: Precision("Float64", 8),
+    0x0: Precision(0x0, "Float32", "f", ">f4"),
+    0x1: Precision(0x1, "Fp1220", "i", ">i4", float(1 << 20)),
+    0x2: Precision(0x2, "Fp1632", "Ih", ">u4,>i2", float(1 << 32)),
+    0x3: Precision(0x3, "Float64", "d", ">f8"),
 }
 """Precision bits (``id & 0x3``) -> encoding of each real component."""
+
+
+def precision_of(data_id: int) -> Precision:
+    """The ``Precision`` selected by bits 1-0 of ``data_id`` (meaningful for real-valued types)."""
+    return PRECISIONS[data_id & DATA_ID_PRECISION_MASK]
+
 
 COORDINATE_SYSTEMS: dict[int, str] = {0x0: "ENU", 0x4: "NED", 0x8: "NWU"}
 """Coordinate-system bits (``id & 0xC``) -> name; meaningful for orientation and velocity ids only."""
