@@ -14,9 +14,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from sessions import SessionError, Survey, load_survey, load_walk
+from sessions.sim.seeds import TAG_SURVEY
 from sessions.synthetic import (
     GRAVITY,
     Person,
+    bar_samples,
     check_route,
     corridor_from_json,
     corridor_from_survey,
@@ -162,6 +164,22 @@ def test_survey_is_reproducible_and_rebuilds_its_corridor(corridor):
     np.testing.assert_array_equal(rebuilt.field_nav(x), corridor.field_nav(x))
 
 
+def test_field_nav_each_is_field_nav_at_one_position_at_a_time(corridor):
+    x = np.linspace(0.0, corridor.length_m, 97)
+    alone = np.array([corridor.field_nav(np.array([v]))[0] for v in x])
+    np.testing.assert_array_equal(corridor.field_nav_each(x), alone)
+
+
+def test_survey_is_the_bar_read_cell_by_cell(corridor):
+    """Oracle: bar_samples at each centre in turn, from the survey's one stream (the old loop)."""
+    survey = simulate_survey(corridor, n_cells=12, cell_length_m=G, samples=50, seed=4)
+    rng = np.random.default_rng([4, TAG_SURVEY])
+    for i, x in enumerate(survey.cell_centres_m()):
+        _, _, mag = bar_samples(corridor, float(x), 50, rate_hz=100.0, noise_au=0.004, rng=rng)
+        np.testing.assert_array_equal(survey.signature_nav[i], mag.mean(axis=0))
+        np.testing.assert_array_equal(survey.std_nav[i], mag.std(axis=0, ddof=1))
+
+
 def test_a_survey_not_made_by_the_simulator_is_refused():
     real = Survey(
         corridor="hall",
@@ -177,6 +195,15 @@ def test_a_survey_not_made_by_the_simulator_is_refused():
 def test_survey_longer_than_the_field_is_refused(corridor):
     with pytest.raises(ValueError, match="exceed"):
         simulate_survey(corridor, n_cells=N_CELLS + 1, cell_length_m=G, seed=1)
+
+
+def test_the_synthetic_facade_re_exports_the_sim_modules():
+    import sessions.synthetic as facade
+    from sessions.sim.corridor import make_corridor as corridor_maker
+    from sessions.sim.walk import simulate_walk as walker
+
+    assert all(hasattr(facade, name) for name in facade.__all__)
+    assert facade.simulate_walk is walker and facade.make_corridor is corridor_maker
 
 
 # -------------------------------------------------------------------------------------------- person
@@ -490,6 +517,11 @@ def bench_walk_speed() -> None:
     t0 = time.perf_counter()
     simulate_survey(corridor, n_cells=N_CELLS, cell_length_m=G, seed=1)
     print(f"simulate_survey: {N_CELLS} cells x 1000 samples in {time.perf_counter() - t0:.3f} s")
+    for cells in (1000, 2000, 20000):
+        long_corridor = make_corridor(cells * G, seed=1)
+        t0 = time.perf_counter()
+        simulate_survey(long_corridor, n_cells=cells, cell_length_m=G, seed=1)
+        print(f"simulate_survey: {cells} cells x 1000 samples in {time.perf_counter() - t0:.2f} s")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,163 @@
+"""The simulated walk: :func:`simulate_walk` runs the phases in order and returns the :class:`Walk`.
+
+1. :mod:`~sessions.sim.timeline` — the schedule (strikes, legs, turns);
+2. :mod:`~sessions.sim.trajectory` — x(t), φ(t), ẍ;
+3. :mod:`~sessions.sim.steps` — true step lengths, peaks y_a,max,j (eq. (10)), the envelope E(t);
+4. :mod:`~sessions.sim.attitude` — heading and C(t);
+5. :mod:`~sessions.sim.forces` — the specific force with the heel-strike shocks;
+6. :mod:`~sessions.sim.sensors` — accelerometer, magnetometer, gyroscope.
+
+Every phase that draws takes the walk's one random stream, in this order, so a seed gives one walk.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Walk, WalkTruth
+from .attitude import attitude
+from .corridor import CorridorField
+from .forces import specific_force_nav
+from .gait import MIN_TYPICAL_PEAK, vertical_acc_amplitude
+from .person import Person
+from .route import check_route, format_route
+from .seeds import TAG_WALK, rng_for
+from .sensors import sensor_readings
+from .steps import envelope, strike_truth
+from .timeline import build_timeline
+from .trajectory import trajectory
+
+MIN_RATE_HZ = 20.0
+"""The lowest sample rate :func:`simulate_walk` accepts, Hz."""
+
+
+def simulate_walk(
+    field: CorridorField,
+    person: Person,
+    *,
+    route: list[tuple[int, int]],
+    cell_length_m: float,
+    rate_hz: float = 100.0,
+    mag_noise_au: float = 0.005,
+    acc_noise: float = 0.15,
+    gyr_noise: float = 0.01,
+    stand_s: float = 1.5,
+    seed: int,
+    end_stand_s: float = 1.0,
+) -> Walk:
+    """Simulate ``person`` walking ``route`` along the corridor with the sensor on the belt.
+
+    Parameters
+    ----------
+    field : CorridorField
+    person : Person
+    route : list of (int, int)
+        Legs in 1-based cell numbers; see :func:`sessions.sim.route.leg_endpoints_m`.  Legs must
+        connect; a reversal of direction between legs is a 180° turn in place.
+    cell_length_m : float
+        G, m.
+    rate_hz : float
+        Sample rate (>= 20 Hz).
+    mag_noise_au, acc_noise, gyr_noise : float
+        White noise sd per axis: a.u., m/s², rad/s.
+    stand_s, end_stand_s : float
+        Standing still before the first step and after the last, s.
+    seed : int
+        The walk's random stream (steps, sway, turns, noise).
+
+    Returns
+    -------
+    Walk
+        Samples in body frame at exactly k / rate_hz; ``truth`` holds the trajectory, α, h, R_mount,
+        heel-strike times and true step lengths, and in ``fixes_extra``: ``step_peak_acc`` (y_a,max,j,
+        m/s²), ``step_residual_m``, ``step_is_turn`` (0/1), ``step_leg`` (0-based), ``heading_rad`` and
+        ``attitude_quat_xyzw`` (C(t), nav → body, scipy order) per sample.
+    """
+    _check_walk_options(field, person, route, cell_length_m, rate_hz, stand_s, end_stand_s)
+    rng = rng_for(seed, TAG_WALK)
+    a_v = vertical_acc_amplitude(person.cadence_hz)
+    tl = build_timeline(person, route, cell_length_m, rate_hz, stand_s, end_stand_s, rng)
+    motion = trajectory(tl, rate_hz)
+    strikes = strike_truth(tl, motion.position_m, person, rng)
+    env = envelope(tl, strikes, a_v, motion.time_s)
+    pose = attitude(tl, motion.time_s, motion.phase, env, person)
+    f_nav = specific_force_nav(
+        motion, pose, env, strikes, vertical_acc=a_v, alpha=person.alpha, rate_hz=rate_hz, rng=rng
+    )
+    acc_body, mag_body, gyr_body = sensor_readings(
+        field,
+        motion.position_m,
+        pose.body_nav,
+        f_nav,
+        person.hard_iron_body,
+        rate_hz=rate_hz,
+        acc_noise=acc_noise,
+        mag_noise_au=mag_noise_au,
+        gyr_noise=gyr_noise,
+        rng=rng,
+    )
+    truth = WalkTruth(
+        time_s=motion.time_s.copy(),
+        position_m=motion.position_m,
+        kind="trajectory",
+        alpha=float(person.alpha),
+        hard_iron_body=person.hard_iron_body.copy(),
+        R_body_nav=person.R_mount.copy(),
+        mounting=person.mounting,
+        step_times_s=strikes.sample * (1.0 / rate_hz),
+        step_lengths_m=strikes.length_m,
+        fixes_extra={
+            "step_peak_acc": strikes.peak_acc,
+            "step_residual_m": strikes.residual_m,
+            "step_is_turn": strikes.is_turn.astype(np.int64),
+            "step_leg": strikes.leg,
+            "heading_rad": pose.heading_rad,
+            "attitude_quat_xyzw": pose.body_nav.as_quat(),
+        },
+    )
+    return Walk(
+        time_s=motion.time_s,
+        acc_body=acc_body,
+        mag_body=mag_body,
+        gyr_body=gyr_body,
+        mag_unit="a.u.",
+        sample_rate_hz=float(rate_hz),
+        labels={
+            "person": person.label,
+            "route": format_route(route),
+            "source": "simulator",
+            "seed": str(seed),
+        },
+        device="simulated MTi",
+        truth=truth,
+    )
+
+
+def _check_walk_options(
+    field: CorridorField,
+    person: Person,
+    route: list[tuple[int, int]],
+    cell_length_m: float,
+    rate_hz: float,
+    stand_s: float,
+    end_stand_s: float,
+) -> None:
+    """ValueError for a rate below 20 Hz, negative standing times, a route off the corridor, or a person
+    whose mean step peaks too close to gravity for eq. (10)."""
+    if not (rate_hz >= MIN_RATE_HZ):
+        raise ValueError(f"rate must be at least {MIN_RATE_HZ} Hz, got {rate_hz}")
+    if stand_s < 0 or end_stand_s < 0:
+        raise ValueError(f"standing times must be >= 0, got {stand_s} and {end_stand_s}")
+    n_cells = int(np.floor(field.length_m / cell_length_m + 1e-9))
+    check_route(route, n_cells, cell_length_m)
+    typical_peak = person.step_length_m / person.alpha
+    if typical_peak < MIN_TYPICAL_PEAK:
+        raise ValueError(
+            f"alpha {person.alpha:.4g} with a mean step of {person.step_length_m:.3f} m implies "
+            f"acceleration peaks of {typical_peak:.1f} m/s^2, too close to gravity (need >= "
+            f"{MIN_TYPICAL_PEAK:.1f}); use alpha <= {person.step_length_m / MIN_TYPICAL_PEAK:.4f} "
+            "or longer steps"
+        )
+
+
+__all__ = ["MIN_RATE_HZ", "simulate_walk"]
