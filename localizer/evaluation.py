@@ -150,9 +150,9 @@ def evaluate(walk: Walk, loc: Localization, name: str = "") -> WalkEvaluation:
         segments=out,
         true_total_distance_m=true_total,
         total_distance_m=loc.total_distance_m,
-        alpha_hat=loc.state.alpha_final if loc.state.initialized else None,
+        alpha_hat=loc.alpha_final if loc.state.initialized else None,
         alpha_true=truth.alpha if truth is not None else None,
-        h_hat=[float(v) for v in loc.state.h_final * loc.scale] if loc.state.initialized else None,
+        h_hat=[float(v) for v in loc.h_final * loc.scale] if loc.state.initialized else None,
         h_true=[float(v) for v in truth.hard_iron_body]
         if truth is not None and truth.hard_iron_body is not None
         else None,

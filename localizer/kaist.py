@@ -124,13 +124,13 @@ def _run(
         sm = ev.summary()
         for k in ("segments", "locatable", "located", "within_2_m", "direction_correct"):
             tot[k] += int(sm[k])
-        tot["joined"] += sum(1 for r in loc.segments if r.located and "joined" in r.method)
+        tot["joined"] += sum(1 for r in loc.segments if r.located and r.joined_to is not None)
         dist_errs.append(float(sm["distance_error_pct"] or 0.0))
         walked += ev.total_distance_m
         true_walked += ev.true_total_distance_m or 0.0
         for r, t in zip(loc.segments, ev.segments, strict=True):
             per_segment.append(
-                {"walk": name, "index": r.index, "error_m": t.start_error_m, "method": r.method}
+                {"walk": name, "index": r.index, "error_m": t.start_error_m, "method": r.method_text}
             )
         if label == "whole walk" and ev.segments:
             first = ev.segments[0]

@@ -31,7 +31,7 @@ def localization_table(loc: Localization) -> str:
     ]
     for s in loc.segments:
         cells = f"{s.start_cell}->{s.end_cell}" if s.located else "?"
-        note = s.method if s.located else (s.rejected_because or "")
+        note = s.method_text if s.located else (s.rejected_because or "")
         lines.append(
             f"{s.index:>3} {s.t_start_s:5.1f}-{s.t_end_s:5.1f} {s.steps:>5} {cells:>9} {s.distance_m:7.1f} "
             f"{(s.direction or '-'):>5} {_f(s.alpha, '.4f'):>7} {_f(s.alpha_hat, '.4f'):>7} "

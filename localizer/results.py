@@ -9,7 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .search import Match, Signature
+from .placement import Method, method_text
+from .search import Direction, Match, Signature
+from .segments import Cut
 from .settings import LocalizerSettings
 from .steps import Steps
 
@@ -26,12 +28,6 @@ class EstimatorState:
     P: float = math.inf
     C_right_first: np.ndarray = field(default_factory=lambda: np.eye(3))
     h_first: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    alpha_final: float = math.nan
-    """α used for the replayed distances: α̂ of (22), or the baseline estimate when enabled and found."""
-    alpha_baseline_m: float = 0.0
-    h_final: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    """ĥ reported at the end: ĥ of (22), or the joint fit over all located segments when enabled."""
-    """Total length of the fix-to-fix baselines behind ``alpha_final`` (0 = not used)."""
     last_end_m: float | None = None
     """Tracking: where the last located segment ended, and the distance walked since."""
     since_fix_m: float = 0.0
@@ -54,7 +50,7 @@ class SegmentResult:
     end_cell: int | None
     start_m: float | None
     end_m: float | None
-    direction: str | None
+    direction: Direction | None
     alpha: float | None
     alpha_hat: float
     h: np.ndarray | None
@@ -64,9 +60,9 @@ class SegmentResult:
     rejected_because: str | None
     direction_change: bool
     """The segment holds a turn (it ends at a turn, or steps turning on the spot)."""
-    method: str
-    """How it was placed: 'init (14)', 'direction (19)/(20) + (21)', 'fallback (14)', or '' if not."""
-    cut_reason: str
+    method: Method
+    """How it was placed (``Method.NONE`` if it was not searched)."""
+    cut_reason: Cut
     peak_sum: float
     f1: float | None = None
     f2: float | None = None
@@ -74,6 +70,15 @@ class SegmentResult:
     C: np.ndarray | None = None
     match: Match | None = None
     bz: np.ndarray | None = None
+    joined_to: int | None = None
+    """The neighbour (segment number) it was matched joined to (:mod:`localizer.joins`), or None."""
+    track_lost: bool = False
+    """Tracking's prediction was contradicted by the field, and the segment's own fix taken."""
+
+    @property
+    def method_text(self) -> str:
+        """The method as printed: ``direction (19)/(20) + (21), joined to segment 4, track lost``."""
+        return method_text(self.method, self.joined_to, self.track_lost)
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +97,14 @@ class Localization:
     segments: list[SegmentResult]
     steps: Steps
     state: EstimatorState
+    """The estimator's state after the last segment (α̂, ĥ of eq. (22), ...)."""
     signature: Signature
+    alpha_final: float = math.nan
+    """α used for the replayed distances: α̂ of (22), or the baseline/run estimate when enabled and found."""
+    alpha_baseline_m: float = 0.0
+    """Total length of the baselines or runs behind ``alpha_final`` (0 = not used)."""
+    h_final: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    """ĥ reported at the end, a.u.: ĥ of (22), or the joint fit over all located segments when enabled."""
 
     @property
     def total_distance_m(self) -> float:
@@ -107,8 +119,8 @@ class Localization:
             "cell_length_m": self.cell_length_m,
             "total_distance_m": self.total_distance_m,
             "segments": [_segment_json(s) for s in self.segments],
-            "alpha_final": _num(self.state.alpha_final),
-            "h_final": _vec(self.state.h_final * self.scale),
+            "alpha_final": _num(self.alpha_final),
+            "h_final": _vec(self.h_final * self.scale),
             "profile_settings": dataclasses.asdict(self.settings),
         }
 
@@ -131,7 +143,7 @@ def _segment_json(s: SegmentResult) -> dict[str, object]:
         "located": s.located,
         "start_cell": s.start_cell,
         "end_cell": s.end_cell,
-        "direction": s.direction,
+        "direction": None if s.direction is None else s.direction.value,
         "alpha": _num(s.alpha),
         "alpha_hat": _num(s.alpha_hat),
         "h": _vec(s.h),
@@ -141,8 +153,8 @@ def _segment_json(s: SegmentResult) -> dict[str, object]:
         "rejected_because": s.rejected_because,
         "start_m": _num(s.start_m),
         "end_m": _num(s.end_m),
-        "method": s.method,
-        "cut_reason": s.cut_reason,
+        "method": s.method_text,
+        "cut_reason": s.cut_reason.value,
         "f1": _num(s.f1),
         "f2": _num(s.f2),
         "n_points": s.n_points,

@@ -14,13 +14,29 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 
 import numpy as np
 
 from .kabsch import TraceTerms, axis_cosine, kabsch, singular_trace_terms, yaw_fit
 from .settings import LocalizerSettings
 
-DIRECTIONS = ("right", "left")
+
+class Direction(StrEnum):
+    """Which way a segment is walked along the corridor (the value is its display text)."""
+
+    RIGHT = "right"
+    """Towards increasing cells."""
+    LEFT = "left"
+    """Towards decreasing cells."""
+
+    @property
+    def sign(self) -> float:
+        """+1 walking right, −1 walking left (the sign of d position / d distance walked)."""
+        return 1.0 if self is Direction.RIGHT else -1.0
+
+
+DIRECTIONS = (Direction.RIGHT, Direction.LEFT)
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,8 +104,8 @@ class Match:
     ----------
     alpha : float
         α* of the best candidate.
-    direction : str
-        'right' (walking towards increasing cells) or 'left'.
+    direction : Direction
+        RIGHT (walking towards increasing cells) or LEFT.
     first_index : int
         Fine signature index matched to the segment's first point in *corridor* order (its leftmost).
     start_m, end_m : float
@@ -114,7 +130,7 @@ class Match:
     """
 
     alpha: float
-    direction: str
+    direction: Direction
     first_index: int
     start_m: float
     end_m: float
@@ -166,7 +182,7 @@ class _Rows:
     Row r = (α index, direction), directions outermost, so each direction's rows are one block.
     """
 
-    rows: tuple[tuple[int, str], ...]
+    rows: tuple[tuple[int, Direction], ...]
     n: np.ndarray  # (R,) points per row
     gather: np.ndarray  # (R, n_max) index into the concatenated points, walking order turned to corridor
     # order (eq. (3): right pairs y_seg,i with z_{m+i-1}; left pairs y_seg,{N-i+1} with z_{m+i-1}); padding
@@ -176,7 +192,7 @@ class _Rows:
 
 
 @functools.lru_cache(maxsize=256)
-def _row_layout(lengths: tuple[int, ...], directions: tuple[str, ...]) -> _Rows:
+def _row_layout(lengths: tuple[int, ...], directions: tuple[Direction, ...]) -> _Rows:
     rows = tuple((a, d) for d in directions for a in range(len(lengths)))
     n_max = max(lengths)
     starts = np.cumsum((0,) + lengths)
@@ -185,7 +201,7 @@ def _row_layout(lengths: tuple[int, ...], directions: tuple[str, ...]) -> _Rows:
     for r, (a, d) in enumerate(rows):
         n = lengths[a]
         k = np.arange(n)
-        gather[r, :n] = starts[a] + (k if d == "right" else k[::-1])
+        gather[r, :n] = starts[a] + (k if d == Direction.RIGHT else k[::-1])
         w[r, :n] = 1.0 / n
     n_row = np.array([lengths[a] for a, _ in rows])
     real = (w > 0)[..., None]
@@ -203,7 +219,7 @@ def _past_the_end(n_row: tuple[int, ...], subcell: int, length: int) -> np.ndarr
     return out
 
 
-def _pad_rows(y_by_alpha: list[np.ndarray], directions: tuple[str, ...]) -> tuple[np.ndarray, _Rows]:
+def _pad_rows(y_by_alpha: list[np.ndarray], directions: tuple[Direction, ...]) -> tuple[np.ndarray, _Rows]:
     """Stack every (α, direction) as one row of points in corridor order, zero-padded (Y, shape (R, n, 3));
     the rows, their lengths and uniform weights in the layout."""
     layout = _row_layout(tuple(len(y) for y in y_by_alpha), tuple(directions))
@@ -400,7 +416,7 @@ def search(
     alphas: np.ndarray,
     bz: np.ndarray,
     settings: LocalizerSettings,
-    directions: tuple[str, ...] = DIRECTIONS,
+    directions: tuple[Direction, ...] = DIRECTIONS,
     prior: np.ndarray | None = None,
     prior_at: str = "start",
 ) -> Match | None:
@@ -462,15 +478,15 @@ def search(
     g = _confidence_value(f1, f2, settings)
     left_m = float(sig.position_m(p1))
     right_m = left_m + (n - 1) * sig.cell_length_m
-    start_m, end_m = (left_m, right_m) if d == "right" else (right_m, left_m)
+    start_m, end_m = (left_m, right_m) if d == Direction.RIGHT else (right_m, left_m)
     n_alpha = len(y_by_alpha)
     block = directions.index(d) * n_alpha  # rows are grouped by direction
     landscape = np.min(f[block : block + n_alpha], axis=0)
     y_walk = y_by_alpha[a]
     z_walk = sig.z_nav[p1 + np.arange(n) * sig.subcell]
-    if d == "left":
+    if d == Direction.LEFT:
         z_walk = z_walk[::-1]
-    return Match(alpha, d, int(p1), start_m, end_m, n, f1, f2, g, C, h, y_walk, z_walk, landscape)
+    return Match(alpha, Direction(d), int(p1), start_m, end_m, n, f1, f2, g, C, h, y_walk, z_walk, landscape)
 
 
 def _confidence_value(f1: float, f2: float, s: LocalizerSettings) -> float:
@@ -480,14 +496,14 @@ def _confidence_value(f1: float, f2: float, s: LocalizerSettings) -> float:
 
 
 def _prior_by_first_index(
-    prior: np.ndarray, rows: tuple[tuple[int, str], ...], row_n: np.ndarray, u: int, at: str = "start"
+    prior: np.ndarray, rows: tuple[tuple[int, Direction], ...], row_n: np.ndarray, u: int, at: str = "start"
 ) -> np.ndarray:
     """Shift a prior over walking-start (or, ``at='end'``, walking-end) indices to the first (leftmost)
     index of each row's window."""
     L = prior.shape[0]
     # a leftward walk starts (a rightward one ends) at the window's right end, (n − 1)·u fine samples
     # after its first index
-    far = "left" if at == "start" else "right"
+    far = Direction.LEFT if at == "start" else Direction.RIGHT
     shift = np.array([(row_n[r] - 1) * u if d == far else 0 for r, (_, d) in enumerate(rows)])
     padded = np.concatenate([np.asarray(prior, dtype=np.float64), np.full(int(shift.max()), np.inf)])
     return padded[shift[:, None] + np.arange(L)[None, :]]

@@ -4,11 +4,32 @@ resampling each segment every G metres (Fig. 6)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
 from .settings import LocalizerSettings
 from .steps import Steps
+
+
+class Cut(StrEnum):
+    """Why a segment ends, i.e. why the next one starts (the value is its display text)."""
+
+    DIRECTION = "direction (12)"
+    """Two step-mean magnetometer vectors differ by γ2 or more (eq. (12))."""
+    LENGTH = "length (13)"
+    """Σ y_a,max reached γ3 (eq. (13)): the walk goes on straight."""
+    TURN = "turn (gyro)"
+    """The gyroscope's heading changed by more than ``turn_threshold_deg``."""
+    PAUSE = "pause"
+    """A pause between two walking bouts (without gyro turn detection)."""
+    END = "end"
+    """The walk's last step."""
+
+    @property
+    def is_turn(self) -> bool:
+        """The walker (may have) turned here."""
+        return self in (Cut.DIRECTION, Cut.TURN)
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,8 +46,8 @@ class Segment:
         Start of the first step and heel strike of the last one (seconds from the walk's first sample).
     peak_sum : float
         Σ y_a,max,j over the segment's steps, m/s²; the segment is α · peak_sum metres long (eq. (10)).
-    cut_reason : str
-        Why the *next* segment starts: 'direction (12)', 'length (13)', 'turn (gyro)', 'pause', 'end'.
+    cut_reason : Cut
+        Why the *next* segment starts.
     """
 
     index: int
@@ -35,7 +56,7 @@ class Segment:
     t_start_s: float
     t_end_s: float
     peak_sum: float
-    cut_reason: str
+    cut_reason: Cut
 
     @property
     def n_steps(self) -> int:
@@ -99,25 +120,25 @@ def cut_segments(
     first = 0
     total = steps.peak_norm[0]
 
-    def close(stop: int, reason: str) -> None:
+    def close(stop: int, reason: Cut) -> None:
         segments.append(_segment(steps, len(segments) + 1, first, stop, reason))
 
     for j in range(1, steps.count):
-        reason = None
+        reason: Cut | None = None
         if steps.bout[j] != steps.bout[j - 1] and not use_gyro:  # the gyro tells if a pause hides a turn
-            reason = "pause"
+            reason = Cut.PAUSE
         elif use_mag and np.max(np.linalg.norm(y_m[first:j] - y_m[j], axis=1)) >= gamma2:  # eq. (12)
-            reason = "direction (12)"
+            reason = Cut.DIRECTION
         elif heading is not None and abs(heading[j] - heading[first]) > turn:
-            reason = "turn (gyro)"
+            reason = Cut.TURN
         elif total + steps.peak_norm[j] >= gamma3:  # eq. (13)
-            reason = "length (13)"
+            reason = Cut.LENGTH
         if reason is not None:
             close(j, reason)
             first = j
             total = 0.0
         total += steps.peak_norm[j]
-    close(steps.count, "end")
+    close(steps.count, Cut.END)
     if settings.balance_length:
         segments = _balanced(segments, steps, settings.resolved_gamma3())
     return segments
@@ -137,7 +158,7 @@ def _balanced(segments: list[Segment], steps: Steps, gamma3: float) -> list[Segm
         cuts = sorted(set(cuts))
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):
             out.append(
-                _segment(steps, len(out) + 1, a, b, "length (13)" if b < seg.stop_step else seg.cut_reason)
+                _segment(steps, len(out) + 1, a, b, Cut.LENGTH if b < seg.stop_step else seg.cut_reason)
             )
     return out
 
@@ -148,7 +169,7 @@ def span(steps: Steps, first: Segment, last: Segment) -> Segment:
     return _segment(steps, first.index, first.first_step, last.stop_step, last.cut_reason)
 
 
-def _segment(steps: Steps, index: int, first: int, stop: int, reason: str) -> Segment:
+def _segment(steps: Steps, index: int, first: int, stop: int, reason: Cut) -> Segment:
     """The segment of steps ``first .. stop - 1``."""
     return Segment(
         index=index,

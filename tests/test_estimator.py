@@ -13,8 +13,10 @@ from conftest import ONE_WAY, ROUND_TRIP, G, person_for
 from scipy.spatial.transform import Rotation
 
 from localizer.errors import LocalizerError
-from localizer.estimator import _direction_test, localize
+from localizer.estimator import localize
 from localizer.evaluation import evaluate
+from localizer.placement import Method
+from localizer.placement import direction_test as _direction_test
 from localizer.search import rotation_about
 from localizer.settings import LocalizerSettings
 from sessions.errors import MaglocError
@@ -156,8 +158,8 @@ def test_belt_profile_end_to_end(world, walk_factory, route: str, seed: int) -> 
     assert summary["located"] >= 2 * legs
     assert loc.segments[0].located  # starts from rest at the corridor's end
     truth = walk.truth
-    assert abs(loc.state.alpha_final - truth.alpha) <= BELT_ALPHA_REL[route] * truth.alpha
-    assert np.linalg.norm(loc.state.h_final - truth.hard_iron_body) <= BELT_H_ERR[route]
+    assert abs(loc.alpha_final - truth.alpha) <= BELT_ALPHA_REL[route] * truth.alpha
+    assert np.linalg.norm(loc.h_final - truth.hard_iron_body) <= BELT_H_ERR[route]
     assert abs(summary["distance_error_pct"]) < 100 * BELT_ALPHA_REL[route]
 
 
@@ -168,8 +170,8 @@ def test_paper_profile_end_to_end_one_way(world, walk_factory, seed: int) -> Non
     summary = _check_cells_and_directions(walk, loc)
     assert summary["located"] >= 2
     truth = walk.truth
-    assert abs(loc.state.alpha_final - truth.alpha) <= PAPER_ALPHA_REL * truth.alpha
-    assert np.linalg.norm(loc.state.h_final - truth.hard_iron_body) <= PAPER_H_ERR
+    assert abs(loc.alpha_final - truth.alpha) <= PAPER_ALPHA_REL * truth.alpha
+    assert np.linalg.norm(loc.h_final - truth.hard_iron_body) <= PAPER_H_ERR
 
 
 def test_belt_round_trip_directions(world, walk_factory) -> None:
@@ -302,7 +304,7 @@ def test_with_tracking_only_continuity_places_a_segment_over_missing_cells(world
         lo, hi = min(r.start_m, r.end_m), max(r.start_m, r.end_m)
         if any(not (hi <= (c - 1.5) * G + 1e-9 or lo >= (c + 0.5) * G - 1e-9) for c in missing):
             over.append(r.index)
-            assert "continuity" in r.method and r.match is None, (r.index, r.method)
+            assert r.method == Method.TRACK_CONTINUITY and r.match is None, (r.index, r.method)
             assert t.start_error_m is not None and abs(t.start_error_m) <= 2.0
     assert over, "the walk crosses the missing cells: some segment should be placed over them"
 
@@ -373,7 +375,7 @@ def test_microtesla_data_give_the_same_cells_belt(world, walk_factory) -> None:
     assert _cells(loc_ut) == _cells(loc_au)
     assert loc_ut.unit == "uT"
     # h is reported in the walk's unit
-    np.testing.assert_allclose(loc_ut.state.h_final * loc_ut.scale / 49.0, loc_au.state.h_final, atol=0.01)
+    np.testing.assert_allclose(loc_ut.h_final * loc_ut.scale / 49.0, loc_au.h_final, atol=0.01)
 
 
 def test_microtesla_data_give_the_same_cells_paper(world, walk_factory) -> None:
@@ -403,13 +405,14 @@ def test_a_short_left_over_is_matched_joined_to_its_neighbour(world, walk_factor
     gamma3 = base.resolved_gamma3()
     last = joined.segments[-1]
     assert last.peak_sum < 0.5 * gamma3, "the route should end in a short left-over"
-    assert last.located and last.method.endswith(f"joined to segment {last.index - 1}")
+    assert last.located and last.joined_to == last.index - 1
+    assert last.method_text.endswith(f"joined to segment {last.index - 1}")
     ev = evaluate(walk, joined)
     t = ev.segments[-1]
     assert t.start_error_m is not None and abs(t.start_error_m) <= G
     assert t.direction == t.true_direction
     alone = localize(world.survey, walk, base)
-    assert "joined" not in alone.segments[-1].method
+    assert alone.segments[-1].joined_to is None and "joined" not in alone.segments[-1].method_text
 
 
 def test_joining_every_segment_keeps_the_fixes_right(world, walk_factory) -> None:
@@ -417,7 +420,7 @@ def test_joining_every_segment_keeps_the_fixes_right(world, walk_factory) -> Non
     joined to it; the more confident fix is kept, and every located start stays within a cell."""
     walk = walk_factory(1, ROUND_TRIP)
     loc = localize(world.survey, walk, LocalizerSettings.belt(join_doubtful_g=1.0))
-    assert any("joined" in r.method for r in loc.segments)
+    assert any(r.joined_to is not None for r in loc.segments)
     ev = evaluate(walk, loc)
     located = [s for s in ev.segments if s.located and s.start_error_m is not None]
     assert len(located) >= 4
@@ -450,7 +453,7 @@ def test_tracking_recovers_from_a_wrong_first_fix(world, walk_factory, seed: int
     assert alone.segments[0].start_cell != alone.segments[0].true_start_cell, "precondition: a wrong fix"
     loc = localize(twin, walk, LocalizerSettings.belt(track=True))
     ev = evaluate(walk, loc)
-    assert loc.segments[0].method == "tracking backwards"
+    assert loc.segments[0].method == Method.TRACK_BACKWARD
     for t in ev.segments[:2]:
         assert t.located and t.start_error_m is not None and abs(t.start_error_m) <= G
         assert t.direction == t.true_direction
@@ -460,7 +463,7 @@ def test_tracking_without_a_contradiction_keeps_the_independent_fixes(world, wal
     walk = walk_factory(1, ROUND_TRIP)
     alone = localize(world.survey, walk, LocalizerSettings.belt())
     tracked = localize(world.survey, walk, LocalizerSettings.belt(track=True))
-    assert not any("track lost" in r.method for r in tracked.segments)
+    assert not any(r.track_lost for r in tracked.segments)
     for a, t in zip(alone.segments, tracked.segments, strict=True):
         if a.located and t.located:
             assert a.start_m is not None and t.start_m is not None
@@ -475,7 +478,7 @@ def test_a_one_point_left_over_is_placed_by_the_join(world, walk_factory, seed: 
     loc = localize(world.survey, walk, LocalizerSettings.belt(segment_length_m=length_m, join_doubtful_g=1.5))
     last = loc.segments[-1]
     assert last.n_points == 1, "the route should end in a one-point left-over"
-    assert last.located and "joined to segment" in last.method
+    assert last.located and last.joined_to is not None
     t = evaluate(walk, loc).segments[-1]
     assert t.start_error_m is not None and abs(t.start_error_m) <= G
     assert t.direction == t.true_direction
@@ -500,7 +503,7 @@ def test_tracking_places_segments_over_a_wrongly_surveyed_stretch_by_continuity(
     loc = localize(bad, walk, dataclasses.replace(settings, track=True))
     ev = evaluate(walk, loc)
     for r, t in zip(loc.segments[:2], ev.segments[:2], strict=True):
-        assert r.method.startswith("tracking backwards (continuity")
+        assert r.method == Method.TRACK_CONTINUITY
         assert r.match is None and r.g is None
         # dead reckoning over two segments: within the issue's 2 m, not always within one 1.495 m cell
         assert t.located and t.start_error_m is not None and abs(t.start_error_m) <= 2.0

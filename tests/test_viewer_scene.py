@@ -498,6 +498,7 @@ def test_a_joined_or_track_lost_segment_says_how_it_was_placed(walk_factory, wor
     import dataclasses
 
     from localizer.estimator import localize
+    from localizer.placement import Method
     from localizer.settings import LocalizerSettings
     from viewer.model import describe_segment
 
@@ -505,14 +506,12 @@ def test_a_joined_or_track_lost_segment_says_how_it_was_placed(walk_factory, wor
     seg = next(s for s in loc.segments if s.located)
     plain = describe_segment(seg, 1.5)
     assert "joined" not in plain and "contradicted" not in plain
-    joined = describe_segment(dataclasses.replace(seg, method=seg.method + ", joined to segment 2"), 1.5)
+    joined = describe_segment(dataclasses.replace(seg, joined_to=2), 1.5)
     assert "matched joined to its straight neighbour" in joined
-    lost = describe_segment(dataclasses.replace(seg, method=seg.method + ", track lost"), 1.5)
+    lost = describe_segment(dataclasses.replace(seg, track_lost=True), 1.5)
     assert "contradicted the prediction" in lost
     by_walk = describe_segment(
-        dataclasses.replace(
-            seg, method="tracking backwards (continuity: the field does not fit there)", g=None
-        ),
+        dataclasses.replace(seg, method=Method.TRACK_CONTINUITY, g=None),
         1.5,
     )
     assert "placed by the walk's continuity alone" in by_walk

@@ -262,18 +262,20 @@ def describe_segment(seg: SegmentResult, gamma4: float) -> str:
     f1, f2 = s.f1, s.f2
     if f1 is not None and f2 is not None:
         lines.append(f"f̄1 = {f1:.2e}, f̄2 = {f2:.2e} a.u.², N_seg = {s.n_points}")
-    lines.append(f"method: {s.method or '—'}; cut: {s.cut_reason}")
-    if "joined to segment" in s.method:
+    from localizer.placement import Method
+
+    lines.append(f"method: {s.method_text or '—'}; cut: {s.cut_reason}")
+    if s.joined_to is not None:
         lines.append(
             "doubtful or short alone: matched joined to its straight neighbour; placed where that joined "
             "fix puts it, and g is the joined fix's"
         )
-    if "continuity" in s.method:
+    if s.method == Method.TRACK_CONTINUITY:
         lines.append(
             "tracking: placed by the walk's continuity alone (it ends where the next, confirmed fix starts); "
             "the field does not fit there, so there is no magnetic fit"
         )
-    if "track lost" in s.method:
+    if s.track_lost:
         lines.append("tracking: the segment's own fix contradicted the prediction, so it was taken instead")
     if s.rejected_because:
         lines.append(f"rejected because: {s.rejected_because}")

@@ -986,8 +986,8 @@ class ViewerState:
             return f"**{e.name}**: {e.error or 'not localized'}"
         w, loc = e.walk, e.loc
         located = sum(1 for s in loc.segments if s.located)
-        h = np.asarray(loc.state.h_final, dtype=np.float64) * loc.scale
-        alpha = model.finite_or_nan(loc.state.alpha_final)
+        h = np.asarray(loc.h_final, dtype=np.float64) * loc.scale
+        alpha = model.finite_or_nan(loc.alpha_final)
         alpha_text = f"{alpha:.4f}" if math.isfinite(alpha) else "— (nothing located)"
         h_text = f"[{h[0]:+.3f} {h[1]:+.3f} {h[2]:+.3f}] {loc.unit}" if np.all(np.isfinite(h)) else "—"
         text = (

@@ -1,0 +1,193 @@
+"""Section 5 for one segment: the initialisation (14), the direction test (19)–(20) and the search (21),
+then the threshold γ4 — and the types a segment's placement is told in (:class:`Placement`, :class:`Method`).
+
+:func:`place` is what the estimator (:mod:`localizer.estimator`), the joins (:mod:`localizer.joins`) and
+tracking (:mod:`localizer.tracking`) call; :func:`run_search` is the α-grid search under it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from enum import StrEnum
+from typing import TYPE_CHECKING, Literal, NamedTuple
+
+import numpy as np
+
+from .prepare import PreparedWalk, resample_segment
+from .search import DIRECTIONS, Direction, Match, Signature, levelling_rotation, rotation_about, search
+from .segments import Segment
+from .settings import LocalizerSettings
+
+if TYPE_CHECKING:  # results.py imports Method from here
+    from .results import EstimatorState, SegmentResult
+
+
+class Method(StrEnum):
+    """How a segment's fix was found (the value is its display text)."""
+
+    NONE = ""
+    """Not searched (too short)."""
+    INIT = "init (14)"
+    """Before the first fix: both directions, the whole α grid (eq. (14))."""
+    DIRECTION = "direction (19)/(20) + (21)"
+    """The direction from eqs. (19)–(20), then the search (21) in it."""
+    FALLBACK = "fallback (14)"
+    """The direction test was undecided: eq. (14) again."""
+    TRACK_BACKWARD = "tracking backwards"
+    """Placed again by tracking's backward pass, its end at the next fix's start."""
+    TRACK_CONTINUITY = "tracking backwards (continuity: the field does not fit there)"
+    """Placed by the walk's continuity alone (dead reckoning back from a confirmed fix), no fit."""
+
+
+class Prior(NamedTuple):
+    """Tracking: a Gaussian prior on where the segment starts (``at='start'``) or ends ('end'), metres."""
+
+    mu: float
+    sigma: float
+    at: Literal["start", "end"] = "start"
+
+
+@dataclass(frozen=True, eq=False)
+class Placement:
+    """Where one segment was placed and how: the match (None if none fits), why it is not located (None
+    if it is), N_seg at the α checked, and magloc's additions (the join and a lost track)."""
+
+    match: Match | None
+    method: Method
+    reason: str | None
+    n_points: int
+    joined_to: int | None = None
+    """The neighbour (segment number) it was matched joined to (:mod:`localizer.joins`), or None."""
+    track_lost: bool = False
+    """Tracking's prediction was contradicted by the field and this, the segment's own fix, taken."""
+
+    @property
+    def located(self) -> bool:
+        return self.match is not None and self.reason is None
+
+    @property
+    def text(self) -> str:
+        """The method as printed: ``direction (19)/(20) + (21), joined to segment 4, track lost``."""
+        return method_text(self.method, self.joined_to, self.track_lost)
+
+
+def method_text(method: Method, joined_to: int | None, track_lost: bool) -> str:
+    return (
+        method.value
+        + (f", joined to segment {joined_to}" if joined_to is not None else "")
+        + (", track lost" if track_lost else "")
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Context:
+    """What placing a segment needs besides the segment: the signature, the prepared walk, the α grid,
+    the mean signature of (19)–(20), the estimator's state and settings, and the results so far."""
+
+    sig: Signature
+    prep: PreparedWalk
+    grid: np.ndarray
+    z_mean: np.ndarray
+    state: EstimatorState
+    settings: LocalizerSettings
+    results: list[SegmentResult]
+
+
+def run_search(
+    sig: Signature,
+    prep: PreparedWalk,
+    seg: Segment,
+    alphas: np.ndarray,
+    bz: np.ndarray,
+    settings: LocalizerSettings,
+    directions: tuple[Direction, ...],
+    track: Prior | None,
+) -> Match | None:
+    """Eq. (14) (both directions) or (21) (one) over ``alphas`` for one segment: resampled every G per α,
+    levelled for the yaw-only fit, with the tracking prior, refined between grid points when asked."""
+    ys = resample_segment(prep, seg, alphas, sig.cell_length_m)
+    R = np.eye(3)
+    bz_fit = bz
+    if settings.fit == "yaw" and not prep.levelled:
+        R = levelling_rotation(bz)
+        ys = [y @ R.T for y in ys]
+        bz_fit = np.array([0.0, 0.0, 1.0])
+    prior = None if track is None else _track_prior(sig, track)
+    at = "start" if track is None else track.at
+    m = search(sig, ys, alphas, bz_fit, settings, directions, prior=prior, prior_at=at)
+    if m is None:
+        return None
+    if settings.refine_alpha:
+        step = settings.alpha_step
+        fine = m.alpha + step * np.linspace(-1.0, 1.0, 21)
+        fine = fine[(fine >= settings.alpha_min - 1e-12) & (fine <= settings.alpha_max + 1e-12)]
+        ys_f = [y @ R.T for y in resample_segment(prep, seg, fine, sig.cell_length_m)]
+        m2 = search(sig, ys_f, fine, bz_fit, settings, (m.direction,), prior=prior, prior_at=at)
+        if m2 is not None and m2.f1 <= m.f1:
+            m = m2
+    if settings.fit == "yaw" and not prep.levelled:  # back from the levelled frame to the body frame
+        m = replace(m, C=R.T @ m.C, h=R.T @ m.h, y_body=m.y_body @ R)
+    return m
+
+
+def _track_prior(sig: Signature, track: Prior) -> np.ndarray:
+    """Quadratic penalty over walking-start (or end) positions: ((x − μ) / σ)², scaled inside the search."""
+    x = sig.position_m(np.arange(sig.z_nav.shape[0]))
+    return ((x - track.mu) / track.sigma) ** 2
+
+
+def direction_test(
+    m_y: np.ndarray, z_mean: np.ndarray, C_right: np.ndarray, h: np.ndarray, bz: np.ndarray, gamma5: float
+) -> Direction | None:
+    """Eqs. (19)–(20) (with the sign of ĥ corrected): RIGHT, LEFT or None (undetermined)."""
+    turn = rotation_about(
+        bz, math.pi
+    )  # C(b_z, π), eq. (17); eq. (15) right and eq. (18) left hypotheses with z_mean, y_mean
+    e_right = float(np.linalg.norm(m_y - C_right @ z_mean - h))  # eq. (19)
+    e_left = float(np.linalg.norm(m_y - turn @ C_right @ z_mean - h))  # eq. (20)
+    if e_right <= min(gamma5, e_left):
+        return Direction.RIGHT
+    if e_left <= min(gamma5, e_right):
+        return Direction.LEFT
+    return None
+
+
+def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Placement:
+    """Section 5 for one segment: '?' if too short; else the initialisation (14) before the first fix, or
+    the direction test (19)–(20) and the search (21) after it (back to (14) when undetermined); then γ4."""
+    sig, prep, grid, z_mean, state, s = ctx.sig, ctx.prep, ctx.grid, ctx.z_mean, ctx.state, ctx.settings
+    G = sig.cell_length_m
+    alpha_check = state.alpha_hat if state.initialized else s.alpha_max
+    n_points = int(math.floor(seg.length_m(alpha_check) / G + 1e-9)) + 1
+    if n_points < s.min_points:
+        return Placement(
+            None, Method.NONE, f"too short: {n_points} points < min_points {s.min_points}", n_points
+        )
+    if not state.initialized:
+        method = Method.INIT
+        match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14)
+    else:
+        C_ref = state.C_right if s.direction_reference == "last" else state.C_right_first
+        h_ref = state.h_hat if s.direction_reference == "last" else state.h_first
+        y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
+        direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, s.gamma5)
+        if direction is not None:
+            method = Method.DIRECTION
+            match = run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
+        else:
+            method = Method.FALLBACK
+            match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
+    reason = None
+    if match is None:
+        reason = "no candidate passes the attitude gate (7)" if s.fit == "full" else "no candidate fits"
+        edge = s.edge_cells if s.subcell > 1 else 0.0
+        shortest, corridor = seg.length_m(s.alpha_min), (sig.n_cells - 1 + 2 * edge) * G
+        if shortest > corridor + 1e-9:  # no placement exists at all: say why, not just "no candidate"
+            reason = (
+                f"longer than the surveyed corridor: {shortest:.1f} m at alpha_min > {corridor:.1f} m "
+                "it offers between its end cells"
+            )
+    elif match.g > s.gamma4:
+        reason = f"g = {match.g:.3f} > gamma4 = {s.gamma4}"
+    return Placement(match, method, reason, n_points)

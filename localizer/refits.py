@@ -1,0 +1,164 @@
+"""magloc's refits after the last segment (not in the paper): α from the baselines between fixes
+(``baseline_alpha``) or from whole straight runs matched again (``run_alpha``), and one hard-iron offset
+fitted to every located segment together (``joint_hard_iron``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .placement import Prior, run_search
+from .prepare import PreparedWalk
+from .results import EstimatorState, SegmentResult
+from .search import Direction, Signature, rotation_about
+from .segments import span
+from .settings import LocalizerSettings
+
+
+def joint_hard_iron(
+    results: list[SegmentResult], iterations: int = 20, min_points: int = 2
+) -> np.ndarray | None:
+    """One C_right and one h fitted to every located segment's points (a.u.): y = C z + h walking right,
+    y = C(b_z, π) C z + h walking left (eqs. (1), (17)); alternating Kabsch (no offset) and the mean
+    residual.  Returns h (a.u.) or None when fewer than two segments are located."""
+    fixes = [
+        r
+        for r in results
+        if r.located and r.match is not None and r.bz is not None and len(r.match.y_body) >= min_points
+    ]
+    if len(fixes) < 2:
+        return None
+    turns = [np.eye(3) if r.direction == Direction.RIGHT else rotation_about(r.bz, math.pi) for r in fixes]  # type: ignore[arg-type]
+    surveyed = [np.all(np.isfinite(r.match.z_nav), axis=1) for r in fixes]  # type: ignore[union-attr]
+    ys = [r.match.y_body[k] for r, k in zip(fixes, surveyed, strict=True)]  # type: ignore[union-attr]
+    zs = [r.match.z_nav[k] for r, k in zip(fixes, surveyed, strict=True)]  # type: ignore[union-attr]
+    w = [np.full(len(y), 1.0 / len(y)) for y in ys]  # every segment counts alike
+    h = np.mean([r.match.h for r in fixes], axis=0)  # type: ignore[union-attr]
+    C = np.eye(3)
+    for _ in range(iterations):
+        a = np.vstack([(T @ (y - h).T).T for T, y in zip(turns, ys, strict=True)])  # = C z
+        b = np.vstack(zs)
+        ww = np.concatenate(w)
+        S = (a * ww[:, None]).T @ b
+        U, _, Vt = np.linalg.svd(S)
+        D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0])
+        C = U @ D @ Vt
+        res = np.vstack([y - (T @ C @ z.T).T for T, y, z in zip(turns, ys, zs, strict=True)])
+        h_new = (res * ww[:, None]).sum(axis=0) / ww.sum()
+        if np.linalg.norm(h_new - h) < 1e-7:
+            h = h_new
+            break
+        h = h_new
+    return h
+
+
+def baseline_alpha(
+    results: list[SegmentResult], alpha_hat: float, tolerance_m: float = 2.0
+) -> tuple[float | None, float]:
+    """α from the positions of the fixes along runs walked in one direction.
+
+    Within a run of consecutive located segments in the same direction (no turn between them), the
+    start of fix k lies at x₀ + s α c_k, with c_k the Σ y_a,max walked before it (eq. (10) summed) and
+    s = ±1 the direction: one straight line per run, one slope α shared by all runs, fitted by least
+    squares; fixes more than ``tolerance_m`` off the line are dropped (a wrong fix) and the fit redone.
+    Returns (α or None, the total length of the runs used, metres).
+    """
+    cum = np.concatenate([[0.0], np.cumsum([r.peak_sum for r in results])])
+    runs: list[list[tuple[float, float]]] = []
+    current: list[tuple[float, float]] = []
+    last_dir: str | None = None
+    turned = False
+    for i, r in enumerate(results):
+        if not r.located or r.start_m is None:
+            turned = turned or r.direction_change
+            continue
+        if r.direction != last_dir or turned:
+            if len(current) >= 2:
+                runs.append(current)
+            current = []
+        current.append((float(cum[i]), r.direction.sign * r.start_m))  # type: ignore[union-attr]
+        last_dir, turned = r.direction, r.direction_change
+    if len(current) >= 2:
+        runs.append(current)
+    alpha = None
+    for _ in range(3):
+        if not runs:
+            return None, 0.0
+        num = den = 0.0
+        for run in runs:
+            c = np.array([p[0] for p in run])
+            x = np.array([p[1] for p in run])
+            num += float(np.sum((c - c.mean()) * (x - x.mean())))
+            den += float(np.sum((c - c.mean()) ** 2))
+        if den <= 0:
+            return None, 0.0
+        alpha = num / den
+        if not (0.5 * alpha_hat < alpha < 1.5 * alpha_hat):
+            return None, 0.0
+        kept = []
+        for run in runs:
+            c = np.array([p[0] for p in run])
+            x = np.array([p[1] for p in run])
+            resid = x - x.mean() - alpha * (c - c.mean())
+            good = [p for p, e in zip(run, resid, strict=True) if abs(e) <= tolerance_m]
+            if len(good) >= 2:
+                kept.append(good)
+        if kept == runs:
+            break
+        runs = kept
+    if alpha is None or not runs:
+        return None, 0.0
+    length = sum(alpha * (run[-1][0] - run[0][0]) for run in runs)
+    return alpha, float(length)
+
+
+def run_alpha(
+    results: list[SegmentResult],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    min_length_m: float = 20.0,
+) -> tuple[float | None, float]:
+    """α from runs of consecutive fixes in one direction, each re-matched as one long segment (eq. (21)
+    over the run's steps, α on a grid of Δα/10 within ±20 % of α̂, a prior at the run's first start).
+    Returns (length-weighted mean α or None, total run length in metres)."""
+    runs: list[list[int]] = []
+    for i, r in enumerate(results):
+        prev = results[i - 1] if i else None
+        joins = (
+            r.located
+            and prev is not None
+            and prev.located
+            and prev.direction == r.direction
+            and not prev.direction_change
+            and runs
+            and runs[-1][-1] == i - 1
+        )
+        if joins:
+            runs[-1].append(i)
+        elif r.located:
+            runs.append([i])
+    step = s.alpha_step / 10.0
+    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
+    alphas = alphas[(alphas >= s.alpha_min - 1e-12) & (alphas <= s.alpha_max + 1e-12)]
+    num = den = 0.0
+    for run in runs:
+        first = results[run[0]]
+        if len(run) < 2 or first.start_m is None or first.direction is None:
+            continue
+        seg = span(prep.steps, prep.segments[run[0]], prep.segments[run[-1]])
+        length = seg.length_m(state.alpha_hat)
+        if length < min_length_m:
+            continue
+        bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
+        prior = Prior(first.start_m, s.track_sigma_m)
+        m = run_search(sig, prep, seg, alphas, bz, s, (first.direction,), prior)
+        if m is None or m.g > s.gamma4:
+            continue
+        num += m.alpha * length
+        den += length
+    if den <= 0:
+        return None, 0.0
+    return num / den, den
