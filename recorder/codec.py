@@ -13,9 +13,11 @@ One name space over the modules that hold it, each one idea (docs/xbus.md):
 ``recorder.legacy``
     Legacy MTData (0x32): ``LegacyLayout``, ``decode_mtdata``, ``encode_mtdata``, ``mtdata_frame``.
 ``recorder.messages``
-    Control messages and the records they carry (``Configuration``, ``FirmwareRevision``,
-    ``HardwareVersion``): host -> MT ``goto_config()``, ``set_baudrate(rate)``, ...; reply parsers
-    ``parse_device_id``, ...; MT -> host ``device_id_reply``, ``error_reply``, ... (for the emulator).
+    Control messages as a table: ``MessageType`` rows with one generic ``build`` and ``parse``,
+    ``Message``, ``parse_message(frame, sender)``, and the records they carry (``Configuration``,
+    ``FirmwareRevision``, ``HardwareVersion``, ``ErrorReport``); the named helpers over the table: host ->
+    MT ``goto_config()``, ``set_baudrate(rate)``, ...; reply parsers ``parse_device_id``, ...; MT -> host
+    ``device_id_reply``, ``error_reply``, ... (for the emulator).
 
 The protocol itself (ids, codes, sizes, precisions) is data in ``recorder.protocol``.
 """
@@ -36,8 +38,12 @@ from .frames import (
 from .legacy import LegacyLayout, decode_mtdata, encode_mtdata, mtdata_frame
 from .messages import (
     Configuration,
+    ErrorReport,
     FirmwareRevision,
     HardwareVersion,
+    Message,
+    MessageType,
+    Sender,
     ack,
     baudrate_reply,
     configuration_reply,
@@ -48,6 +54,7 @@ from .messages import (
     goto_config,
     goto_measurement,
     hardware_version_reply,
+    message_type,
     output_configuration_reply,
     parse_baudrate,
     parse_configuration,
@@ -80,6 +87,7 @@ from .messages import (
     wakeup,
     wakeup_ack,
 )
+from .messages import parse as parse_message
 from .mtdata2 import (
     decode_mtdata2,
     describe_data_id,
@@ -115,10 +123,16 @@ __all__ = [
     "decode_mtdata",
     "encode_mtdata",
     "mtdata_frame",
-    # messages
+    # messages: the table
+    "MessageType",
+    "Message",
+    "Sender",
+    "message_type",
+    "parse_message",
     "Configuration",
     "FirmwareRevision",
     "HardwareVersion",
+    "ErrorReport",
     # host -> MT
     "wakeup_ack",
     "goto_config",

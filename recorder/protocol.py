@@ -25,6 +25,8 @@ Tables
 ``COORDINATE_SYSTEMS``   bits 3-2 of a data id -> "ENU" / "NED" / "NWU"
 ``DATA_IDS``             data id with its format bits cleared (``id & 0xFFF0``) -> ``DataType``
 ``LEGACY_FIELDS``        legacy MTData (0x32) fields in wire order, with the bits that select them
+
+Which payload each control message carries is the table of ``recorder.messages``.
 """
 
 from __future__ import annotations
@@ -62,6 +64,10 @@ CONFIGURATION_SIZE = 118
 """Payload length of the Configuration (0x0D) reply of the 1/10/100-series (LLCP Table 13)."""
 RESTORE_COMMUNICATION_BYTE = 0xDE
 """Byte sent repeatedly at 115 200 bit/s while powering up to restore communication (LLCP §7.2)."""
+MAX_OUTPUT_CONFIGURATION_ENTRIES = 32
+"""Longest SetOutputConfiguration list (LLCP §5.3.5)."""
+PRODUCT_CODE_SIZE = 20
+"""ProductCode payload: ASCII, at most 20 bytes; real devices pad it with spaces (ethz-asl issue #33)."""
 
 
 @unique

@@ -14,16 +14,23 @@ from recorder import codec
 from recorder.codec import (
     Configuration,
     ErrorPolicy,
+    ErrorReport,
     FirmwareRevision,
     Frame,
     FrameSplitter,
     HardwareVersion,
     LegacyLayout,
+    Message,
+    MessageType,
+    Sender,
     build_frame,
+    message_type,
     parse_frame,
+    parse_message,
     split_stream,
 )
 from recorder.errors import ChecksumError, DeviceError, FrameError, RecorderError, XbusError
+from recorder.messages import Record, Unsigned
 from recorder.protocol import (
     BAUD_CODES,
     BAUD_RATES,
@@ -32,6 +39,7 @@ from recorder.protocol import (
     MAX_FRAME,
     MID,
     PRECISIONS,
+    ErrorCode,
     ValueKind,
 )
 from sessions.errors import MaglocError
@@ -534,6 +542,67 @@ def test_device_error_subtype() -> None:
     assert codec.parse_error(b"\x04")[1] == "message invalid or not implemented"
     with pytest.raises(FrameError):
         codec.parse_error(b"")
+
+
+# ------------------------------------------------------------------------------------ the message table
+
+_SAMPLES: dict[str, object] = {
+    "Empty": None,
+    "BaudCode": 921_600,
+    "Text": "MTi-30-2A5G4",
+    "OutputEntries": [(0x4020, 400), (0xE020, 0xFFFF)],
+    "FirmwareRevision": FirmwareRevision(1, 8, 2, 42, 305441741),
+    "HardwareVersion": HardwareVersion(2, 0),
+    "Configuration": Configuration(master_device_id=0x03600A3E, device_id=0x03600A3E, mtdata2_length=64),
+    "ErrorReport": ErrorReport(ErrorCode.DEVICE_ERROR, b"\x00\x00\x00\x06"),
+}
+
+
+def _sample(row: MessageType) -> object:
+    payload = row.payload
+    if isinstance(payload, Unsigned):
+        return (1 << (8 * payload.sizes[0])) - 2
+    if isinstance(payload, Record):
+        return _SAMPLES[payload.cls.__name__]
+    return _SAMPLES[type(payload).__name__]
+
+
+@pytest.mark.parametrize("row", list(MessageType), ids=lambda row: row.xsens_name)
+def test_every_message_row_round_trips_through_its_frame(row: MessageType) -> None:
+    value = _sample(row)
+    wire = row.build(value, bid=0x01)
+    frame = parse_frame(wire)
+    assert (frame.bid, frame.mid) == (0x01, row.mid)
+    assert row.parse(frame.payload) == value
+    assert message_type(row.sender, frame.mid, frame.payload) is row  # a Req and its Set share the MID
+    assert parse_message(frame, row.sender) == Message(row, value, 0x01)
+    assert Message(row, value, 0x01).to_bytes() == wire
+
+
+def test_message_table_rows_are_distinct_and_named_helpers_are_rows() -> None:
+    names = [row.xsens_name for row in MessageType]
+    assert len(set(names)) == len(names)
+    assert codec.set_period(1152) == MessageType.SET_PERIOD.build(1152) == H("FAFF0402048077")
+    assert codec.error_reply(ErrorCode.INVALID_MESSAGE) == MessageType.ERROR.build(ErrorReport(0x04))
+    assert codec.ack(MID.SET_PERIOD) == MessageType.SET_PERIOD_ACK.build()
+    assert codec.device_id_reply(5, 8) == MessageType.DEVICE_ID.build(5, size=8)
+    assert parse_frame(codec.device_id_reply(5, 8)).payload == (5).to_bytes(8, "big")
+    assert ErrorReport(0x99).meaning == "unknown error code 153"
+    assert ErrorCode.INVALID_MESSAGE.meaning == ERROR_CODES[0x04] == "message invalid or not implemented"
+
+
+def test_message_parse_errors() -> None:
+    with pytest.raises(XbusError, match="no host message with MID 0x64"):
+        parse_message(Frame(0xFF, 0x64, b"\x00\x27"), Sender.HOST)  # SetFilterProfile: not in the table
+    assert message_type(Sender.DEVICE, 0x64) is None
+    with pytest.raises(FrameError, match="SetPeriod payload has 3 bytes, expected 2"):
+        parse_message(Frame(0xFF, MID.SET_PERIOD, b"\x01\x02\x03"), Sender.HOST)
+    with pytest.raises(XbusError, match="0x77"):
+        parse_message(Frame(0xFF, MID.REQ_BAUDRATE, b"\x77"), Sender.HOST)
+    with pytest.raises(XbusError, match="GoToConfig has no payload"):
+        MessageType.GOTO_CONFIG.build(5)
+    with pytest.raises(XbusError, match="takes a FirmwareRevision"):
+        MessageType.FIRMWARE_REV.build((1, 8, 2))
 
 
 def test_docs_data_id_table_matches_protocol() -> None:
