@@ -4,7 +4,10 @@
 frames of the same layouts when ``../shared/data`` is absent), decodes it with
 ``codec.decode_mtdata2_stream`` (framing + numpy batch decoding) and with ``naive_decode_stream`` (a
 byte-by-byte scan with a per-packet ``struct.unpack`` loop), and returns frames/s for both.
-``naive_decode_stream`` is also the tests' oracle for the fast decoder.
+
+``naive_decode_stream`` is the benchmark's baseline, "a straightforward parser", kept here because the
+bench (``magloc bench`` too) measures against it in the same run. It is not the tests' oracle: that is
+``tests/xbus_oracle.py``, written from the protocol reference; the tests check this baseline against it.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ _REAL_FORMATS = {0: ("f", 4), 1: ("i", 4), 2: (None, 6), 3: ("d", 8)}
 
 
 def naive_decode_mtdata2(payload: bytes) -> dict[str, object]:
-    """Reference MTData2 decoder: one ``struct.unpack`` per packet, no caching.
+    """Straightforward MTData2 decoder (the baseline): one ``struct.unpack`` per packet, no caching.
 
     Same output as ``codec.decode_mtdata2`` for ids of known size; records are dicts; unknown ids and
     odd sizes are raw bytes under the hex id.
@@ -86,7 +89,8 @@ def naive_decode_mtdata2(payload: bytes) -> dict[str, object]:
 
 
 def naive_decode_stream(data: bytes, bids: tuple[int, ...] | None = (0xFF, 0x01)) -> list[dict[str, object]]:
-    """Reference stream decoder: byte-by-byte preamble scan, byte-loop checksum, per-frame decode.
+    """Straightforward stream decoder (the baseline): byte-by-byte preamble scan, byte-loop checksum,
+    per-frame decode.
 
     Same framing rules as ``codec.split_stream`` (skip junk; a preamble with a BID other than 0xFF /
     0x01, an extended length > 2048, a bad checksum or a frame cut off by the end is skipped by one
@@ -156,7 +160,7 @@ def _synthetic_capture(n_frames: int = 500) -> bytes:
 def junk_losses(n_frames: int = 20_000, junk_every: int = 9, seed: int = 0) -> dict[str, int]:
     """Real frames lost to line noise: the emulator's junk model (1-16 random bytes, the first 0xFA, after
     every ``junk_every``-th frame) on a synthetic stream, decoded by ``decode_mtdata2_stream`` and by the
-    reference parser without the BID test. A frame is lost when its PacketCounter never comes out."""
+    baseline parser without the BID test. A frame is lost when its PacketCounter never comes out."""
     import numpy as np
 
     from .codec import decode_mtdata2_stream, mtdata2_frame
@@ -191,7 +195,7 @@ def capture_unit() -> tuple[bytes, str]:
 
 
 def bench_decode(seconds: float = 2.0, repeats: int = 200) -> dict[str, float | str | int]:
-    """Frames per second of the fast decoder and of the reference parser on the same long stream.
+    """Frames per second of the fast decoder and of the baseline parser on the same long stream.
 
     Parameters
     ----------

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from xbus_oracle import oracle_decode_mtdata2, oracle_frames
 
 from recorder import codec
 from recorder.codec import (
@@ -174,6 +175,7 @@ def test_splitter_is_chunking_invariant(seed: int, cuts: list[int]) -> None:
         broken[int(pos)] ^= 0x5A
     for stream in (data, bytes(broken)):
         whole, stats = split_stream(stream)
+        assert oracle_frames(stream) == ([(f.bid, f.mid, f.payload) for f in whole], stats.bytes_skipped)
         splitter = FrameSplitter()
         got: list[Frame] = []
         i = 0
@@ -200,6 +202,10 @@ def test_random_bytes_bounded_and_only_documented_errors(junk: bytes) -> None:
     splitter.close()
     s = splitter.stats
     assert s.bytes_skipped + sum(len(f.to_bytes()) for f in split_stream(junk)[0]) == len(junk)
+    assert oracle_frames(junk) == (
+        [(f.bid, f.mid, f.payload) for f in split_stream(junk)[0]],
+        s.bytes_skipped,
+    )
     try:
         split_stream(junk, ErrorPolicy.RAISE)
     except (ChecksumError, FrameError):
@@ -300,6 +306,7 @@ def test_mtdata2_round_trip_within_precision(case: tuple[list[int], tuple[object
     ids, values = case
     payload = codec.encode_mtdata2(list(zip(ids, values, strict=True)))
     decoded = codec.decode_mtdata2(payload)
+    assert oracle_decode_mtdata2(payload) == decoded
     assert (
         codec.decode_mtdata2(codec.encode_mtdata2(list(zip(ids, decoded.values(), strict=True)))) == decoded
     )

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from xbus_oracle import oracle_decode_stream, oracle_frames
 
 from recorder import codec
 from recorder.bench_codec import naive_decode_stream
@@ -158,7 +159,8 @@ def test_encode_of_decoded_reproduces_the_payload(k: int) -> None:
 @pytest.mark.parametrize("k", SETS)
 def test_fast_decoder_matches_the_reference_parser(k: int) -> None:
     data = _bin(k)
-    reference = naive_decode_stream(data)
+    reference = oracle_decode_stream(data)
+    assert naive_decode_stream(data) == reference  # the benchmark's baseline decodes what the oracle does
     assert [decode_mtdata2(f.payload) for f in split_stream(data)[0]] == reference
     batch, stats = codec.decode_mtdata2_stream(data)
     assert batch.n_frames == len(reference) == stats.frames
@@ -220,6 +222,7 @@ def _frames_and_offsets(data: bytes) -> list[tuple[int, bytes]]:
 def _both(data: bytes) -> tuple[list[codec.Frame], codec.StreamStats]:
     """split_stream, checked against the splitter fed in 97-byte chunks and the fast framing."""
     frames, stats = split_stream(data)
+    assert oracle_frames(data) == ([(f.bid, f.mid, f.payload) for f in frames], stats.bytes_skipped)
     splitter = FrameSplitter()
     fed = []
     for k in range(0, len(data), 97):
