@@ -12,6 +12,7 @@ import logging
 import sys
 import typing
 
+from sessions.cli_values import join_negative_values
 from sessions.errors import MaglocError
 
 # Packages whose ``cli.register`` adds subcommands, in the order they appear in ``magloc --help``.
@@ -28,7 +29,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
     def parse_known_args(self, args=None, namespace=None):  # type: ignore[no-untyped-def, override]
-        """A subcommand reports its own extra arguments (``magloc session info: error: …``)."""
+        """A subcommand reports its own extra arguments (``magloc session info: error: …``); a value that
+        starts with '-' follows its option (``--hard-iron -0.3,0.7,-0.2``: sessions.cli_values)."""
+        args = join_negative_values(sys.argv[1:] if args is None else list(args))
         namespace, extras = super().parse_known_args(args, namespace)
         if extras and self.prog != "magloc":
             self.error(f"unrecognized arguments: {' '.join(extras)}")

@@ -56,11 +56,11 @@ def bench_search(seconds: float = 1.0) -> dict[str, float]:
     ys = _segment_points(z, 20, alphas, 0.042, rng)
     bz = Rotation.from_euler("zyx", [40, 5, -3], degrees=True).as_matrix() @ np.array([0.0, 0.0, 1.0])
     n_cand = sum(2 * (60 - len(y) + 1) for y in ys)
-    search(sig, ys, alphas, bz, settings)  # warm-up
+    search(sig, ys, alphas, bz, settings.matching)  # warm-up
     reps = 0
     t0 = time.perf_counter()
     while True:
-        search(sig, ys, alphas, bz, settings)
+        search(sig, ys, alphas, bz, settings.matching)
         reps += 1
         dt = time.perf_counter() - t0
         if dt >= seconds:
@@ -105,7 +105,7 @@ def bench_long_corridor(n_cells: int = 20_000, n_alpha: int = 41) -> dict[str, f
     bz = Rotation.from_euler("zyx", [40, 5, -3], degrees=True).as_matrix() @ np.array([0.0, 0.0, 1.0])
     tracemalloc.start()
     t0 = time.perf_counter()
-    m = search(sig, ys, alphas, bz, settings)
+    m = search(sig, ys, alphas, bz, settings.matching)
     dt = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()

@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import functools
+import enum
 import json
 import sys
-import typing
 from pathlib import Path
 from typing import Any
 
-from .settings import PROFILES, LocalizerSettings, load_config
+from .settings import PROFILES, LocalizerSettings, knobs, load_config
 
 
 def add_settings_arguments(p: argparse.ArgumentParser) -> None:
-    """Every field of LocalizerSettings as ``--name-with-dashes``, plus --profile, --config, --track."""
+    """Every knob of :func:`localizer.settings.knobs` as ``--name-with-dashes`` (its help from the field's
+    metadata), stage by stage, plus --profile, --config and --track."""
     g = p.add_argument_group("localizer settings (defaults: the profile's; Table 2 for 'paper')")
     g.add_argument(
         "--profile",
@@ -30,65 +29,23 @@ def add_settings_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="tracking mode: each segment's search is centred on where the last fix ended",
     )
-    hints = typing.get_type_hints(LocalizerSettings)
-    for f in dataclasses.fields(LocalizerSettings):
-        if f.name == "track":
+    for k in knobs():
+        if k.name == "track":
             continue
-        flags = ["--" + f.name.replace("_", "-"), *ALIASES.get(f.name, ())]
-        kind = hints[f.name]
-        doc = _field_doc(f.name)
-        if kind is bool:
-            g.add_argument(*flags, dest=f.name, type=_parse_bool, default=None, metavar="yes|no", help=doc)
-        elif kind is int:
-            g.add_argument(*flags, dest=f.name, type=int, default=None, help=doc)
-        elif kind is str:
-            g.add_argument(*flags, dest=f.name, type=str, default=None, help=doc)
-        elif kind == float | None:  # an optional number: 'none' (or 'off') unsets it
-            g.add_argument(
-                *flags, dest=f.name, type=_parse_optional_float, default=None, metavar="X|none", help=doc
-            )
+        flags = [k.flag, *([k.alias] if k.alias else [])]
+        doc = k.help.replace("%", "%%") + f" [{k.stage}]"
+        if isinstance(k.kind, type) and issubclass(k.kind, enum.Enum):
+            g.add_argument(*flags, dest=k.name, choices=[m.value for m in k.kind], default=None, help=doc)
+            continue
+        if k.kind is bool:
+            kw: dict[str, Any] = {"type": _parse_bool, "metavar": "yes|no"}
+        elif k.kind is int:
+            kw = {"type": int}
+        elif k.optional:  # an optional number: 'none' (or 'off') unsets it
+            kw = {"type": _parse_optional_float, "metavar": "X|none"}
         else:
-            g.add_argument(*flags, dest=f.name, type=float, default=None, help=doc)
-
-
-ALIASES = {"segment_length_m": ("--segment-length",), "cell_length_m": ("--cell-length",)}
-"""Shorter spellings the issue texts and docs use (``--segment-length 10``)."""
-
-
-def _field_doc(name: str) -> str:
-    return _field_docs().get(name, "")
-
-
-@functools.cache
-def _field_docs() -> dict[str, str]:
-    """The first line of each settings field's docstring (parsed once), for --help."""
-    import ast
-    import inspect
-
-    from . import settings as mod
-
-    tree = ast.parse(inspect.getsource(mod.LocalizerSettings))
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    docs: dict[str, str] = {}
-    for i, node in enumerate(body):
-        if isinstance(node, ast.AnnAssign) and i + 1 < len(body):
-            nxt = body[i + 1]
-            value = getattr(nxt, "value", None)
-            if isinstance(nxt, ast.Expr) and isinstance(value, ast.Constant):
-                docs[str(getattr(node.target, "id", ""))] = _first_sentence(str(value.value)).replace(
-                    "%", "%%"
-                )
-    return docs
-
-
-def _first_sentence(doc: str, limit: int = 240) -> str:
-    """A docstring's first sentence on one line, so a help text does not stop mid-sentence."""
-    import re
-
-    text = " ".join(doc.split())
-    end = re.search(r"\.(?=\s+[A-Z])", text)  # "eq. (8)" and "e.g. 'gyro'" do not end a sentence
-    sentence = text[: end.start() + 1] if end else text
-    return sentence if len(sentence) <= limit else sentence[: limit - 1].rstrip() + "…"
+            kw = {"type": float}
+        g.add_argument(*flags, dest=k.name, default=None, help=doc, **kw)
 
 
 def _parse_bool(text: str) -> bool:
@@ -128,12 +85,12 @@ def settings_and_profile_from_args(args: argparse.Namespace) -> tuple[LocalizerS
         cfg = load_config(args.config)
         profile = profile or cfg.pop("profile", None)
         overrides.update(cfg)
-    for f in dataclasses.fields(LocalizerSettings):
-        value = getattr(args, f.name, None)
+    for k in knobs():
+        value = getattr(args, k.name, None)
         if value is not None:
-            overrides[f.name] = None if isinstance(value, _Unset) else value
-    profile = profile or "belt"
-    return LocalizerSettings.for_profile(profile, **overrides), profile
+            overrides[k.name] = None if isinstance(value, _Unset) else value
+    settings = LocalizerSettings.for_profile(profile or "belt", **overrides)
+    return settings, settings.profile.value
 
 
 def register(sub: argparse._SubParsersAction) -> None:

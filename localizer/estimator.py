@@ -26,7 +26,7 @@ from .prepare import PreparedWalk, prepare_walk, resample_signature, segment_bz
 from .results import EstimatorState, Localization, SegmentResult
 from .search import Direction, Match, Signature, prepare_signature, rotation_about
 from .segments import Segment
-from .settings import LocalizerSettings
+from .settings import DistanceAlpha, LocalizerSettings, MissingCells
 from .units import field_scale
 
 __all__ = ["EstimatorState", "Localization", "SegmentResult", "localize", "prepare_walk"]
@@ -51,7 +51,7 @@ def localize(
         raise LocalizerError("the survey has no surveyed cell")
     missing = survey.missing_cells
     if missing:
-        if s.missing_cells == "mask":
+        if s.matching.missing_cells == MissingCells.MASK:
             log.warning(
                 "survey cells %s are missing: segments over them are matched on the other cells", missing
             )
@@ -59,25 +59,27 @@ def localize(
             log.warning(
                 "survey cells %s are missing: segments are never matched over them%s",
                 missing,
-                " (tracking may still place one there by the walk's continuity)" if s.track else "",
+                " (tracking may still place one there by the walk's continuity)" if s.tracking.track else "",
             )
-    G = s.cell_length_m or survey.cell_length_m
+    G = s.matching.cell_length_m or survey.cell_length_m
     if not math.isclose(G, survey.cell_length_m):
         z = resample_signature(z, survey.cell_length_m, G)
-    sig = prepare_signature(z, G, s.subcell, s.edge_cells)
+    sig = prepare_signature(z, G, s.matching.subcell, s.matching.edge_cells)
     z_mean = np.nanmean(z, axis=0)
     prep = prepare_walk(walk, scale, s)
-    shortest = s.resolved_gamma3() * s.alpha_min  # a full-length segment walked at α_min, metres
-    if math.floor(shortest / G + 1e-9) + 1 < s.min_points:
+    shortest = s.resolved_gamma3() * s.matching.alpha_min  # a full-length segment walked at α_min, metres
+    if math.floor(shortest / G + 1e-9) + 1 < s.matching.min_points:
         log.warning(
             "segments of %.1f m (γ3 at α_min) give fewer than min_points = %d points of %.2f m: with a low α̂ "
             "every segment may be '?'; use a longer --segment-length",
             shortest,
-            s.min_points,
+            s.matching.min_points,
             G,
         )
     corridor_m = (sig.n_cells - 1) * G
-    default_length = s.segment_length_m is None and s.gamma3 is None  # Table 2's γ3, not chosen by the user
+    default_length = (
+        s.segmentation.segment_length_m is None and s.segmentation.gamma3 is None
+    )  # Table 2's γ3, not chosen by the user
     if default_length and corridor_m > 0 and shortest > 0.5 * corridor_m:
         log.warning(
             "segments of %.1f m or more (Table 2's γ3 at α_min) on a corridor of %.1f m between its end "
@@ -98,7 +100,7 @@ def localize(
         placed = with_joins(ctx, seg, bz, prior)
         if prior is not None:  # tracking: does the field alone contradict the prediction?
             free = with_joins(ctx, seg, bz, None)
-            if tracking.track_lost(placed, free, prior, s.track_lost_margin):
+            if tracking.track_lost(placed, free, prior, s.tracking.track_lost_margin):
                 placed = replace(free, track_lost=True)
                 state.initialized = False  # the fixes before were wrong: start again from this one (5.1)
         if placed.located and placed.match is not None:
@@ -113,23 +115,23 @@ def localize(
         if not state.initialized:
             pending_alpha.append(len(results) - 1)
 
-    if s.track and state.initialized:
+    if s.tracking.track and state.initialized:
         results = tracking.backward_pass(results, prep, sig, s, state, scale)
     alpha_final, alpha_baseline_m = state.alpha_hat, 0.0
-    if s.baseline_alpha and state.initialized:
+    if s.refinement.baseline_alpha and state.initialized:
         alpha_b, length = refits.baseline_alpha(results, state.alpha_hat)
         if alpha_b is not None and length >= 20.0:
             alpha_final, alpha_baseline_m = alpha_b, length
-    if s.run_alpha and state.initialized:
+    if s.refinement.run_alpha and state.initialized:
         alpha_r, length = refits.run_alpha(results, prep, sig, s, state)
         if alpha_r is not None:
             alpha_final, alpha_baseline_m = alpha_r, length
     h_final = state.h_hat.copy()
-    if s.joint_hard_iron and state.initialized:
-        joint = refits.joint_hard_iron(results, min_points=s.min_points)
+    if s.refinement.joint_hard_iron and state.initialized:
+        joint = refits.joint_hard_iron(results, min_points=s.matching.min_points)
         if joint is not None:
             h_final = joint
-    if s.distance_alpha == "final" and state.initialized:
+    if s.refinement.distance_alpha == DistanceAlpha.FINAL and state.initialized:
         results = [_with_distance(r, alpha_final) for r in results]
     return Localization(
         survey_name,
@@ -178,7 +180,9 @@ def _segment_result(
     scale: float,
 ) -> SegmentResult:
     """One row of Tables 3/4 from a segment's placement and the state after it."""
-    alpha_for_distance = state.alpha_hat if state.initialized else 0.5 * (s.alpha_min + s.alpha_max)
+    alpha_for_distance = (
+        state.alpha_hat if state.initialized else 0.5 * (s.matching.alpha_min + s.matching.alpha_max)
+    )
     match = placed.match
     fix = match if placed.located else None
     turning = prep.steps.turning

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import logging
 import math
 from collections.abc import Iterator
@@ -252,7 +251,7 @@ def missing_cells(settings: LocalizerSettings, seed: int) -> ExperimentResult:
         for cells in MISSING_SETS:
             holed = survey.without_cells(cells)
             for mode in ("exclude", "mask"):
-                s = dataclasses.replace(settings, missing_cells=mode)
+                s = settings.replace(missing_cells=mode)
                 sms = [
                     evaluate(walk, localize(holed, walk, s), person.label).summary()
                     for walk, person in zip(walks, persons, strict=True)

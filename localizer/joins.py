@@ -17,11 +17,13 @@ def with_joins(ctx: Context, seg: Segment, bz: np.ndarray, prior: Prior | None) 
     short segment matched again joined to its neighbour (:func:`joined`)."""
     s = ctx.settings
     placed = place(ctx, seg, bz, prior)
-    if s.join_doubtful_g is None:
+    if s.refinement.join_doubtful_g is None:
         return placed
     match = placed.match
-    short = seg.peak_sum < s.join_short_fraction * s.resolved_gamma3()  # too short alone may still join
-    if short or match is None or placed.reason is not None or match.g > s.join_doubtful_g:
+    short = (
+        seg.peak_sum < s.refinement.join_short_fraction * s.resolved_gamma3()
+    )  # too short alone may still join
+    if short or match is None or placed.reason is not None or match.g > s.refinement.join_doubtful_g:
         doubted = None if short or placed.reason is not None else match
         join = joined(ctx, seg, bz, doubted, prior)
         if join is not None:
@@ -53,7 +55,7 @@ def joined(
         return None
     if not forward and prior is not None:  # the join starts where the previous segment did
         prev = ctx.results[k - 1]
-        prior = Prior(prev.start_m, s.track_sigma_m) if prev.start_m is not None else None
+        prior = Prior(prev.start_m, s.tracking.track_sigma_m) if prev.start_m is not None else None
     joint = place(ctx, union, bz, prior)
     fix = joint.match
     if fix is None or joint.reason is not None or (match is not None and fix.g >= match.g):

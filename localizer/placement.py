@@ -17,7 +17,7 @@ import numpy as np
 from .prepare import PreparedWalk, resample_segment
 from .search import DIRECTIONS, Direction, Match, Signature, levelling_rotation, rotation_about, search
 from .segments import Segment
-from .settings import LocalizerSettings
+from .settings import DirectionReference, Fit, LocalizerSettings
 
 if TYPE_CHECKING:  # results.py imports Method from here
     from .results import EstimatorState, SegmentResult
@@ -106,27 +106,29 @@ def run_search(
 ) -> Match | None:
     """Eq. (14) (both directions) or (21) (one) over ``alphas`` for one segment: resampled every G per α,
     levelled for the yaw-only fit, with the tracking prior, refined between grid points when asked."""
+    ms = settings.matching
     ys = resample_segment(prep, seg, alphas, sig.cell_length_m)
     R = np.eye(3)
     bz_fit = bz
-    if settings.fit == "yaw" and not prep.levelled:
+    yaw = ms.fit == Fit.YAW and not prep.levelled
+    if yaw:
         R = levelling_rotation(bz)
         ys = [y @ R.T for y in ys]
         bz_fit = np.array([0.0, 0.0, 1.0])
     prior = None if track is None else _track_prior(sig, track)
     at = "start" if track is None else track.at
-    m = search(sig, ys, alphas, bz_fit, settings, directions, prior=prior, prior_at=at)
+    independence = settings.tracking.track_independence
+    m = search(sig, ys, alphas, bz_fit, ms, directions, prior, at, independence)
     if m is None:
         return None
-    if settings.refine_alpha:
-        step = settings.alpha_step
-        fine = m.alpha + step * np.linspace(-1.0, 1.0, 21)
-        fine = fine[(fine >= settings.alpha_min - 1e-12) & (fine <= settings.alpha_max + 1e-12)]
+    if ms.refine_alpha:
+        fine = m.alpha + ms.alpha_step * np.linspace(-1.0, 1.0, 21)
+        fine = fine[(fine >= ms.alpha_min - 1e-12) & (fine <= ms.alpha_max + 1e-12)]
         ys_f = [y @ R.T for y in resample_segment(prep, seg, fine, sig.cell_length_m)]
-        m2 = search(sig, ys_f, fine, bz_fit, settings, (m.direction,), prior=prior, prior_at=at)
+        m2 = search(sig, ys_f, fine, bz_fit, ms, (m.direction,), prior, at, independence)
         if m2 is not None and m2.f1 <= m.f1:
             m = m2
-    if settings.fit == "yaw" and not prep.levelled:  # back from the levelled frame to the body frame
+    if yaw:  # back from the levelled frame to the body frame
         m = replace(m, C=R.T @ m.C, h=R.T @ m.h, y_body=m.y_body @ R)
     return m
 
@@ -157,21 +159,23 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
     """Section 5 for one segment: '?' if too short; else the initialisation (14) before the first fix, or
     the direction test (19)–(20) and the search (21) after it (back to (14) when undetermined); then γ4."""
     sig, prep, grid, z_mean, state, s = ctx.sig, ctx.prep, ctx.grid, ctx.z_mean, ctx.state, ctx.settings
+    ms = s.matching
     G = sig.cell_length_m
-    alpha_check = state.alpha_hat if state.initialized else s.alpha_max
+    alpha_check = state.alpha_hat if state.initialized else ms.alpha_max
     n_points = int(math.floor(seg.length_m(alpha_check) / G + 1e-9)) + 1
-    if n_points < s.min_points:
+    if n_points < ms.min_points:
         return Placement(
-            None, Method.NONE, f"too short: {n_points} points < min_points {s.min_points}", n_points
+            None, Method.NONE, f"too short: {n_points} points < min_points {ms.min_points}", n_points
         )
     if not state.initialized:
         method = Method.INIT
         match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14)
     else:
-        C_ref = state.C_right if s.direction_reference == "last" else state.C_right_first
-        h_ref = state.h_hat if s.direction_reference == "last" else state.h_first
+        last = ms.direction_reference == DirectionReference.LAST
+        C_ref = state.C_right if last else state.C_right_first
+        h_ref = state.h_hat if last else state.h_first
         y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
-        direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, s.gamma5)
+        direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
         if direction is not None:
             method = Method.DIRECTION
             match = run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
@@ -180,14 +184,14 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
             match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
     reason = None
     if match is None:
-        reason = "no candidate passes the attitude gate (7)" if s.fit == "full" else "no candidate fits"
-        edge = s.edge_cells if s.subcell > 1 else 0.0
-        shortest, corridor = seg.length_m(s.alpha_min), (sig.n_cells - 1 + 2 * edge) * G
+        reason = "no candidate passes the attitude gate (7)" if ms.fit == Fit.FULL else "no candidate fits"
+        edge = ms.edge_cells if ms.subcell > 1 else 0.0
+        shortest, corridor = seg.length_m(ms.alpha_min), (sig.n_cells - 1 + 2 * edge) * G
         if shortest > corridor + 1e-9:  # no placement exists at all: say why, not just "no candidate"
             reason = (
                 f"longer than the surveyed corridor: {shortest:.1f} m at alpha_min > {corridor:.1f} m "
                 "it offers between its end cells"
             )
-    elif match.g > s.gamma4:
-        reason = f"g = {match.g:.3f} > gamma4 = {s.gamma4}"
+    elif match.g > ms.gamma4:
+        reason = f"g = {match.g:.3f} > gamma4 = {ms.gamma4}"
     return Placement(match, method, reason, n_points)

@@ -15,7 +15,7 @@ from sessions.model import Walk
 
 from .errors import LocalizerError
 from .segments import Segment, cut_segments, heading_at, resample_times, sample_field
-from .settings import LocalizerSettings
+from .settings import BzSource, LocalizerSettings
 from .steps import Steps, detect_steps, gravity_direction, standstill_bz
 
 log = logging.getLogger(__name__)
@@ -96,24 +96,24 @@ def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> Prepa
         peak = float(np.max(np.linalg.norm(acc, axis=1)))
         raise LocalizerError(
             f"no walking steps detected ({walk.n_samples} samples; the largest acceleration norm is "
-            f"{peak:.1f} m/s², the step threshold {settings.step_min_peak} m/s²)"
+            f"{peak:.1f} m/s², the step threshold {settings.steps.step_min_peak} m/s²)"
         )
     bz0 = standstill_bz(t, acc, steps, settings)
-    if settings.smooth_steps > 0 and steps.count > 1:
+    if settings.steps.smooth_steps > 0 and steps.count > 1:
         interval = float(np.median(np.diff(steps.peak_time_s)))
         dt = float(np.median(np.diff(t)))
-        width = max(1, int(round(settings.smooth_steps * interval / dt)))
+        width = max(1, int(round(settings.steps.smooth_steps * interval / dt)))
         mag = uniform_filter1d(mag, width, axis=0, mode="nearest")
-    levelled = settings.level_magnetometer
+    levelled = settings.steps.level_magnetometer
     if levelled:
         mag = _levelled(t, acc, mag, window_s=1.0)
     bz_cut = np.array([0.0, 0.0, 1.0]) if levelled else (bz0 if bz0 is not None else gravity_direction(acc))
-    if settings.turn_step_deg is not None and walk.gyr_body is not None:
+    if settings.steps.turn_step_deg is not None and walk.gyr_body is not None:
         turned = np.abs(
             heading_at(t, walk.gyr_body, bz_cut, steps.peak_time_s)
             - heading_at(t, walk.gyr_body, bz_cut, steps.start_time_s)
         )
-        turning = np.rad2deg(turned) > settings.turn_step_deg
+        turning = np.rad2deg(turned) > settings.steps.turn_step_deg
         steps = replace(
             steps,
             peak_norm=np.where(turning, 0.0, steps.peak_norm),
@@ -127,7 +127,7 @@ def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> Prepa
 def segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) -> np.ndarray:
     if prep.levelled:
         return np.array([0.0, 0.0, 1.0])
-    if settings.bz_source == "standstill" and prep.bz_standstill is not None:
+    if settings.steps.bz_source == BzSource.STANDSTILL and prep.bz_standstill is not None:
         return prep.bz_standstill
     mask = (prep.time_s >= seg.t_start_s) & (prep.time_s <= seg.t_end_s)
     return gravity_direction(prep.acc[mask] if mask.sum() > 3 else prep.acc)

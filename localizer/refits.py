@@ -140,9 +140,9 @@ def run_alpha(
             runs[-1].append(i)
         elif r.located:
             runs.append([i])
-    step = s.alpha_step / 10.0
+    step = s.matching.alpha_step / 10.0
     alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
-    alphas = alphas[(alphas >= s.alpha_min - 1e-12) & (alphas <= s.alpha_max + 1e-12)]
+    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
     num = den = 0.0
     for run in runs:
         first = results[run[0]]
@@ -153,9 +153,9 @@ def run_alpha(
         if length < min_length_m:
             continue
         bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
-        prior = Prior(first.start_m, s.track_sigma_m)
+        prior = Prior(first.start_m, s.tracking.track_sigma_m)
         m = run_search(sig, prep, seg, alphas, bz, s, (first.direction,), prior)
-        if m is None or m.g > s.gamma4:
+        if m is None or m.g > s.matching.gamma4:
             continue
         num += m.alpha * length
         den += length

@@ -3,7 +3,6 @@ one row of the paper's Tables 3/4 per segment with its diagnostics, and the JSON
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -121,7 +120,7 @@ class Localization:
             "segments": [_segment_json(s) for s in self.segments],
             "alpha_final": _num(self.alpha_final),
             "h_final": _vec(self.h_final * self.scale),
-            "profile_settings": dataclasses.asdict(self.settings),
+            "profile_settings": self.settings.to_json(),
         }
 
 

@@ -19,7 +19,7 @@ from enum import StrEnum
 import numpy as np
 
 from .kabsch import TraceTerms, axis_cosine, kabsch, singular_trace_terms, yaw_fit
-from .settings import LocalizerSettings
+from .settings import Fit, MatchSettings, MissingCells
 
 
 class Direction(StrEnum):
@@ -145,7 +145,7 @@ class Match:
     cost_by_position: np.ndarray
 
 
-def confidence(f1: np.ndarray | float, f2: np.ndarray | float, s: LocalizerSettings) -> np.ndarray:
+def confidence(f1: np.ndarray | float, f2: np.ndarray | float, s: MatchSettings) -> np.ndarray:
     """g = a₁ exp(b₁ f̄₁) + a₂ exp(b₂ f̄₁ / f̄₂), eq. (8)."""
     f1 = np.asarray(f1, dtype=np.float64)
     f2 = np.asarray(f2, dtype=np.float64)
@@ -283,7 +283,7 @@ def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
     return Zf
 
 
-def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: str, bz: np.ndarray, gamma1: float) -> _Costs:
+def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarray, gamma1: float) -> _Costs:
     """f(m, α, direction) of eq. (3) for every row (α, direction) and every start index, shape (R, P), and
     (fit 'full') the attitude b_zᵀ C e_z of each candidate's fitted rotation for the gate (7)."""
     R, n_max, _ = Y.shape
@@ -302,7 +302,7 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: str, bz: np.ndarra
     Q[:3, 0] = Ywr.transpose(2, 0, 1)
     Q[3, 0] = w
     f = np.empty((R, P))
-    gate = fit == "full"
+    gate = fit == Fit.FULL
     cos_up = np.empty((R, P)) if gate else None
     sure = np.empty((R, P), dtype=bool) if gate else None
     chunk = max(1, _CANDIDATES_PER_CHUNK // R)
@@ -331,7 +331,7 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: str, bz: np.ndarra
 
 
 def _masked_costs(
-    sig: Signature, Y: np.ndarray, layout: _Rows, costs: _Costs, fit: str, bz: np.ndarray, min_surveyed: float
+    sig: Signature, Y: np.ndarray, layout: _Rows, costs: _Costs, fit: Fit, bz: np.ndarray, min_surveyed: float
 ) -> _Costs:
     """``missing_cells='mask'``: the windows over a missing cell, which :func:`_costs` rules out, costed on
     their surveyed points only — Lemma 1 with weight 0 on the missing points (an SVD per window; they are
@@ -359,7 +359,7 @@ def _masked_costs(
             continue
         ps, idx, w = ps[enough], idx[enough], w[enough]
         a = np.broadcast_to(Y[r, :n], (len(ps), n, 3))
-        if fit == "full":
+        if fit == Fit.FULL:
             C, _, cost = kabsch(a, z0[idx], w)
             assert cos_up is not None and sure is not None
             cos_up[r, ps] = C[:, :, 2] @ bz  # b_zᵀ C e_z of eq. (6)
@@ -390,14 +390,14 @@ def _over_missing(sig: Signature, n_points: np.ndarray) -> np.ndarray | None:
     return (csum[u + last] - csum[p[None, :]]) > 0
 
 
-def _fit_one(sig: Signature, y_corridor: np.ndarray, first: int, fit: str) -> tuple[np.ndarray, np.ndarray]:
+def _fit_one(sig: Signature, y_corridor: np.ndarray, first: int, fit: Fit) -> tuple[np.ndarray, np.ndarray]:
     """C and h of Lemma 1 (or the yaw-only fit) for one candidate, uniform weights."""
     n = len(y_corridor)
     z = sig.z_nav[first : first + (n - 1) * sig.subcell + 1 : sig.subcell]
     y_bar = y_corridor.sum(axis=0) / n  # the means
     z_bar = z.sum(axis=0) / n
     S = (y_corridor - y_bar).T @ (z - z_bar) / n  # Σ wᵢ ỹᵢ z̃ᵢᵀ
-    if fit == "full":
+    if fit == Fit.FULL:
         U, _, Vt = np.linalg.svd(S)
         (a, b, c), (d, e, f), (g, h, i) = (U @ Vt).tolist()  # det(U Vᵀ) = ±1
         if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
@@ -415,10 +415,11 @@ def search(
     y_by_alpha: list[np.ndarray],
     alphas: np.ndarray,
     bz: np.ndarray,
-    settings: LocalizerSettings,
+    settings: MatchSettings,
     directions: tuple[Direction, ...] = DIRECTIONS,
     prior: np.ndarray | None = None,
     prior_at: str = "start",
+    prior_independence: float = 0.25,
 ) -> Match | None:
     """Minimise f̄ (eq. (7)) over start positions, α values and ``directions``: eq. (14) with both
     directions, eq. (21) with one.  Returns None when no candidate fits (segment longer than the
@@ -436,6 +437,9 @@ def search(
         Tracking mode: ((x − μ) / σ)² of a Gaussian prior over the segment's walking start (``prior_at``
         'start') or walking end ('end') at each fine index; it is scaled to f's units and added to f
         before the minimisation.
+    prior_independence : float
+        Fraction of the segment's points counted as independent when the prior meets the cost
+        (``TrackingSettings.track_independence``).
     """
     lengths = [len(y) for y in y_by_alpha]
     if min(lengths) < 2:
@@ -447,7 +451,7 @@ def search(
     Y, layout = _pad_rows(y_by_alpha, directions)
     rows, row_n = layout.rows, layout.n
     costs = _costs(sig, Y, layout, settings.fit, bz, settings.gamma1)
-    if settings.missing_cells == "mask":
+    if settings.missing_cells == MissingCells.MASK:
         costs = _masked_costs(sig, Y, layout, costs, settings.fit, bz, settings.mask_min_surveyed)
     f = costs.f
     if prior is not None:
@@ -457,7 +461,7 @@ def search(
         finite = f[np.isfinite(f)]
         if finite.size:
             f_min = max(float(finite.min()), 1e-12)
-            n_eff = np.maximum(row_n * settings.track_independence, 1.0)
+            n_eff = np.maximum(row_n * prior_independence, 1.0)
             f = f + (f_min / (3.0 * n_eff))[:, None] * _prior_by_first_index(
                 prior, rows, row_n, sig.subcell, prior_at
             )
@@ -474,7 +478,7 @@ def search(
         C, h = _fit_one(sig, y_corr, p1, settings.fit)
     else:  # a masked window: its surveyed points only
         w = np.all(np.isfinite(z_win), axis=1).astype(np.float64)
-        C, h, _ = (kabsch if settings.fit == "full" else yaw_fit)(y_corr, np.nan_to_num(z_win), w)
+        C, h, _ = (kabsch if settings.fit == Fit.FULL else yaw_fit)(y_corr, np.nan_to_num(z_win), w)
     g = _confidence_value(f1, f2, settings)
     left_m = float(sig.position_m(p1))
     right_m = left_m + (n - 1) * sig.cell_length_m
@@ -489,7 +493,7 @@ def search(
     return Match(alpha, Direction(d), int(p1), start_m, end_m, n, f1, f2, g, C, h, y_walk, z_walk, landscape)
 
 
-def _confidence_value(f1: float, f2: float, s: LocalizerSettings) -> float:
+def _confidence_value(f1: float, f2: float, s: MatchSettings) -> float:
     """:func:`confidence` for one candidate, in Python floats (numpy's per-call overhead dominates here)."""
     ratio = 0.0 if math.isinf(f2) else (f1 / f2 if f2 > 0 else 1.0)
     return s.a1 * math.exp(s.b1 * f1) + s.a2 * math.exp(s.b2 * ratio)  # eq. (8)
@@ -531,7 +535,7 @@ def _first_passing(
 
 
 def _best_gated(
-    sig: Signature, f: np.ndarray, costs: _Costs, bz: np.ndarray, excl: int, settings: LocalizerSettings
+    sig: Signature, f: np.ndarray, costs: _Costs, bz: np.ndarray, excl: int, settings: MatchSettings
 ) -> tuple[int, int, float, float]:
     """The minimisation of f̄ (eq. (7)) over all rows (α, direction) and start indices, and f̄₂ of eq. (8).
 

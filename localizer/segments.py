@@ -8,7 +8,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from .settings import LocalizerSettings
+from .settings import LocalizerSettings, TurnDetection
 from .steps import Steps
 
 
@@ -103,18 +103,18 @@ def cut_segments(
     """
     if steps.count == 0:
         return []
-    use_mag = settings.turn_detection in ("magnetometer", "both") or gyr_body is None
-    use_gyro = settings.turn_detection in ("gyro", "both") and gyr_body is not None
+    use_mag = settings.segmentation.turn_detection != TurnDetection.GYRO or gyr_body is None
+    use_gyro = settings.segmentation.turn_detection != TurnDetection.MAGNETOMETER and gyr_body is not None
     y_m = step_mean_field(time_s, mag, steps)
-    gamma2 = settings.gamma2
-    gamma3 = np.inf if settings.balance_length else settings.resolved_gamma3()
+    gamma2 = settings.segmentation.gamma2
+    gamma3 = np.inf if settings.segmentation.balance_length else settings.resolved_gamma3()
     heading = None
     if use_gyro:
         assert gyr_body is not None
         heading = heading_at(
             time_s, gyr_body, bz if bz is not None else np.array([0.0, 0.0, 1.0]), steps.peak_time_s
         )
-    turn = np.deg2rad(settings.turn_threshold_deg)
+    turn = np.deg2rad(settings.segmentation.turn_threshold_deg)
 
     segments: list[Segment] = []
     first = 0
@@ -139,7 +139,7 @@ def cut_segments(
             total = 0.0
         total += steps.peak_norm[j]
     close(steps.count, Cut.END)
-    if settings.balance_length:
+    if settings.segmentation.balance_length:
         segments = _balanced(segments, steps, settings.resolved_gamma3())
     return segments
 

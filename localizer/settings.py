@@ -1,4 +1,14 @@
-"""The localizer's settings: the paper's Table 2 as defaults, profiles, and loading from a config file.
+"""The localizer's settings, by stage: the paper's Table 2 as defaults, the profiles, and loading from a
+config file.
+
+``LocalizerSettings`` is composed of one small frozen settings type per stage, each validated where it is
+defined: :class:`StepSettings` (steps and the walk's preparation, eqs. (4)–(5), (10)),
+:class:`SegmentationSettings` (Section 4, eqs. (12)–(13)), :class:`MatchSettings` (the search and Section
+5's per-segment rules, eqs. (3)–(9), (14), (19)–(21), γ4), :class:`TrackingSettings` and
+:class:`RefinementSettings` (magloc's additions).  Every knob has one name, unique across the stages
+(``gamma2``, ``step_min_peak``, …): that name is its CLI flag (``--gamma2``), its config key and its
+JSON key, and :func:`knobs` — built from the fields' metadata — drives the CLI, the config files, the
+viewer's re-run form and ``--help``.
 
 Units.  Every magnetic threshold (γ2, γ5, the f-scale inside g) is in **a.u.** (Xsens arbitrary units,
 the field over the earth-field strength at calibration): data in a.u. (an Xsens MTi) are used as they are,
@@ -11,190 +21,260 @@ comparable across α (the number of points of a segment changes with α) and acr
 from __future__ import annotations
 
 import dataclasses
+import enum
+import functools
 import json
 import tomllib
-from dataclasses import dataclass, fields
+import typing
+from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 from .errors import LocalizerError
 
-PROFILES = ("belt", "paper", "handheld")
+# --------------------------------------------------------------------------------------------- modes
+
+
+class Profile(StrEnum):
+    """Which set of defaults the settings start from."""
+
+    BELT = "belt"
+    """magloc's default for a belt-mounted IMU: the paper plus refinements."""
+    PAPER = "paper"
+    """The paper's algorithm as printed (Table 2)."""
+    HANDHELD = "handheld"
+    """A phone held in front of the walker."""
+
+
+class Fit(StrEnum):
+    """The model fitted to each candidate."""
+
+    FULL = "full"
+    """The paper's 3-D rotation + offset (Lemma 1) with the attitude gate (7)."""
+    YAW = "yaw"
+    """Rotation about the measured vertical b_z only (1 degree of freedom); the gate holds by construction."""
+
+
+class TurnDetection(StrEnum):
+    """How a direction change ends a segment."""
+
+    MAGNETOMETER = "magnetometer"
+    """Eq. (12) only."""
+    GYRO = "gyro"
+    """The yaw rate integrated about b_z (eq. (12) when the walk has no gyroscope)."""
+    BOTH = "both"
+
+
+class MissingCells(StrEnum):
+    """A window over a missing (unsurveyed) cell."""
+
+    EXCLUDE = "exclude"
+    """Never matched there (the paper's reading)."""
+    MASK = "mask"
+    """Matched on its surveyed points only (weight 0 on the missing ones in Lemma 1)."""
+
+
+class BzSource(StrEnum):
+    """Where the up direction b_z comes from."""
+
+    STANDSTILL = "standstill"
+    """Eqs. (4)–(5) from the still period before the first step (segment mean acceleration when absent)."""
+    SEGMENT = "segment"
+    """The mean acceleration of each segment."""
+
+
+class DirectionReference(StrEnum):
+    """Which Ĉ, ĥ the direction test (19)–(20) uses."""
+
+    FIRST = "first"
+    """The paper: Ĉ1, ĥ1 of the first fix."""
+    LAST = "last"
+    """Ĉ_{k−1}, ĥ_{k−1} of the last fix."""
+
+
+class DistanceAlpha(StrEnum):
+    """Which α turns a segment's Σ y_a,max into metres."""
+
+    CURRENT = "current"
+    """The paper: α̂_k as it stood after segment k."""
+    FINAL = "final"
+    """The last estimate, applied to every segment of the replayed walk."""
+
+
+def knob(default: Any, help: str, *, alias: str | None = None) -> Any:
+    """A settings field with its help text (the one source of ``--help``, the docs and the viewer)."""
+    return field(default=default, metadata={"help": help, "alias": alias})
+
+
+def _positive(stage: object, *names: str) -> None:
+    for name in names:
+        value = getattr(stage, name)
+        if value is not None and not value > 0:
+            raise LocalizerError(f"{name} must be positive, got {value}")
+
+
+def _non_negative(stage: object, *names: str) -> None:
+    for name in names:
+        value = getattr(stage, name)
+        if not value >= 0:
+            raise LocalizerError(f"{name} must be >= 0, got {value}")
+
+
+def _modes(stage: object) -> None:
+    """Turn strings given for enum fields (config files, old callers) into the enum, or refuse them."""
+    hints = typing.get_type_hints(type(stage))
+    for f in dataclasses.fields(stage):  # type: ignore[arg-type]
+        kind = hints[f.name]
+        if isinstance(kind, type) and issubclass(kind, enum.Enum):
+            value = getattr(stage, f.name)
+            try:
+                object.__setattr__(stage, f.name, kind(value))
+            except ValueError:
+                choices = ", ".join(m.value for m in kind)
+                raise LocalizerError(f"{f.name} must be one of {choices}, got {value!r}") from None
+
+
+# -------------------------------------------------------------------------------------------- stages
 
 
 @dataclass(frozen=True)
-class LocalizerSettings:
-    """All parameters of the localizer.  Defaults are the paper's Table 2 plus magloc's improvements.
+class StepSettings:
+    """Steps (eq. (10)) and the walk's preparation: b_z (eqs. (4)–(5)), smoothing, tilt compensation."""
 
-    Use :meth:`paper` for the paper's behaviour exactly, :meth:`handheld` for a phone held in the hand.
-    """
+    step_min_peak: float = knob(11.0, "Minimum peak of ‖acc‖ for a step, m/s².")
+    step_min_prominence: float = knob(1.5, "Minimum prominence of a step peak above its valleys, m/s².")
+    step_min_interval_s: float = knob(0.3, "Minimum time between two steps, s.")
+    step_max_interval_s: float = knob(
+        2.0, "A longer pause between peaks ends the walking bout (the next step starts a new segment), s."
+    )
+    standstill_s: float = knob(1.0, "Length of the still period before the first step used for b_z, s.")
+    turn_step_deg: float | None = knob(
+        None,
+        "A step whose own heading change (gyroscope) exceeds this, degrees, is a turn on the spot: its "
+        "length counts as zero instead of α · y_a,max. None = every step counts (the paper).",
+    )
+    bz_source: BzSource = knob(
+        BzSource.STANDSTILL, "Where b_z comes from: standstill (eqs. (4)–(5)) or segment."
+    )
+    level_magnetometer: bool = knob(
+        False, "Tilt-compensate each magnetometer sample with the low-passed accelerometer (phones)."
+    )
+    smooth_steps: float = knob(
+        0.0, "Moving-average window of the magnetometer before resampling, in step periods (0 = none)."
+    )
 
-    # --- Table 2 -----------------------------------------------------------------------------------
-    gamma1: float = 0.8
-    """γ1 of eq. (7): minimum b_zᵀ C e_z (cosine of the tilt between the fitted C and gravity)."""
-    gamma2: float = 0.2
-    """γ2 of eq. (12), a.u.: a new segment starts when two step-mean magnetometer vectors differ by more."""
-    gamma3: float | None = None
-    """γ3 of eq. (13), m/s² summed over steps.  None = 15 / alpha_min (Table 2)."""
-    gamma4: float = 1.5
-    """γ4 of Section 5.1: a match whose confidence g exceeds it is rejected."""
-    gamma5: float = 0.25
-    """γ5 of eqs. (19)–(20), a.u.  Table 2 gives no value: 0.25 a.u. (a quarter of the earth field)."""
-    a1: float = 0.5
-    """a₁ of eq. (8): weight of the f̄₁ term of the confidence g."""
-    a2: float = 0.5
-    """a₂ of eq. (8): weight of the f̄₁/f̄₂ term of the confidence g."""
-    b1: float = 1.0
-    """b₁ of eq. (8), 1/a.u.²: scale of f̄₁ inside its exponential."""
-    b2: float = 1.0
-    """b₂ of eq. (8): scale of the ratio f̄₁/f̄₂ inside its exponential."""
-    alpha_min: float = 0.03
-    """α_min of eq. (11): the shortest step per unit of peak acceleration searched (s²)."""
-    alpha_max: float = 0.05
-    """α_max of eq. (11): the longest step per unit of peak acceleration searched (s²)."""
-    alpha_step: float = 0.002
-    """Δα of eq. (14): the spacing of the α grid between α_min and α_max."""
-
-    # --- segment generation (Section 4) ------------------------------------------------------------
-    cell_length_m: float | None = None
-    """G used for matching; None = the survey's own cell length (the signature is resampled otherwise)."""
-    segment_length_m: float | None = None
-    """γ3 expressed in metres at alpha_min (overrides gamma3 when set): γ3 = segment_length_m / alpha_min."""
-    min_points: int = 6
-    """N_seg below which a segment is '?' (too short).  The paper: 'practically, at least 5'; its
-    Table 4 leaves a 6.1 m segment at G = 1.495 m (5 points) unlocated, hence 6."""
-    turn_detection: str = "magnetometer"
-    """How a direction change ends a segment: 'magnetometer' = eq. (12) only; 'gyro' = the yaw rate
-    integrated about b_z (falls back to eq. (12) when the walk has no gyroscope); 'both'."""
-    turn_threshold_deg: float = 45.0
-    """Heading change within a segment that ends it, for turn_detection 'gyro' / 'both'."""
-    balance_length: bool = False
-    """Rule (13) for a replay: cut each straight run into the fewest pieces no longer than γ3, of equal
-    length, rather than γ3-long pieces plus a short left-over ('?') at its end (the paper's online rule)."""
-    turn_step_deg: float | None = None
-    """A step whose own heading change (gyroscope) exceeds this is a turn on the spot: its length
-    counts as zero instead of α · y_a,max.  None = every step counts (the paper)."""
-
-    # --- step detection (eq. (10)) -----------------------------------------------------------------
-    step_min_peak: float = 11.0
-    """Minimum peak of ‖acc‖ for a step, m/s²."""
-    step_min_prominence: float = 1.5
-    """Minimum prominence of a step peak above its neighbouring valleys, m/s²."""
-    step_min_interval_s: float = 0.3
-    """Minimum time between two steps."""
-    step_max_interval_s: float = 2.0
-    """A longer pause between peaks ends the walking bout (the next step starts a new segment)."""
-    standstill_s: float = 1.0
-    """Length of the still period before the first step used for b_z (eqs. (4)–(5))."""
-
-    # --- matching ----------------------------------------------------------------------------------
-    fit: str = "full"
-    """'full' = the paper's 3-D rotation + offset (Lemma 1) with the attitude gate (7); 'yaw' = rotation
-    about the measured vertical b_z only (1 degree of freedom), the gate then holds by construction."""
-    subcell: int = 1
-    """Candidate start positions per cell: 1 = the paper (cell centres only); k > 1 also tries k-1 offsets
-    in between, on the signature interpolated linearly between cell centres."""
-    edge_cells: float = 0.0
-    """With subcell > 1: how far (in cells) beyond the first and last cell centre a segment may start or
-    end, over the end cells' values held constant (0.5 = to the corridor's ends; 0 = the centres, which
-    measured better: a held value matches anything and pulls whole-corridor segments long)."""
-    missing_cells: str = "exclude"
-    """A window over a missing (unsurveyed) cell: 'exclude' = never matched there (the paper's reading);
-    'mask' = matched on its surveyed points only (weight 0 on the missing ones in Lemma 1)."""
-    mask_min_surveyed: float = 0.9
-    """With missing_cells 'mask': the share of a window's points that must be surveyed (and at least 2)."""
-    refine_alpha: bool = False
-    """Refine α between grid points (a local search at alpha_step / 10) instead of stopping at the grid."""
-    smooth_steps: float = 0.0
-    """Moving-average window of the magnetometer before resampling, in step periods (0 = none)."""
-    exclusion_m: float = 3.0
-    """f̄2 of eq. (8) is the best candidate more than this far from the best one (same α, direction)."""
-    bz_source: str = "standstill"
-    """'standstill' = eqs. (4)–(5) from the still period (segment mean acceleration when absent);
-    'segment' = the mean acceleration of each segment."""
-    level_magnetometer: bool = False
-    """Tilt-compensate each magnetometer sample with the low-passed accelerometer (hand-held phones)."""
-    direction_reference: str = "last"
-    """Which Ĉ, ĥ the direction test (19)–(20) uses: 'first' (the paper: Ĉ1, ĥ1) or 'last' (Ĉ_{k−1})."""
-
-    distance_alpha: str = "current"
-    """Which α turns a segment's Σ y_a,max into metres: 'current' (the paper: α̂_k as it stood after
-    segment k) or 'final' (the last estimate, applied to every segment of the replayed walk)."""
-    baseline_alpha: bool = False
-    """After the last segment, re-estimate α from the baselines between consecutive fixes walked in the
-    same direction (distance between their matched starts over Σ y_a,max between them), which is far
-    longer than one segment; used as the final α when the baselines add up to at least 20 m."""
-
-    run_alpha: bool = False
-    """After the last segment, re-match every run of consecutive fixes walked in one direction (no turn
-    between them) as one long segment, near where its fixes put it, and take the final α as the
-    length-weighted mean of the runs' α* (a run is far longer than one segment, so its α is far better
-    determined).  Takes precedence over ``baseline_alpha`` where a run is found."""
-    joint_hard_iron: bool = False
-    """After the last segment, re-fit one rotation (turned by C(b_z, π) for leftward segments) and one
-    hard-iron offset to all located segments together; used as the final ĥ."""
-
-    join_doubtful_g: float | None = None
-    """A segment whose fix has g above this (doubtful, or rejected) is matched again joined to its
-    straight neighbour (the next segment, else the previous one); its placement is read off the joined
-    fix when that is located and more confident.  None = every segment on its own (the paper)."""
-    join_short_fraction: float = 0.5
-    """With ``join_doubtful_g`` set: a segment shorter than this fraction of γ3 (the left-over at the end
-    of a straight run) is always matched joined to its neighbour when that can be located."""
-
-    # --- tracking (continuity between segments) ----------------------------------------------------
-    track: bool = False
-    """Use the previous fix to predict where the next segment starts (a filter over cells)."""
-    track_sigma_m: float = 2.0
-    """Standard deviation of the predicted start position, metres, plus 5 % of the distance walked."""
-    track_independence: float = 0.25
-    """Fraction of a segment's points counted as independent when the prior meets the cost: residuals
-    of neighbouring points are correlated (the field's own correlation over 1–3 m), so fewer than N_seg
-    carry independent evidence; smaller = a stronger prior."""
-    track_lost_margin: float = 0.15
-    """Tracking also matches each segment on its own: where that fix is located and the tracked one is
-    not, or they lie more than 3 σ apart and the own fix's g is lower by more than this, the track is
-    lost and the own fix is taken (the backward pass then revisits the segments before it)."""
-
-    def resolved_gamma3(self) -> float:
-        """γ3 in summed m/s² (eq. (13))."""
-        if self.segment_length_m is not None:
-            return self.segment_length_m / self.alpha_min
-        if self.gamma3 is not None:
-            return self.gamma3
-        return 15.0 / self.alpha_min
-
-    def alpha_grid(self) -> list[float]:
-        """The discretised α values of eq. (14): alpha_min, alpha_min + Δα, …, alpha_max."""
-        n = int(round((self.alpha_max - self.alpha_min) / self.alpha_step)) + 1  # eq. (11) bounds, (14) grid
-        return [self.alpha_min + i * self.alpha_step for i in range(n)]
-
-    _POSITIVE = (
-        "gamma2", "gamma3", "gamma4", "gamma5", "a1", "a2", "b1", "b2", "segment_length_m",
-        "turn_threshold_deg", "turn_step_deg", "step_min_interval_s", "step_max_interval_s",
-        "join_doubtful_g", "join_short_fraction", "track_sigma_m",
-    )  # fmt: skip
-    _NON_NEGATIVE = (
-        "edge_cells", "smooth_steps", "exclusion_m", "standstill_s", "step_min_prominence",
-        "track_independence", "track_lost_margin",
-    )  # fmt: skip
-
-    def validate(self) -> LocalizerSettings:
-        for name in self._POSITIVE:
-            value = getattr(self, name)
-            if value is not None and not value > 0:
-                raise LocalizerError(f"{name} must be positive, got {value}")
-        for name in self._NON_NEGATIVE:
-            value = getattr(self, name)
-            if not value >= 0:
-                raise LocalizerError(f"{name} must be >= 0, got {value}")
-        if not -1.0 <= self.gamma1 <= 1.0:
-            raise LocalizerError(f"gamma1 is a cosine: need -1 <= gamma1 <= 1, got {self.gamma1}")
+    def __post_init__(self) -> None:
+        _modes(self)
+        _positive(self, "step_min_interval_s", "step_max_interval_s", "turn_step_deg")
+        _non_negative(self, "standstill_s", "step_min_prominence", "smooth_steps")
         if self.step_max_interval_s <= self.step_min_interval_s:
             raise LocalizerError(
                 f"need step_min_interval_s < step_max_interval_s, got {self.step_min_interval_s}, "
                 f"{self.step_max_interval_s}"
             )
+
+
+@dataclass(frozen=True)
+class SegmentationSettings:
+    """Section 4: where the walk is cut into segments (eqs. (12)–(13), gyro turns)."""
+
+    gamma2: float = knob(
+        0.2,
+        "γ2 of eq. (12), a.u.: a new segment starts when two step-mean magnetometer vectors differ by more.",
+    )
+    gamma3: float | None = knob(
+        None, "γ3 of eq. (13), m/s² summed over steps. None = 15 / alpha_min (Table 2)."
+    )
+    segment_length_m: float | None = knob(
+        None,
+        "γ3 expressed in metres at alpha_min (overrides gamma3 when set): γ3 = segment_length_m / alpha_min.",
+        alias="--segment-length",
+    )
+    turn_detection: TurnDetection = knob(
+        TurnDetection.MAGNETOMETER,
+        "How a direction change ends a segment: magnetometer (eq. (12)), gyro (the yaw rate; eq. (12) "
+        "without a gyroscope) or both.",
+    )
+    turn_threshold_deg: float = knob(
+        45.0, "Heading change within a segment that ends it (gyro / both), degrees."
+    )
+    balance_length: bool = knob(
+        False,
+        "Rule (13) for a replay: cut each straight run into the fewest pieces no longer than γ3, of equal "
+        "length, rather than γ3-long pieces plus a short left-over.",
+    )
+
+    def __post_init__(self) -> None:
+        _modes(self)
+        _positive(self, "gamma2", "gamma3", "segment_length_m", "turn_threshold_deg")
+
+
+@dataclass(frozen=True)
+class MatchSettings:
+    """The search (eqs. (3)–(9), (14), (21)) and Section 5's per-segment rules (γ4, (19)–(20))."""
+
+    gamma1: float = knob(
+        0.8, "γ1 of eq. (7): minimum b_zᵀ C e_z (cosine of the tilt between the fitted C and gravity)."
+    )
+    gamma4: float = knob(1.5, "γ4 of Section 5.1: a match whose confidence g exceeds it is rejected.")
+    gamma5: float = knob(
+        0.25, "γ5 of eqs. (19)–(20), a.u. (Table 2 gives none: a quarter of the earth field)."
+    )
+    a1: float = knob(0.5, "a₁ of eq. (8): weight of the f̄₁ term of the confidence g.")
+    a2: float = knob(0.5, "a₂ of eq. (8): weight of the f̄₁/f̄₂ term of the confidence g.")
+    b1: float = knob(1.0, "b₁ of eq. (8), 1/a.u.²: scale of f̄₁ inside its exponential.")
+    b2: float = knob(1.0, "b₂ of eq. (8): scale of the ratio f̄₁/f̄₂ inside its exponential.")
+    alpha_min: float = knob(0.03, "α_min of eq. (11): the shortest step per unit of peak acceleration, s².")
+    alpha_max: float = knob(0.05, "α_max of eq. (11): the longest step per unit of peak acceleration, s².")
+    alpha_step: float = knob(0.002, "Δα of eq. (14): the spacing of the α grid between α_min and α_max.")
+    cell_length_m: float | None = knob(
+        None,
+        "G used for matching, m; None = the survey's own cell length (the signature is resampled otherwise).",
+        alias="--cell-length",
+    )
+    min_points: int = knob(
+        6,
+        "N_seg below which a segment is '?' (too short). The paper: 'practically, at least 5'; its Table 4 "
+        "leaves a 6.1 m segment at G = 1.495 m (5 points) unlocated, hence 6.",
+    )
+    fit: Fit = knob(
+        Fit.FULL, "full = the paper's rotation + offset (Lemma 1) with gate (7); yaw = about b_z only."
+    )
+    subcell: int = knob(
+        1,
+        "Candidate start positions per cell: 1 = the paper (cell centres); k > 1 also tries k-1 offsets in "
+        "between, on the signature interpolated linearly between cell centres.",
+    )
+    edge_cells: float = knob(
+        0.0,
+        "With subcell > 1: how far (in cells) beyond the first and last cell centre a segment may start or "
+        "end, over the end cells' values held (0 = the centres, which measured better).",
+    )
+    missing_cells: MissingCells = knob(
+        MissingCells.EXCLUDE,
+        "A window over a missing cell: exclude = never matched there (the paper); mask = matched on its "
+        "surveyed points only.",
+    )
+    mask_min_surveyed: float = knob(
+        0.9, "With missing_cells mask: the share of a window's points that must be surveyed (and at least 2)."
+    )
+    refine_alpha: bool = knob(False, "Refine α between grid points (a local search at alpha_step / 10).")
+    exclusion_m: float = knob(
+        3.0,
+        "f̄2 of eq. (8) is the best candidate more than this far (m) from the best one (same α, direction).",
+    )
+    direction_reference: DirectionReference = knob(
+        DirectionReference.LAST,
+        "Which Ĉ, ĥ the direction test (19)–(20) uses: first (the paper: Ĉ1, ĥ1) or last.",
+    )
+
+    def __post_init__(self) -> None:
+        _modes(self)
+        _positive(self, "gamma4", "gamma5", "a1", "a2", "b1", "b2")
+        _non_negative(self, "edge_cells", "exclusion_m")
+        if not -1.0 <= self.gamma1 <= 1.0:
+            raise LocalizerError(f"gamma1 is a cosine: need -1 <= gamma1 <= 1, got {self.gamma1}")
         if not 0 < self.alpha_min <= self.alpha_max:
             raise LocalizerError(f"need 0 < alpha_min <= alpha_max, got {self.alpha_min}, {self.alpha_max}")
         if self.alpha_step <= 0:
@@ -203,35 +283,216 @@ class LocalizerSettings:
             raise LocalizerError(
                 f"min_points must be at least 2 (Lemma 1 needs 2 points), got {self.min_points}"
             )
-        if self.fit not in ("full", "yaw"):
-            raise LocalizerError(f"fit must be 'full' or 'yaw', got {self.fit!r}")
-        if self.turn_detection not in ("magnetometer", "gyro", "both"):
-            raise LocalizerError(
-                f"turn_detection must be magnetometer, gyro or both, got {self.turn_detection!r}"
-            )
         if not 0.0 < self.mask_min_surveyed <= 1.0:
             raise LocalizerError(f"need 0 < mask_min_surveyed <= 1, got {self.mask_min_surveyed}")
-        if self.missing_cells not in ("exclude", "mask"):
-            raise LocalizerError(f"missing_cells must be 'exclude' or 'mask', got {self.missing_cells!r}")
-        if self.bz_source not in ("standstill", "segment"):
-            raise LocalizerError(f"bz_source must be standstill or segment, got {self.bz_source!r}")
-        if self.direction_reference not in ("first", "last"):
-            raise LocalizerError(
-                f"direction_reference must be first or last, got {self.direction_reference!r}"
-            )
-        if self.distance_alpha not in ("current", "final"):
-            raise LocalizerError(f"distance_alpha must be current or final, got {self.distance_alpha!r}")
         if self.subcell < 1:
             raise LocalizerError(f"subcell must be >= 1, got {self.subcell}")
         if self.cell_length_m is not None and self.cell_length_m <= 0:
             raise LocalizerError(f"cell length must be positive, got {self.cell_length_m}")
+
+    def alpha_grid(self) -> list[float]:
+        """The discretised α values of eq. (14): alpha_min, alpha_min + Δα, …, alpha_max."""
+        n = int(round((self.alpha_max - self.alpha_min) / self.alpha_step)) + 1  # eq. (11) bounds, (14) grid
+        return [self.alpha_min + i * self.alpha_step for i in range(n)]
+
+
+@dataclass(frozen=True)
+class TrackingSettings:
+    """magloc's tracking: the last fix predicts where the next segment starts (a filter over cells)."""
+
+    track: bool = knob(False, "Tracking mode: each segment's search is centred on where the last fix ended.")
+    track_sigma_m: float = knob(
+        2.0, "Standard deviation of the predicted start position, m, plus 5 % of the distance walked."
+    )
+    track_independence: float = knob(
+        0.25,
+        "Fraction of a segment's points counted as independent when the prior meets the cost (neighbouring "
+        "residuals are correlated); smaller = a stronger prior.",
+    )
+    track_lost_margin: float = knob(
+        0.15,
+        "The track is lost (the segment's own fix taken) where the own fix is located and the tracked one is "
+        "not, or they lie more than 3 σ apart and the own fix's g is lower by more than this.",
+    )
+
+    def __post_init__(self) -> None:
+        _positive(self, "track_sigma_m")
+        _non_negative(self, "track_independence", "track_lost_margin")
+
+
+@dataclass(frozen=True)
+class RefinementSettings:
+    """magloc's additions around the paper's estimator: joins, and the refits after the last segment."""
+
+    distance_alpha: DistanceAlpha = knob(
+        DistanceAlpha.CURRENT,
+        "Which α turns a segment's Σ y_a,max into metres: current (the paper: α̂_k after segment k) or final.",
+    )
+    baseline_alpha: bool = knob(
+        False,
+        "After the last segment, re-estimate α from the baselines between consecutive fixes walked in one "
+        "direction; used as the final α when they add up to at least 20 m.",
+    )
+    run_alpha: bool = knob(
+        False,
+        "After the last segment, re-match every run of consecutive fixes in one direction as one long "
+        "segment; the final α is the length-weighted mean of the runs' α* (before baseline_alpha).",
+    )
+    joint_hard_iron: bool = knob(
+        False, "After the last segment, re-fit one rotation and one hard-iron offset to all located segments."
+    )
+    join_doubtful_g: float | None = knob(
+        None,
+        "A segment whose fix has g above this (doubtful, or rejected) is matched again joined to its "
+        "straight neighbour. None = every segment on its own (the paper).",
+    )
+    join_short_fraction: float = knob(
+        0.5,
+        "With join_doubtful_g set: a segment shorter than this fraction of γ3 is always matched joined to "
+        "its neighbour when that can be located.",
+    )
+
+    def __post_init__(self) -> None:
+        _modes(self)
+        _positive(self, "join_doubtful_g", "join_short_fraction")
+
+
+STAGES: dict[str, type] = {
+    "steps": StepSettings,
+    "segmentation": SegmentationSettings,
+    "matching": MatchSettings,
+    "tracking": TrackingSettings,
+    "refinement": RefinementSettings,
+}
+"""The stages of :class:`LocalizerSettings`, by attribute name, in the order a walk goes through them."""
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One setting as the CLI, the config files and the viewer see it."""
+
+    name: str
+    """Its one name (``gamma2``), unique across the stages: config key, JSON key, ``--gamma2``."""
+    stage: str
+    kind: Any
+    """bool, int, float, str, or an enum class."""
+    optional: bool
+    """None is a value ('none' on the command line and in TOML)."""
+    help: str
+    alias: str | None
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+
+@functools.cache
+@typing.no_type_check
+def knobs() -> list[Knob]:
+    """Every setting, stage by stage, from the fields' metadata and type hints."""
+    out = []
+    for stage, cls in STAGES.items():
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            args = typing.get_args(hints[f.name])
+            optional = type(None) in args
+            kind = next(a for a in args if a is not type(None)) if args else hints[f.name]
+            out.append(Knob(f.name, stage, kind, optional, f.metadata["help"], f.metadata.get("alias")))
+    return out
+
+
+@functools.cache
+def _stage_of() -> dict[str, str]:
+    return {k.name: k.stage for k in knobs()}
+
+
+# ---------------------------------------------------------------------------------------- the whole
+
+
+@dataclass(frozen=True)
+class LocalizerSettings:
+    """All parameters of the localizer, by stage.  ``LocalizerSettings()`` is the paper's Table 2.
+
+    Build one with a profile (:meth:`paper`, :meth:`belt`, :meth:`handheld`, :meth:`for_profile`), each
+    taking knobs by name (``LocalizerSettings.belt(track=True, segment_length_m=10)``), and change one
+    with :meth:`replace`.  Read a knob from its stage: ``settings.segmentation.gamma2``.
+    """
+
+    steps: StepSettings = field(default_factory=StepSettings)
+    segmentation: SegmentationSettings = field(default_factory=SegmentationSettings)
+    matching: MatchSettings = field(default_factory=MatchSettings)
+    tracking: TrackingSettings = field(default_factory=TrackingSettings)
+    refinement: RefinementSettings = field(default_factory=RefinementSettings)
+    profile: Profile = Profile.PAPER
+    """The profile these settings started from (re-running a profile keeps the knobs set on top of it)."""
+
+    def __post_init__(self) -> None:
+        _modes(self)
+
+    def replace(self, **knobs_by_name: Any) -> LocalizerSettings:
+        """These settings with some knobs changed, by name (``gamma2=0.3``), each validated by its stage."""
+        stage_of = _stage_of()
+        unknown = sorted(set(knobs_by_name) - set(stage_of) - {"profile"})
+        if unknown:
+            raise LocalizerError(f"unknown setting(s) {', '.join(unknown)}")
+        by_stage: dict[str, dict[str, Any]] = {}
+        for name, value in knobs_by_name.items():
+            if name != "profile":
+                by_stage.setdefault(stage_of[name], {})[name] = value
+        try:
+            changed = {
+                stage: dataclasses.replace(getattr(self, stage), **kw) for stage, kw in by_stage.items()
+            }
+        except TypeError as exc:  # a value of the wrong type somewhere in a comparison
+            raise LocalizerError(f"invalid setting: {exc}") from None
+        if "profile" in knobs_by_name:
+            changed["profile"] = knobs_by_name["profile"]
+        return dataclasses.replace(self, **changed)
+
+    def value(self, name: str) -> Any:
+        """A knob's value by its name."""
+        return getattr(getattr(self, _stage_of()[name]), name)
+
+    def flat(self) -> dict[str, Any]:
+        """Every knob by name (enums as their text), plus ``profile``."""
+        out: dict[str, Any] = {"profile": self.profile.value}
+        for k in knobs():
+            v = self.value(k.name)
+            out[k.name] = v.value if isinstance(v, enum.Enum) else v
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        """The settings stage by stage, as ``--json`` outputs print them."""
+        out: dict[str, Any] = {"profile": self.profile.value}
+        for stage in STAGES:
+            out[stage] = {
+                k: (v.value if isinstance(v, enum.Enum) else v)
+                for k, v in dataclasses.asdict(getattr(self, stage)).items()
+            }
+        return out
+
+    def resolved_gamma3(self) -> float:
+        """γ3 in summed m/s² (eq. (13))."""
+        seg = self.segmentation
+        if seg.segment_length_m is not None:
+            return seg.segment_length_m / self.matching.alpha_min
+        if seg.gamma3 is not None:
+            return seg.gamma3
+        return 15.0 / self.matching.alpha_min
+
+    def alpha_grid(self) -> list[float]:
+        """The discretised α values of eq. (14)."""
+        return self.matching.alpha_grid()
+
+    def validate(self) -> LocalizerSettings:
+        """Each stage validates itself when it is made; kept so callers can say so explicitly."""
         return self
 
     # --- profiles ----------------------------------------------------------------------------------
     @classmethod
     def paper(cls, **overrides: Any) -> LocalizerSettings:
         """The paper's algorithm as printed (Table 2; cell-centre starts, α on the grid, full 3-D fit)."""
-        return dataclasses.replace(cls(), **overrides).validate()
+        return cls().replace(**overrides)
 
     @classmethod
     def belt(cls, **overrides: Any) -> LocalizerSettings:
@@ -239,84 +500,95 @@ class LocalizerSettings:
         magnetometer smoothing over one step (removes the attitude sway at step frequency), turns found
         by the gyroscope (eq. (12) without one), the rotation fitted about the measured vertical only,
         the final α from the fixes' positions and the final ĥ from one joint fit."""
-        base = cls(
+        base = cls(profile=Profile.BELT).replace(
             refine_alpha=True,
             subcell=4,
             smooth_steps=1.0,
-            direction_reference="last",
-            turn_detection="gyro",
+            direction_reference=DirectionReference.LAST,
+            turn_detection=TurnDetection.GYRO,
             turn_step_deg=30.0,
-            fit="yaw",
-            distance_alpha="final",
+            fit=Fit.YAW,
+            distance_alpha=DistanceAlpha.FINAL,
             baseline_alpha=True,
             joint_hard_iron=True,
-            missing_cells="mask",
+            missing_cells=MissingCells.MASK,
         )
-        return dataclasses.replace(base, **overrides).validate()
+        return base.replace(**overrides)
 
     @classmethod
     def handheld(cls, **overrides: Any) -> LocalizerSettings:
         """A phone held in front of the walker: gyro turn detection, tilt compensation, b_z per segment,
         a wider α range, the yaw-only fit."""
-        base = cls(
+        base = cls(profile=Profile.HANDHELD).replace(
             refine_alpha=True,
             subcell=4,
             smooth_steps=1.0,
-            turn_detection="gyro",
+            turn_detection=TurnDetection.GYRO,
             turn_step_deg=30.0,
-            bz_source="segment",
+            bz_source=BzSource.SEGMENT,
             level_magnetometer=True,
-            fit="yaw",
+            fit=Fit.YAW,
             alpha_min=0.03,
             alpha_max=0.09,
             alpha_step=0.002,
             step_min_peak=10.5,
             step_min_prominence=1.0,
-            distance_alpha="final",
+            distance_alpha=DistanceAlpha.FINAL,
             baseline_alpha=False,
             run_alpha=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,
         )
-        return dataclasses.replace(base, **overrides).validate()
+        return base.replace(**overrides)
 
     @classmethod
-    def for_profile(cls, profile: str, **overrides: Any) -> LocalizerSettings:
-        if profile not in PROFILES:
-            raise LocalizerError(f"unknown profile {profile!r}; expected one of {', '.join(PROFILES)}")
-        return getattr(cls, profile)(**overrides)
+    def for_profile(cls, profile: str | Profile, **overrides: Any) -> LocalizerSettings:
+        try:
+            p = Profile(profile)
+        except ValueError:
+            raise LocalizerError(
+                f"unknown profile {profile!r}; expected one of {', '.join(PROFILES)}"
+            ) from None
+        return getattr(cls, p.value)(**overrides)
+
+
+PROFILES = tuple(p.value for p in Profile)
 
 
 def field_names() -> list[str]:
-    return [f.name for f in fields(LocalizerSettings)]
+    """Every knob's name."""
+    return [k.name for k in knobs()]
 
 
 def _type_name(kind: object) -> str:
+    if isinstance(kind, type) and issubclass(kind, enum.Enum):
+        return "one of " + ", ".join(m.value for m in kind)
     return {bool: "yes/no (a boolean)", int: "an integer", float: "a number", str: "a string"}.get(
-        kind,
-        str(kind),  # type: ignore[call-overload]
+        kind,  # type: ignore[call-overload]
+        str(kind),
     )
 
 
-def _check_value(source: Path, name: str, value: Any) -> Any:
-    """A config value of the field's type (int where a float is expected is fine), else LocalizerError."""
-    import typing
-
-    hint = typing.get_type_hints(LocalizerSettings)[name]
-    args = typing.get_args(hint)
-    optional = type(None) in args
-    kind = next((a for a in args if a is not type(None)), hint) if args else hint
-    if optional and (value is None or (isinstance(value, str) and value.lower() in ("none", "off"))):
+def check_value(source: object, k: Knob, value: Any) -> Any:
+    """A config value of the knob's type (int where a float is expected is fine), else LocalizerError."""
+    if k.optional and (value is None or (isinstance(value, str) and value.lower() in ("none", "off"))):
         return None  # JSON null, or "none" (TOML has no null)
-    if kind is float and isinstance(value, int | float) and not isinstance(value, bool):
+    kind = k.kind
+    if isinstance(kind, type) and issubclass(kind, enum.Enum) and isinstance(value, str):
+        try:
+            return kind(value)
+        except ValueError:
+            pass
+    elif kind is float and isinstance(value, int | float) and not isinstance(value, bool):
         return float(value)
-    if kind in (int, str, bool) and type(value) is kind:
+    elif kind in (int, str, bool) and type(value) is kind:
         return value
-    raise LocalizerError(f"{source}: setting {name} must be {_type_name(kind)}, got {value!r}")
+    raise LocalizerError(f"{source}: setting {k.name} must be {_type_name(kind)}, got {value!r}")
 
 
 def load_config(path: str | Path) -> dict[str, Any]:
-    """Read settings overrides from a TOML (``[localizer]`` table or top level) or JSON file."""
+    """Read settings overrides from a TOML or JSON file: knobs by name at the top level or in a
+    ``[localizer]`` table, or stage by stage (``[localizer.matching]``, ``{"matching": {...}}``)."""
     p = Path(path)
     try:
         text = p.read_text()
@@ -336,12 +608,21 @@ def load_config(path: str | Path) -> dict[str, Any]:
         data = data["localizer"]
     if not isinstance(data, dict):
         raise LocalizerError(f"{p}: expected a table of settings")
-    known = set(field_names()) | {"profile"}
-    unknown = sorted(set(data) - known)
+    by_name = {k.name: k for k in knobs()}
+    flat: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in STAGES and isinstance(value, dict):
+            for name, v in value.items():
+                if name not in by_name or by_name[name].stage != key:
+                    raise LocalizerError(f"{p}: unknown setting {name} in [{key}]")
+                flat[name] = v
+        else:
+            flat[key] = value
+    unknown = sorted(set(flat) - set(by_name) - {"profile"})
     if unknown:
         raise LocalizerError(f"{p}: unknown setting(s) {', '.join(unknown)}")
-    if "profile" in data and data["profile"] not in PROFILES:
+    if "profile" in flat and flat["profile"] not in PROFILES:
         raise LocalizerError(
-            f"{p}: unknown profile {data['profile']!r}; expected one of {', '.join(PROFILES)}"
+            f"{p}: unknown profile {flat['profile']!r}; expected one of {', '.join(PROFILES)}"
         )
-    return {k: (v if k == "profile" else _check_value(p, k, v)) for k, v in data.items()}
+    return {k: (v if k == "profile" else check_value(p, by_name[k], v)) for k, v in flat.items()}

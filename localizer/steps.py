@@ -68,16 +68,21 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
         empty = np.zeros(0)
         return Steps(np.zeros(0, dtype=np.int64), empty, empty, empty, np.zeros(0, dtype=np.int64))
     dt = float(np.median(np.diff(time_s))) if n > 1 else 0.01
-    distance = max(1, int(round(settings.step_min_interval_s / dt)))
+    distance = max(1, int(round(settings.steps.step_min_interval_s / dt)))
     peaks, _ = find_peaks(
-        norm, height=settings.step_min_peak, distance=distance, prominence=settings.step_min_prominence
+        norm,
+        height=settings.steps.step_min_peak,
+        distance=distance,
+        prominence=settings.steps.step_min_prominence,
     )
     peak_time = time_s[peaks]
     intervals = np.diff(peak_time)
-    new_bout = np.concatenate([[True], intervals > settings.step_max_interval_s])
+    new_bout = np.concatenate([[True], intervals > settings.steps.step_max_interval_s])
     bout = np.cumsum(new_bout) - 1
     typical = (
-        float(np.median(intervals[intervals <= settings.step_max_interval_s])) if intervals.size else 0.55
+        float(np.median(intervals[intervals <= settings.steps.step_max_interval_s]))
+        if intervals.size
+        else 0.55
     )
     if not np.isfinite(typical):
         typical = 0.55
@@ -111,8 +116,8 @@ def standstill_bz(
         end_t = time_s[-1]
     else:
         end_t = steps.start_time_s[0] - 0.15
-    mask = (time_s <= end_t) & (time_s >= end_t - settings.standstill_s)
-    if mask.sum() < 5 or (time_s[mask][-1] - time_s[mask][0]) < 0.5 * settings.standstill_s:
+    mask = (time_s <= end_t) & (time_s >= end_t - settings.steps.standstill_s)
+    if mask.sum() < 5 or (time_s[mask][-1] - time_s[mask][0]) < 0.5 * settings.steps.standstill_s:
         return None
     window = acc_body[mask]
     norm = acc_norm(window)

@@ -17,9 +17,9 @@ from .settings import LocalizerSettings
 
 def state_prior(state: EstimatorState, results: list[SegmentResult], s: LocalizerSettings) -> Prior | None:
     """The next segment starts where the last fix ended, ± σ growing with the distance since."""
-    if not (s.track and state.initialized and state.last_end_m is not None):
+    if not (s.tracking.track and state.initialized and state.last_end_m is not None):
         return None
-    sigma = s.track_sigma_m + 0.05 * state.since_fix_m
+    sigma = s.tracking.track_sigma_m + 0.05 * state.since_fix_m
     return Prior(state.last_end_m, sigma + _unplaced_spread(results))
 
 
@@ -58,7 +58,7 @@ def backward_pass(
         if r.located:
             if r.end_m is None or r.direction != nxt.direction:
                 continue
-            if abs(r.end_m - nxt.start_m) <= 3.0 * s.track_sigma_m:
+            if abs(r.end_m - nxt.start_m) <= 3.0 * s.tracking.track_sigma_m:
                 continue  # consistent with the next fix
         seg = prep.segments[i]
         bz = r.bz if r.bz is not None else np.array([0.0, 0.0, 1.0])
@@ -67,12 +67,16 @@ def backward_pass(
         alphas = grid[np.abs(grid - state.alpha_hat) <= 0.05 * state.alpha_hat + 1e-12]
         if alphas.size == 0:
             alphas = np.array([state.alpha_hat])
-        end_prior = Prior(nxt.start_m, s.track_sigma_m, "end")  # it ends where the next fix starts
+        end_prior = Prior(nxt.start_m, s.tracking.track_sigma_m, "end")  # it ends where the next fix starts
         match = run_search(sig, prep, seg, alphas, bz, s, (nxt.direction,), end_prior)
-        if match is None or match.g > s.gamma4 or abs(match.end_m - nxt.start_m) > s.track_sigma_m:
+        if (
+            match is None
+            or match.g > s.matching.gamma4
+            or abs(match.end_m - nxt.start_m) > s.tracking.track_sigma_m
+        ):
             # the field will not meet the next fix; if that fix is confirmed by its own successor, the
             # walk's continuity places the segment (dead reckoning back from it), else it keeps its own
-            if _anchored(out, i + 1, s.track_sigma_m):
+            if _anchored(out, i + 1, s.tracking.track_sigma_m):
                 start = nxt.start_m - nxt.direction.sign * seg.length_m(state.alpha_hat)
                 length = sig.n_cells * sig.cell_length_m
                 if -sig.cell_length_m <= start <= length + sig.cell_length_m:  # α̂ may be a little off

@@ -6,11 +6,9 @@ import argparse
 import sys
 from typing import Any
 
+from sessions.cli_values import OptionError, add_output, vector
+
 from .errors import RecorderError
-
-
-class OptionError(RecorderError):
-    """A command-line option with a bad value."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,13 +17,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     _register_walk(sub)
     r = sub.add_parser("recover", help="rewrite an unfinished (killed) MCAP walk as a finished file")
     r.add_argument("file", help="the MCAP walk")
-    r.add_argument("--out", help="output file (default: rewrite FILE in place)")
-    r.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    add_output(r, "output file (default: rewrite FILE in place)", required=False)
     r.set_defaults(func=_recover)
     c = sub.add_parser("convert", help="convert an MCAP walk to an HDF5 walk")
     c.add_argument("file", help="the MCAP walk (finished or not)")
-    c.add_argument("--out", required=True, help="the HDF5 walk to write")
-    c.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    add_output(c, "the HDF5 walk to write")
     c.set_defaults(func=_convert)
 
 
@@ -77,7 +73,7 @@ def _register_emulate(sub: argparse._SubParsersAction) -> None:
     k.add_argument("--route", default="", help="legs in cells, e.g. 1-60,60-1 (default 1-CELLS)")
     k.add_argument("--person-seed", type=int, default=1, help="seed of the random person")
     k.add_argument("--alpha", type=float, default=None, help="step-length parameter α, m per m/s^2")
-    k.add_argument("--hard-iron", default=None, help="hard-iron offset X,Y,Z in a.u. (body frame)")
+    k.add_argument("--hard-iron", type=vector, metavar="X,Y,Z", help="hard-iron offset, a.u. (body frame)")
     k.add_argument(
         "--after-walk",
         choices=("stand", "stop"),
@@ -99,16 +95,6 @@ def _register_emulate(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--ignore-goto-config", action="store_true", help="ignore GoToConfig until a Reset")
     f.add_argument("--silent", action="store_true", help="never answer nor stream (a dead device)")
     p.set_defaults(func=_emulate)
-
-
-def _parse_vector(text: str, what: str) -> tuple[float, float, float]:
-    try:
-        parts = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        parts = ()
-    if len(parts) != 3:
-        raise OptionError(f"{what} must be X,Y,Z (three numbers), got {text!r}")
-    return parts[0], parts[1], parts[2]
 
 
 def emulator_settings(args: argparse.Namespace):  # noqa: ANN201 - EmulatorSettings (lazy import)
@@ -140,7 +126,7 @@ def emulator_settings(args: argparse.Namespace):  # noqa: ANN201 - EmulatorSetti
         route=args.route,
         person_seed=args.person_seed,
         alpha=args.alpha,
-        hard_iron=_parse_vector(args.hard_iron, "--hard-iron") if args.hard_iron else None,
+        hard_iron=args.hard_iron,
         after_walk=args.after_walk,
         clock_start_ticks=args.clock_start,
         seed=args.seed,
@@ -206,7 +192,7 @@ def _register_survey(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cells", type=int, required=True, help="number of cells N")
     p.add_argument("--cell-length", type=float, required=True, help="cell length G, m")
     p.add_argument("--samples", type=int, default=1000, help="magnetometer samples per cell (default 1000)")
-    p.add_argument("--out", required=True, help="survey file (HDF5); an existing one is resumed")
+    add_output(p, "survey file (HDF5); an existing one is resumed", overwrite=False)
     p.add_argument("--corridor", default="", help="corridor name")
     p.add_argument(
         "--accept-warnings",
@@ -314,8 +300,7 @@ def _survey(args: argparse.Namespace) -> int:
 def _register_walk(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("walk", help="log an MTi continuously to a crash-safe MCAP walk file")
     _port_options(p, 100)
-    p.add_argument("--out", required=True, help="the MCAP walk file to write (never an existing one)")
-    p.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    add_output(p, "the MCAP walk file to write (never an existing one)")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     p.add_argument(
         "--label", action="append", default=[], help="KEY=VALUE label (e.g. person=P1), or a note; repeatable"

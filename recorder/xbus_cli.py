@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Any
 
+from sessions.cli_values import add_json, print_json
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("xbus", help="inspect raw Xsens Xbus byte streams")
@@ -17,9 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "Junk and bad frames are skipped and counted; a summary goes to stderr.",
     )
     dump.add_argument("file", help="raw capture (e.g. output.bin)")
-    dump.add_argument(
-        "--json", action="store_true", help='one JSON object per frame: {"mid": int, "data": {...}}'
-    )
+    add_json(dump, 'one JSON object per frame: {"mid": int, "data": {...}}')
     dump.add_argument("--limit", type=int, default=None, metavar="N", help="print at most N frames")
     dump.set_defaults(func=_dump)
 
@@ -111,7 +111,6 @@ def _text_line(index: int, mid: int, data: dict[str, Any]) -> str:
 
 
 def _dump(args: argparse.Namespace) -> int:
-    import json
     from pathlib import Path
 
     from . import codec
@@ -132,7 +131,7 @@ def _dump(args: argparse.Namespace) -> int:
     for index, frame in enumerate(frames if args.limit is None else frames[: args.limit]):
         contents = frame_contents(frame.mid, frame.payload)
         if args.json:
-            out.write(json.dumps({"mid": frame.mid, "data": _jsonable(contents)}) + "\n")
+            print_json({"mid": frame.mid, "data": _jsonable(contents)})
         else:
             out.write(_text_line(index, frame.mid, contents) + "\n")
     print(

@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Literal
 
+from .cli_values import OptionError, add_output, floats, names
+
 WALK_FORMATS = ("android-csv", "getsensordata", "csv")
 FORMAT_OPTIONS = {
     "acc": "csv",
@@ -31,12 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "values into cells along the corridor.",
     )
     s.add_argument("file", help="the CSV file")
-    s.add_argument("--out", required=True, help="the survey file to write (HDF5)")
-    s.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    add_output(s, "the survey file to write (HDF5)")
     s.add_argument("--cell-length", type=float, required=True, help="G, the cell length in metres")
     s.add_argument("--unit", help="uT, nT or a.u. (required unless the column names say it)")
     s.add_argument(
         "--path",
+        type=floats,
         metavar="X0,Y0,X1,Y1[,...]",
         help="2-D: the corridor polyline in the file's coordinates; distance along it from its first point",
     )
@@ -47,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("--origin", type=float, default=0.0, help="1-D: the distance at the edge of cell 1")
     s.add_argument("--n-cells", type=int, help="number of cells (default: from the path or the data)")
-    s.add_argument("--columns", help="column names X,Y,MX,MY,MZ (2-D) or D,MX,MY,MZ (1-D)")
+    s.add_argument("--columns", type=names, help="column names X,Y,MX,MY,MZ (2-D) or D,MX,MY,MZ (1-D)")
     s.add_argument("--corridor", help="the corridor's name (default: the file stem)")
     s.set_defaults(func=_survey)
 
@@ -59,17 +61,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     w.add_argument("source", nargs="?", help="android-csv: the folder; getsensordata: the log file")
     w.add_argument("--format", required=True, choices=WALK_FORMATS, help="the input layout")
-    w.add_argument("--out", required=True, help="the walk file to write (HDF5)")
-    w.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    add_output(w, "the walk file to write (HDF5)")
     w.add_argument("--unit", default=None, help="the magnetometer's unit: uT, nT or a.u. (getsensordata: uT)")
     w.add_argument("--acc", help="csv: the accelerometer file (m/s^2)")
     w.add_argument("--mag", help="csv: the magnetometer file")
     w.add_argument("--gyr", help="csv: the gyroscope file (rad/s), optional")
     w.add_argument("--time-column", help="csv: the time column (default: found by name)")
     w.add_argument("--time-unit", choices=("s", "ms", "us", "ns"), help="csv: the time column's unit")
-    w.add_argument("--columns", help="csv: the x,y,z column names (default: found by name)")
+    w.add_argument("--columns", type=names, help="csv: the x,y,z column names (default: found by name)")
     w.add_argument(
         "--rate",
+        type=_rate,
         help="resample onto a uniform grid at this rate (Hz), or 'auto' for the accelerometer's median "
         "rate (default: keep the accelerometer's own sample times)",
     )
@@ -77,6 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--end-at", type=float, help="the walker's end position along the corridor (m)")
     w.add_argument(
         "--fix-positions",
+        type=floats,
         help="getsensordata: positions along the corridor (m) of the POSI fixes, comma-separated",
     )
     w.add_argument("--label", help="who walked / what: stored as labels person and label")
@@ -86,6 +89,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.set_defaults(func=_walk)
 
 
+def _rate(text: str) -> float | Literal["auto"]:
+    """argparse type of ``--rate``: a number of Hz, or ``auto``."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number (Hz) or 'auto', got {text!r}") from None
+
+
 def _print_report(lines: list[str]) -> None:
     for line in lines:
         print(f"magloc import: {line}", file=sys.stderr)
@@ -93,19 +106,18 @@ def _print_report(lines: list[str]) -> None:
 
 def _survey(args: argparse.Namespace) -> int:
     from .hdf5 import save_survey
-    from .importers import import_survey_csv, parse_floats, split_names
+    from .importers import import_survey_csv
     from .outputs import check_output, warn_cell_length
 
     check_output(args.out, [args.file], args.overwrite)
     warn_cell_length(args.cell_length)
-    path_xy = parse_floats(args.path, "--path", args.file) if args.path else None
     survey, report = import_survey_csv(
         args.file,
         unit=args.unit,
         cell_length_m=args.cell_length,
-        path_xy=path_xy,
+        path_xy=args.path,
         max_offset_m=args.max_offset,
-        columns=split_names(args.columns) if args.columns else None,
+        columns=args.columns or None,
         origin_m=args.origin,
         corridor=args.corridor,
         n_cells=args.n_cells,
@@ -122,70 +134,45 @@ def _survey(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_rate(text: str | None, source: str) -> float | Literal["auto"] | None:
-    from .errors import SessionError
-    from .importers import parse_floats
-
-    if text is None:
-        return None
-    if text.strip().lower() == "auto":
-        return "auto"
-    values = parse_floats(text, "--rate", source)
-    if len(values) != 1:
-        raise SessionError(source, f"--rate takes one number or 'auto', got {text!r}")
-    return values[0]
-
-
 def _walk(args: argparse.Namespace) -> int:
-    from .errors import SessionError
     from .hdf5 import save_walk
-    from .importers import (
-        import_walk_android,
-        import_walk_csv,
-        import_walk_getsensordata,
-        parse_floats,
-        split_names,
-    )
+    from .importers import import_walk_android, import_walk_csv, import_walk_getsensordata
     from .outputs import check_output
 
     for dest, fmt in FORMAT_OPTIONS.items():
         if getattr(args, dest) not in (None, False) and args.format != fmt:
             option = "--" + dest.replace("_", "-")
-            raise SessionError("", f"{option} is an option of --format {fmt}, not of --format {args.format}")
+            raise OptionError(f"{option} is an option of --format {fmt}, not of --format {args.format}")
     check_output(args.out, [args.source, args.acc, args.mag, args.gyr], args.overwrite)
-    rate = _parse_rate(args.rate, args.source or args.acc or "")
     if args.format == "android-csv":
         if not args.source or args.unit is None:
-            raise SessionError(args.source or "", "--format android-csv needs the folder and --unit")
+            raise OptionError("--format android-csv needs the folder and --unit")
         walk, report = import_walk_android(
             args.source,
             unit=args.unit,
             start_at=args.start_at,
             end_at=args.end_at,
             label=args.label,
-            rate_hz=rate,
+            rate_hz=args.rate,
             trim_to_timestamps=not args.no_trim,
         )
     elif args.format == "getsensordata":
         if not args.source:
-            raise SessionError("", "--format getsensordata needs the log file")
-        fixes = None
-        if args.fix_positions:
-            fixes = parse_floats(args.fix_positions, "--fix-positions", args.source)
+            raise OptionError("--format getsensordata needs the log file")
         walk, report = import_walk_getsensordata(
             args.source,
             unit=args.unit or "uT",
             start_at=args.start_at,
             end_at=args.end_at,
             label=args.label,
-            rate_hz=rate,
-            fix_positions_m=fixes,
+            rate_hz=args.rate,
+            fix_positions_m=args.fix_positions,
         )
     else:
         if args.source:
-            raise SessionError(args.source, "--format csv takes --acc, --mag [--gyr], not a source path")
+            raise OptionError(f"--format csv takes --acc, --mag [--gyr], not a source path ({args.source})")
         if not args.acc or not args.mag or args.unit is None:
-            raise SessionError(args.acc or "", "--format csv needs --acc A.csv --mag M.csv and --unit")
+            raise OptionError("--format csv needs --acc A.csv --mag M.csv and --unit")
         walk, report = import_walk_csv(
             args.acc,
             args.mag,
@@ -193,11 +180,11 @@ def _walk(args: argparse.Namespace) -> int:
             unit=args.unit,
             time_column=args.time_column,
             time_unit=args.time_unit,
-            columns=split_names(args.columns) if args.columns else None,
+            columns=args.columns or None,
             start_at=args.start_at,
             end_at=args.end_at,
             label=args.label,
-            rate_hz=rate,
+            rate_hz=args.rate,
         )
     _print_report(report.lines())
     save_walk(walk, args.out)

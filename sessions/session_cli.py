@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
+
+from .cli_values import add_json, print_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -13,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ssub = p.add_subparsers(dest="session_command", metavar="ACTION", required=True)
     info = ssub.add_parser("info", help="summarise a survey or walk file (HDF5 or MCAP)")
     info.add_argument("file", help="a survey or walk file")
-    info.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json(info)
     info.set_defaults(func=_info)
 
 
@@ -54,7 +55,7 @@ def _info(args: argparse.Namespace) -> int:
             "truth": walk.truth.kind if walk.truth is not None else None,
         }
     if args.json:
-        print(json.dumps(out))
+        print_json(out)
     else:
         for key, value in out.items():
             text = f"{value:.6g}" if isinstance(value, float) else value  # --json keeps full precision

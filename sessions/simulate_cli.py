@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import logging
 
+from .cli_values import OptionError, add_output, vector
+
 _log = logging.getLogger(__name__)
 
 
@@ -13,8 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ssub = p.add_subparsers(dest="simulate_command", metavar="ACTION", required=True)
 
     s = ssub.add_parser("survey", help="simulate a corridor field and survey it cell by cell")
-    s.add_argument("--out", required=True, help="survey file to write (HDF5)")
-    s.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    add_output(s, "survey file to write (HDF5)")
     s.add_argument("--cells", type=int, default=60, help="number of cells (default 60)")
     s.add_argument("--cell-length", type=float, default=1.495, help="cell length G in m (default 1.495)")
     s.add_argument("--samples", type=int, default=1000, help="readings averaged per cell (default 1000)")
@@ -44,8 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     w = ssub.add_parser("walk", help="simulate a belt-worn walker over a simulated survey's corridor")
     w.add_argument("--survey", required=True, help="a survey written by 'magloc simulate survey'")
-    w.add_argument("--out", required=True, help="walk file to write (HDF5)")
-    w.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    add_output(w, "walk file to write (HDF5)")
     w.add_argument(
         "--route",
         default=None,
@@ -54,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--alpha", type=float, default=None, help="step-length parameter alpha (default: random)")
     w.add_argument(
         "--hard-iron",
+        type=vector,
         default=None,
         metavar="X,Y,Z",
         help="hard-iron offset h in body frame, a.u. (default: random)",
@@ -81,15 +82,15 @@ def _survey(args: argparse.Namespace) -> int:
     from .outputs import check_output, warn_cell_length
     from .synthetic import make_corridor, simulate_survey
 
+    if args.cells < 1:
+        raise OptionError(f"--cells must be at least 1, got {args.cells}")
+    if not (args.cell_length > 0):
+        raise OptionError(f"--cell-length must be positive, got {args.cell_length}")
+    if args.noise < 0:
+        raise OptionError(f"--noise must be >= 0, got {args.noise}")
     check_output(args.out, (), args.overwrite)
     warn_cell_length(args.cell_length)
     try:
-        if args.cells < 1:
-            raise ValueError(f"--cells must be at least 1, got {args.cells}")
-        if not (args.cell_length > 0):
-            raise ValueError(f"--cell-length must be positive, got {args.cell_length}")
-        if args.noise < 0:
-            raise ValueError(f"--noise must be >= 0, got {args.noise}")
         field = make_corridor(
             args.cells * args.cell_length,
             seed=args.seed,
@@ -120,17 +121,6 @@ def _survey(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_vector(text: str) -> list[float]:
-    parts = [p.strip() for p in text.split(",")]
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise ValueError(f"expected three numbers X,Y,Z, got {text!r}") from None
-    if len(values) != 3:
-        raise ValueError(f"expected three numbers X,Y,Z, got {len(values)} in {text!r}")
-    return values
-
-
 def _walk(args: argparse.Namespace) -> int:
     import dataclasses
 
@@ -156,12 +146,12 @@ def _walk(args: argparse.Namespace) -> int:
         route = parse_route(args.route) if args.route is not None else [(1, survey.n_cells)]
         check_route(route, survey.n_cells, survey.cell_length_m)
     except ValueError as exc:
-        raise SessionError("--route", str(exc)) from None
+        raise OptionError(f"--route: {exc}") from None
     if args.paper_person is not None:
         labels = "ABCDEFGHI"
         if len(args.paper_person) != 1 or args.paper_person.upper() not in labels:
-            raise SessionError(
-                "--paper-person", f"expected one of {', '.join(labels)}, got {args.paper_person!r}"
+            raise OptionError(
+                f"--paper-person: expected one of {', '.join(labels)}, got {args.paper_person!r}"
             )
         person = paper_persons(args.seed)[labels.index(args.paper_person.upper())]
     else:
@@ -169,15 +159,12 @@ def _walk(args: argparse.Namespace) -> int:
     changes: dict[str, object] = {}
     if args.alpha is not None:
         if not (0.0 < args.alpha < 1.0):
-            raise SessionError(
-                "--alpha", f"expected a step-length parameter like 0.042 m per m/s^2, got {args.alpha}"
+            raise OptionError(
+                f"--alpha: expected a step-length parameter like 0.042 m per m/s^2, got {args.alpha}"
             )
         changes["alpha"] = args.alpha
     if args.hard_iron is not None:
-        try:
-            changes["hard_iron_body"] = np.array(_parse_vector(args.hard_iron))
-        except ValueError as exc:
-            raise SessionError("--hard-iron", str(exc)) from None
+        changes["hard_iron_body"] = np.array(args.hard_iron)
     if changes:
         person = dataclasses.replace(person, **changes)  # type: ignore[arg-type]
     try:

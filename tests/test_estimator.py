@@ -389,7 +389,7 @@ def test_person_parameters_are_in_the_profiles_range() -> None:
     """The paper's persons (the simulator's truth) lie inside α_min … α_max of Table 2."""
     s = LocalizerSettings.paper()
     for seed in range(9):
-        assert s.alpha_min <= person_for(seed).alpha <= s.alpha_max
+        assert s.matching.alpha_min <= person_for(seed).alpha <= s.matching.alpha_max
 
 
 # ------------------------------------------------------------------------------ joined segments
@@ -401,7 +401,7 @@ def test_a_short_left_over_is_matched_joined_to_its_neighbour(world, walk_factor
     the segment before it, and placed where that joined fix puts its part."""
     walk = walk_factory(seed, ONE_WAY)
     base = LocalizerSettings.belt(segment_length_m=8.0, min_points=3)
-    joined = localize(world.survey, walk, dataclasses.replace(base, join_doubtful_g=1.5))
+    joined = localize(world.survey, walk, base.replace(join_doubtful_g=1.5))
     gamma3 = base.resolved_gamma3()
     last = joined.segments[-1]
     assert last.peak_sum < 0.5 * gamma3, "the route should end in a short left-over"
@@ -500,7 +500,7 @@ def test_tracking_places_segments_over_a_wrongly_surveyed_stretch_by_continuity(
     settings = LocalizerSettings.belt(segment_length_m=8.0)
     alone = evaluate(walk, localize(bad, walk, settings))
     assert not any(t.start_cell == t.true_start_cell for t in alone.segments[:2]), "precondition"
-    loc = localize(bad, walk, dataclasses.replace(settings, track=True))
+    loc = localize(bad, walk, settings.replace(track=True))
     ev = evaluate(walk, loc)
     for r, t in zip(loc.segments[:2], ev.segments[:2], strict=True):
         assert r.method == Method.TRACK_CONTINUITY

@@ -653,16 +653,8 @@ def test_cli_survey_and_walk(tmp_path: Path, cli, capsys: pytest.CaptureFixture[
             "--mag",
         ),
         (["import", "walk", "--format", "getsensordata", "{tmp}/none.txt"], "no such file"),
-        (
-            ["import", "walk", "--format", "android-csv", "{tmp}/w", "--unit", "uT", "--rate", "fast"],
-            "comma-separated numbers",
-        ),
         (["import", "walk", "--format", "android-csv", "{tmp}/w", "--unit", "mT"], "unknown magnetic unit"),
         (["import", "survey", "{tmp}/none.csv", "--cell-length", "1", "--unit", "uT"], "no such survey file"),
-        (
-            ["import", "survey", "{tmp}/s.csv", "--cell-length", "1", "--unit", "uT", "--path", "0,a"],
-            "--path must be comma-separated numbers",
-        ),
     ],
 )
 def test_cli_errors_are_one_line(
@@ -677,6 +669,49 @@ def test_cli_errors_are_one_line(
     assert len(err) == 1 and err[0].startswith("magloc import: error: ")
     assert message in err[0]
     assert not (tmp_path / "o.h5").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["import", "walk", "--format", "android-csv", "{tmp}/w", "--unit", "uT", "--rate", "fast"],
+            "magloc import walk: error: argument --rate: expected a number (Hz) or 'auto', got 'fast'",
+        ),
+        (
+            ["import", "walk", "--format", "getsensordata", "{tmp}/g.txt", "--fix-positions", "1,x"],
+            "magloc import walk: error: argument --fix-positions: "
+            "expected comma-separated numbers, got '1,x'",
+        ),
+        (
+            ["import", "survey", "{tmp}/s.csv", "--cell-length", "1", "--unit", "uT", "--path", "0,a"],
+            "magloc import survey: error: argument --path: expected comma-separated numbers, got '0,a'",
+        ),
+    ],
+)
+def test_cli_malformed_values_are_one_usage_line(
+    tmp_path: Path, cli, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    args = [a.replace("{tmp}", str(tmp_path)) for a in argv] + ["--out", str(tmp_path / "o.h5")]
+    with pytest.raises(SystemExit) as exc:
+        cli(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(message + " (see magloc import ")
+    assert not (tmp_path / "o.h5").exists()
+
+
+def test_cli_negative_path_follows_its_option(tmp_path: Path, cli) -> None:
+    """``--path -1,0,4,0`` as two words: a value may start with a minus sign."""
+    rows, _ = _survey_2d_lines(np.random.default_rng(3))
+    grid = _write(tmp_path / "grid.csv", rows)
+    out = tmp_path / "o.h5"
+    argv = ["import", "survey", str(grid), "--cell-length", "1", "--unit", "uT", "--out", str(out)]
+    assert cli([*argv, "--path", "-1,0,4,0"]) == 0
+    expected, _ = import_survey_csv(grid, unit="uT", cell_length_m=1.0, path_xy=[-1, 0, 4, 0])
+    got = load_survey(out)
+    assert got.n_cells == expected.n_cells == 5
+    np.testing.assert_array_equal(got.signature_nav, expected.signature_nav)
 
 
 def test_cli_unknown_format_is_rejected(tmp_path: Path, cli) -> None:

@@ -207,10 +207,10 @@ def _cells(data: Any) -> list[Any]:
 def test_settings_from_the_command_line_change_the_result(capsys, saved) -> None:
     belt = _localize_json(capsys, saved.survey, saved.round_trip)
     paper = _localize_json(capsys, saved.survey, saved.round_trip, "--profile", "paper")
-    assert paper["profile_settings"]["subcell"] == 1 and belt["profile_settings"]["subcell"] == 4
+    assert paper["profile_settings"]["matching"]["subcell"] == 1 and belt["profile_settings"]["matching"]["subcell"] == 4
     assert _cells(paper) != _cells(belt)
     strict = _localize_json(capsys, saved.survey, saved.round_trip, "--profile", "paper", "--gamma4", "1.2")
-    assert strict["profile_settings"]["gamma4"] == 1.2
+    assert strict["profile_settings"]["matching"]["gamma4"] == 1.2
     # the precondition: the paper profile places a segment with 1.2 < g <= 1.5 (γ4 of Table 2) ...
     assert any(s["located"] and s["g"] > 1.2 for s in paper["segments"])
     # ... which γ4 = 1.2 rejects
@@ -243,16 +243,16 @@ def test_an_optional_setting_can_be_unset_by_flag_or_file(capsys, saved, tmp_pat
 
     p = argparse.ArgumentParser()
     add_settings_arguments(p)
-    assert settings_from_args(p.parse_args(["--profile", "handheld"])).join_doubtful_g == 1.1
+    assert settings_from_args(p.parse_args(["--profile", "handheld"])).refinement.join_doubtful_g == 1.1
     off = settings_from_args(p.parse_args(["--profile", "handheld", "--join-doubtful-g", "none"]))
-    assert off.join_doubtful_g is None
-    assert settings_from_args(p.parse_args(["--join-doubtful-g", "1.3"])).join_doubtful_g == 1.3
+    assert off.refinement.join_doubtful_g is None
+    assert settings_from_args(p.parse_args(["--join-doubtful-g", "1.3"])).refinement.join_doubtful_g == 1.3
     toml = tmp_path / "off.toml"
     toml.write_text('[localizer]\nprofile = "handheld"\njoin_doubtful_g = "none"\n')
-    assert settings_from_args(p.parse_args(["--config", str(toml)])).join_doubtful_g is None
+    assert settings_from_args(p.parse_args(["--config", str(toml)])).refinement.join_doubtful_g is None
     js = tmp_path / "off.json"
     js.write_text(json.dumps({"profile": "handheld", "join_doubtful_g": None}))
-    assert settings_from_args(p.parse_args(["--config", str(js)])).join_doubtful_g is None
+    assert settings_from_args(p.parse_args(["--config", str(js)])).refinement.join_doubtful_g is None
     with pytest.raises(SystemExit) as exc:
         _run(capsys, "localize", "--survey", saved.survey, saved.round_trip, "--gamma3", "x")
     assert exc.value.code == 2
@@ -277,7 +277,7 @@ def _assert_one_line_error(code: int, out: str, err: str, command: str, *fragmen
         ("broken.json", '{"gamma4": ', "not valid JSON"),
         ("profile.toml", 'profile = "bogus"\n', "unknown profile 'bogus'"),
         ("range.toml", "alpha_min = 0.06\n", "need 0 < alpha_min <= alpha_max"),
-        ("fit.toml", 'fit = "best"\n', "fit must be 'full' or 'yaw'"),
+        ("fit.toml", 'fit = "best"\n', "setting fit must be one of full, yaw, got 'best'"),
         ("negative.toml", "segment_length_m = -5\n", "segment_length_m must be positive, got -5"),
         ("cosine.toml", "gamma1 = 1.5\n", "need -1 <= gamma1 <= 1"),
         (

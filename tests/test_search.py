@@ -7,8 +7,6 @@ little noise) and resampled for every α of the grid as the walker's step model 
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from conftest import G
@@ -73,7 +71,7 @@ def test_segment_cut_from_the_signature_is_found(world, direction: str, seed: in
     C, h = _attitude(seed)
     start = 6 if direction == "right" else 25
     ys = _segment(world, start, 10, direction, C, h, seed)
-    m = search(_signature(world), ys, GRID, C @ E_Z, PAPER)
+    m = search(_signature(world), ys, GRID, C @ E_Z, PAPER.matching)
     assert m is not None
     assert m.direction == direction
     assert m.alpha == pytest.approx(ALPHA_TRUE)
@@ -82,7 +80,7 @@ def test_segment_cut_from_the_signature_is_found(world, direction: str, seed: in
     assert m.first_index == left_cell - 1
     assert m.start_m == pytest.approx((start - 0.5) * G)
     assert m.end_m == pytest.approx((start - 0.5 + (9 if direction == "right" else -9)) * G)
-    assert m.g < PAPER.gamma4
+    assert m.g < PAPER.matching.gamma4
     # the fit: C and h within the noise (10 points: ~σ/(spread √N) rad, ~σ·|z|/spread a.u.)
     assert Rotation.from_matrix(m.C @ C.T).magnitude() < 0.1
     assert np.linalg.norm(m.h - h) < 0.05
@@ -117,9 +115,9 @@ def test_f1_and_f2_match_a_brute_force_search(world, exclusion_m: float, gamma1:
     ys = _segment(world, 8, 9, "right", C, h, 3)
     bz = C @ E_Z
     sig = _signature(world)
-    m = search(sig, ys, GRID, bz, s)
+    m = search(sig, ys, GRID, bz, s.matching)
     assert m is not None
-    f = _brute_costs(sig, ys[ALPHA_INDEX], "right", bz, s.gamma1)
+    f = _brute_costs(sig, ys[ALPHA_INDEX], "right", bz, s.matching.gamma1)
     best = int(np.argmin(f))
     assert best == m.first_index == 7
     assert m.f1 == pytest.approx(f[best], rel=1e-4, abs=1e-9)
@@ -131,17 +129,21 @@ def test_f1_and_f2_match_a_brute_force_search(world, exclusion_m: float, gamma1:
         assert m.f2 == pytest.approx(f[second], rel=1e-4)
     else:
         assert m.f2 == np.inf  # every far candidate gated out
-    assert m.g == pytest.approx(float(confidence(m.f1, m.f2, s)))
+    assert m.g == pytest.approx(float(confidence(m.f1, m.f2, s.matching)))
     ratio = m.f1 / m.f2 if np.isfinite(m.f2) else 0.0
     assert m.g == pytest.approx(0.5 * np.exp(m.f1) + 0.5 * np.exp(ratio))
 
 
 def test_confidence_formula() -> None:
-    s = LocalizerSettings(a1=0.3, a2=0.7, b1=2.0, b2=0.5)
-    assert float(confidence(0.01, 0.04, s)) == pytest.approx(0.3 * np.exp(0.02) + 0.7 * np.exp(0.125))
+    s = LocalizerSettings.paper(a1=0.3, a2=0.7, b1=2.0, b2=0.5)
+    assert float(confidence(0.01, 0.04, s.matching)) == pytest.approx(
+        0.3 * np.exp(0.02) + 0.7 * np.exp(0.125)
+    )
     # No competitor at all (f̄₂ = ∞): the ratio is 0, the most confident value for this f̄₁.
-    assert float(confidence(0.01, np.inf, s)) == pytest.approx(0.3 * np.exp(0.02) + 0.7)
-    np.testing.assert_allclose(confidence(np.array([0.0, 0.01]), np.array([0.02, 0.02]), s).shape, (2,))
+    assert float(confidence(0.01, np.inf, s.matching)) == pytest.approx(0.3 * np.exp(0.02) + 0.7)
+    np.testing.assert_allclose(
+        confidence(np.array([0.0, 0.01]), np.array([0.02, 0.02]), s.matching).shape, (2,)
+    )
 
 
 def test_gate_rejects_an_upside_down_attitude(world) -> None:
@@ -150,15 +152,15 @@ def test_gate_rejects_an_upside_down_attitude(world) -> None:
     C, h = _attitude(4)
     ys = _segment(world, 6, 10, "right", C, h, 4)
     sig = _signature(world)
-    upright = search(sig, ys, GRID, C @ E_Z, PAPER)
+    upright = search(sig, ys, GRID, C @ E_Z, PAPER.matching)
     flipped_bz = -(C @ E_Z)
-    m = search(sig, ys, GRID, flipped_bz, PAPER)
+    m = search(sig, ys, GRID, flipped_bz, PAPER.matching)
     assert upright is not None
     if m is not None:
-        assert flipped_bz @ m.C @ E_Z > PAPER.gamma1
+        assert flipped_bz @ m.C @ E_Z > PAPER.matching.gamma1
         assert m.f1 > 10 * upright.f1
     # with the gate opened (γ1 = −1) the true placement comes back
-    opened = search(sig, ys, GRID, flipped_bz, LocalizerSettings.paper(gamma1=-1.0))
+    opened = search(sig, ys, GRID, flipped_bz, LocalizerSettings.paper(gamma1=-1.0).matching)
     assert opened is not None and opened.first_index == upright.first_index == 5
 
 
@@ -167,9 +169,9 @@ def test_one_direction_only(world) -> None:
     C, h = _attitude(5)
     ys = _segment(world, 6, 10, "right", C, h, 5)
     sig = _signature(world)
-    m = search(sig, ys, GRID, C @ E_Z, PAPER, directions=("left",))
+    m = search(sig, ys, GRID, C @ E_Z, PAPER.matching, directions=("left",))
     assert m is None or m.direction == "left"
-    right = search(sig, ys, GRID, C @ E_Z, PAPER, directions=("right",))
+    right = search(sig, ys, GRID, C @ E_Z, PAPER.matching, directions=("right",))
     assert right is not None and right.first_index == 5 and (m is None or m.f1 > right.f1)
 
 
@@ -191,7 +193,7 @@ def test_prior_pulls_an_ambiguous_match(world) -> None:
     for cell in (first_copy, second_copy):
         mu = (cell - 0.5) * G  # the walking start (left end, walking right)
         prior = ((x - mu) / 2.0) ** 2
-        m = search(sig, [y], np.array([ALPHA_TRUE]), C @ E_Z, PAPER, prior=prior)
+        m = search(sig, [y], np.array([ALPHA_TRUE]), C @ E_Z, PAPER.matching, prior=prior)
         assert m is not None
         found[cell] = m.first_index + 1
     assert found == {first_copy: first_copy, second_copy: second_copy}
@@ -207,7 +209,9 @@ def test_prior_on_a_leftward_walk_refers_to_its_start(world) -> None:
     x = sig.position_m(np.arange(sig.z_nav.shape[0]))
     for cell in (first_copy, second_copy):
         mu = (cell + 9 - 0.5) * G  # the rightmost point: where a leftward walk starts
-        m = search(sig, [y_walk], np.array([ALPHA_TRUE]), C @ E_Z, PAPER, prior=((x - mu) / 2.0) ** 2)
+        m = search(
+            sig, [y_walk], np.array([ALPHA_TRUE]), C @ E_Z, PAPER.matching, prior=((x - mu) / 2.0) ** 2
+        )
         assert m is not None and m.direction == "left"
         assert m.first_index + 1 == cell
         assert m.start_m == pytest.approx(mu)
@@ -228,7 +232,7 @@ def test_prior_on_the_end_selects_the_copy_ending_there(world, direction: str) -
         end_cell = cell + 9 if direction == "right" else cell
         mu = (end_cell - 0.5) * G
         prior = ((x - mu) / 2.0) ** 2
-        m = search(sig, [y_walk], np.array([ALPHA_TRUE]), C @ E_Z, PAPER, (direction,), prior, "end")
+        m = search(sig, [y_walk], np.array([ALPHA_TRUE]), C @ E_Z, PAPER.matching, (direction,), prior, "end")
         assert m is not None and m.direction == direction
         assert m.first_index + 1 == cell
         assert m.end_m == pytest.approx(mu)
@@ -246,8 +250,8 @@ def test_missing_cell_is_never_matched_over(world, subcell: int) -> None:
     bad = ~np.all(np.isfinite(sig.z_nav), axis=1)
     assert bad.any()
     for m in (
-        search(sig, ys, GRID, C @ E_Z, PAPER),
-        search(sig, ys, GRID, C @ E_Z, PAPER, directions=("left",)),
+        search(sig, ys, GRID, C @ E_Z, PAPER.matching),
+        search(sig, ys, GRID, C @ E_Z, PAPER.matching, directions=("left",)),
     ):
         if m is None:
             continue
@@ -265,8 +269,8 @@ def test_masked_missing_cell_is_matched_on_the_surveyed_points(world, subcell: i
     z = world.survey.signature_nav.copy()
     z[10 - 1] = np.nan
     sig = prepare_signature(z, G, subcell)
-    masked = dataclasses.replace(PAPER, missing_cells="mask", subcell=subcell)
-    m = search(sig, ys, GRID, C @ E_Z, masked)
+    masked = PAPER.replace(missing_cells="mask", subcell=subcell)
+    m = search(sig, ys, GRID, C @ E_Z, masked.matching)
     assert m is not None and m.direction == "right"
     assert m.start_m == pytest.approx((6 - 0.5) * G) and m.alpha == pytest.approx(ALPHA_TRUE)
     assert np.isfinite(m.f1) and m.f1 < 1e-4
@@ -283,7 +287,7 @@ def test_subcell_finds_an_off_centre_start(world) -> None:
     sig = _signature(world, subcell=4)
     k0 = sig.lead + 4 * 5 + 1
     y = sig.z_nav[k0 + 4 * np.arange(10)] @ C.T + h + rng.normal(0.0, NOISE, (10, 3))
-    m = search(sig, [y], np.array([ALPHA_TRUE]), C @ E_Z, LocalizerSettings.paper(subcell=4))
+    m = search(sig, [y], np.array([ALPHA_TRUE]), C @ E_Z, LocalizerSettings.paper(subcell=4).matching)
     assert m is not None and m.direction == "right"
     assert m.first_index == k0
     assert m.start_m == pytest.approx(5.75 * G)
@@ -296,7 +300,7 @@ def test_yaw_fit_in_a_levelled_frame(world) -> None:
     C_yaw = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
     h = np.array([0.1, -0.2, 0.05])
     ys = _segment(world, 12, 10, "left", C_yaw, h, 10)
-    m = search(_signature(world), ys, GRID, E_Z, LocalizerSettings.paper(fit="yaw"))
+    m = search(_signature(world), ys, GRID, E_Z, LocalizerSettings.paper(fit="yaw").matching)
     assert m is not None and m.direction == "left"
     assert m.first_index == 12 - 9 - 1 and m.alpha == pytest.approx(ALPHA_TRUE)
     np.testing.assert_allclose(m.C[2], [0.0, 0.0, 1.0], atol=1e-12)
@@ -307,9 +311,9 @@ def test_too_short_or_too_long_segments_give_none(world) -> None:
     C, h = _attitude(11)
     sig = _signature(world)
     one_point = [np.zeros((1, 3))]
-    assert search(sig, one_point, np.array([ALPHA_TRUE]), C @ E_Z, PAPER) is None
+    assert search(sig, one_point, np.array([ALPHA_TRUE]), C @ E_Z, PAPER.matching) is None
     longer = [np.random.default_rng(0).normal(size=(31, 3))]
-    assert search(sig, longer, np.array([ALPHA_TRUE]), C @ E_Z, PAPER) is None
+    assert search(sig, longer, np.array([ALPHA_TRUE]), C @ E_Z, PAPER.matching) is None
 
 
 def test_levelling_rotation_maps_bz_to_up() -> None:
@@ -464,7 +468,7 @@ def _ref_best_gated(sig, f, Ywr, bz, excl, settings):
     if n_finite == 0:
         return -1, -1, np.inf, np.inf
     order = order[:n_finite]
-    gate = settings.fit == "full"
+    gate = settings.matching.fit == "full"
 
     def far_in_row(row, idx):
         row_f = f[row]
@@ -480,7 +484,7 @@ def _ref_best_gated(sig, f, Ywr, bz, excl, settings):
     far16 = far[:16]
     rows = np.concatenate([top // P, np.full(far16.size, lead_row)])
     idx = np.concatenate([top % P, far16])
-    ok = _ref_gate_pairs(sig, Ywr[rows], idx, bz, settings.gamma1)
+    ok = _ref_gate_pairs(sig, Ywr[rows], idx, bz, settings.matching.gamma1)
     ok_top, ok_far = ok[: top.size], ok[top.size :]
     if ok_top[0]:
         if ok_far.any():
@@ -492,7 +496,11 @@ def _ref_best_gated(sig, f, Ywr, bz, excl, settings):
     lo, batch = 0, 16
     while lo < n_finite and best_row < 0:
         cand = order[lo : lo + batch]
-        ok = ok_top if lo == 0 else _ref_gate_pairs(sig, Ywr[cand // P], cand % P, bz, settings.gamma1)
+        ok = (
+            ok_top
+            if lo == 0
+            else _ref_gate_pairs(sig, Ywr[cand // P], cand % P, bz, settings.matching.gamma1)
+        )
         if ok.any():
             k = int(np.argmax(ok))
             best_row, best_idx = int(cand[k] // P), int(cand[k] % P)
@@ -504,7 +512,7 @@ def _ref_best_gated(sig, f, Ywr, bz, excl, settings):
     lo, batch = 0, 16
     while lo < far.size:
         cand = far[lo : lo + batch]
-        ok = _ref_gate_pairs(sig, Ywr[np.full(cand.size, best_row)], cand, bz, settings.gamma1)
+        ok = _ref_gate_pairs(sig, Ywr[np.full(cand.size, best_row)], cand, bz, settings.matching.gamma1)
         if ok.any():
             return best_row, best_idx, f1, float(f[best_row, cand[int(np.argmax(ok))]])
         lo, batch = lo + batch, batch * 4
@@ -521,22 +529,22 @@ def _ref_search(sig, y_by_alpha, alphas, bz, settings, directions=("right", "lef
     n_points = n_points[keep]
     Y, w, rows = _ref_pad_rows(y_by_alpha, directions)
     row_n = np.array([n_points[a] for a, _ in rows])
-    f, Ywr = _ref_costs(sig, Y, w, row_n, settings.fit)
+    f, Ywr = _ref_costs(sig, Y, w, row_n, settings.matching.fit)
     if prior is not None:
         finite = f[np.isfinite(f)]
         if finite.size:
             f_min = max(float(finite.min()), 1e-12)
-            n_eff = np.maximum(row_n * settings.track_independence, 1.0)
+            n_eff = np.maximum(row_n * settings.tracking.track_independence, 1.0)
             f = f + (f_min / (3.0 * n_eff))[:, None] * _ref_prior_by_first_index(
                 prior, rows, row_n, sig.subcell
             )
-    excl = max(1, int(np.ceil(settings.exclusion_m / sig.cell_length_m * sig.subcell)))
+    excl = max(1, int(np.ceil(settings.matching.exclusion_m / sig.cell_length_m * sig.subcell)))
     best, p1, f1, f2 = _ref_best_gated(sig, f, Ywr, bz, excl, settings)
     if best < 0:
         return None
     a, d = rows[best]
     n = int(row_n[best])
-    C, h = _ref_fit_one(sig, Y[best, :n], p1, settings.fit)
+    C, h = _ref_fit_one(sig, Y[best, :n], p1, settings.matching.fit)
     left_m = float(sig.position_m(p1))
     right_m = left_m + (n - 1) * sig.cell_length_m
     start_m, end_m = (left_m, right_m) if d == "right" else (right_m, left_m)
@@ -551,7 +559,7 @@ def _ref_search(sig, y_by_alpha, alphas, bz, settings, directions=("right", "lef
         "n_points": n,
         "f1": f1,
         "f2": f2,
-        "g": float(confidence(f1, f2, settings)),
+        "g": float(confidence(f1, f2, settings.matching)),
         "C": C,
         "h": h,
         "y_body": y_by_alpha[a],
@@ -643,7 +651,7 @@ def test_search_matches_the_reference_implementation(
         sig, ys, alphas, bz, pri = _random_case(rng, subcell, nan_cells, fit, prior)
         directions = [("right", "left"), ("left",), ("right",)][i % 3]
         ref = _ref_search(sig, ys, alphas, bz, settings, directions, pri)
-        m = search(sig, ys, alphas, bz, settings, directions, prior=pri)
+        m = search(sig, ys, alphas, bz, settings.matching, directions, prior=pri)
         _assert_same_match(m, ref, f"case {i}")
 
 
@@ -662,7 +670,7 @@ def test_two_point_rows_match_the_reference_to_their_rounding(fit: str) -> None:
         ys = [y[:2] for y in ys if len(y) >= 2]
         alphas = alphas[: len(ys)]
         ref = _ref_search(sig, ys, alphas, bz, settings)
-        m = search(sig, ys, alphas, bz, settings)
+        m = search(sig, ys, alphas, bz, settings.matching)
         assert (m is None) == (ref is None), f"case {i}"
         if m is None or ref is None:
             continue
@@ -682,4 +690,4 @@ def test_search_matches_the_reference_with_every_gate_left_to_the_svd(monkeypatc
     for i in range(20):
         sig, ys, alphas, bz, pri = _random_case(rng, 1 + 3 * (i % 2), i % 3 == 0, "full", i % 4 == 0)
         ref = _ref_search(sig, ys, alphas, bz, settings, prior=pri)
-        _assert_same_match(search(sig, ys, alphas, bz, settings, prior=pri), ref, f"case {i}")
+        _assert_same_match(search(sig, ys, alphas, bz, settings.matching, prior=pri), ref, f"case {i}")

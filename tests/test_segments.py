@@ -160,7 +160,7 @@ def test_step_mean_field_is_the_mean_over_each_step() -> None:
 # ---------------------------------------------------------------------------------------- the rules
 
 
-NO_LENGTH_CUT = LocalizerSettings(gamma3=1e9)
+NO_LENGTH_CUT = LocalizerSettings.paper(gamma3=1e9)
 
 
 def _field_steps(fields: np.ndarray) -> tuple[np.ndarray, np.ndarray, Steps]:
@@ -200,7 +200,7 @@ def test_rule_12_threshold_is_a_setting() -> None:
     base = np.array([0.3, -0.2, 0.5])
     fields = np.array([base] * 6 + [base + np.array([0.0, 0.15, 0.0])] * 6)
     t, mag, steps = _field_steps(fields)
-    s = LocalizerSettings(gamma3=1e9, gamma2=0.1)
+    s = LocalizerSettings.paper(gamma3=1e9, gamma2=0.1)
     assert _bounds(cut_segments(t, mag, steps, s)) == [(0, 6, "direction (12)"), (6, 12, "end")]
 
 
@@ -210,7 +210,7 @@ def test_rule_13_cuts_when_the_peak_sum_reaches_gamma3() -> None:
     steps = _steps(1.0 + 0.5 * np.arange(n), np.full(n, 10.0))
     t = _time(steps)
     mag = np.tile([0.3, -0.2, 0.5], (t.size, 1))
-    segments = cut_segments(t, mag, steps, LocalizerSettings(gamma3=50.0))
+    segments = cut_segments(t, mag, steps, LocalizerSettings.paper(gamma3=50.0))
     assert _bounds(segments) == [
         (0, 4, "length (13)"),
         (4, 8, "length (13)"),
@@ -228,7 +228,7 @@ def test_rule_13_holds_for_irregular_peaks(seed: int) -> None:
     t = _time(steps)
     mag = np.tile([0.3, -0.2, 0.5], (t.size, 1))
     gamma3 = 130.0
-    segments = cut_segments(t, mag, steps, LocalizerSettings(gamma3=gamma3))
+    segments = cut_segments(t, mag, steps, LocalizerSettings.paper(gamma3=gamma3))
     assert segments[0].first_step == 0 and segments[-1].stop_step == n
     for a, b in zip(segments[:-1], segments[1:], strict=True):
         assert a.stop_step == b.first_step
@@ -239,8 +239,10 @@ def test_rule_13_holds_for_irregular_peaks(seed: int) -> None:
 
 def test_gamma3_defaults_to_table_2_and_follows_segment_length() -> None:
     assert LocalizerSettings().resolved_gamma3() == pytest.approx(15.0 / 0.03)
-    assert LocalizerSettings(gamma3=42.0).resolved_gamma3() == 42.0
-    assert LocalizerSettings(gamma3=42.0, segment_length_m=6.0).resolved_gamma3() == pytest.approx(200.0)
+    assert LocalizerSettings.paper(gamma3=42.0).resolved_gamma3() == 42.0
+    assert LocalizerSettings.paper(gamma3=42.0, segment_length_m=6.0).resolved_gamma3() == pytest.approx(
+        200.0
+    )
 
 
 def _turning_gyro(t: np.ndarray, bz: np.ndarray, t0: float, duration: float, angle: float) -> np.ndarray:
@@ -260,7 +262,7 @@ def test_gyro_turn_cuts_at_the_turn() -> None:
     base = np.array([0.3, -0.2, 0.5])
     t, mag, steps = _field_steps(np.array([base] * 14))
     gyr = _turning_gyro(t, bz, float(steps.peak_time_s[5]) + 0.1, 1.0, np.pi / 2)
-    s = LocalizerSettings(gamma3=1e9, turn_detection="gyro")
+    s = LocalizerSettings.paper(gamma3=1e9, turn_detection="gyro")
     segments = cut_segments(t, mag, steps, s, gyr_body=gyr, bz=bz)
     assert _bounds(segments) == [(0, 7, "turn (gyro)"), (7, 14, "end")]
 
@@ -271,10 +273,10 @@ def test_gyro_mode_ignores_rule_12_and_falls_back_to_it_without_a_gyro() -> None
     fields = np.array([base] * 6 + [base + np.array([0.0, 0.3, 0.0])] * 6)
     t, mag, steps = _field_steps(fields)
     gyr = np.zeros((t.size, 3))
-    s = LocalizerSettings(gamma3=1e9, turn_detection="gyro")
+    s = LocalizerSettings.paper(gamma3=1e9, turn_detection="gyro")
     assert _bounds(cut_segments(t, mag, steps, s, gyr_body=gyr, bz=bz)) == [(0, 12, "end")]
     assert _bounds(cut_segments(t, mag, steps, s)) == [(0, 6, "direction (12)"), (6, 12, "end")]
-    both = LocalizerSettings(gamma3=1e9, turn_detection="both")
+    both = LocalizerSettings.paper(gamma3=1e9, turn_detection="both")
     assert _bounds(cut_segments(t, mag, steps, both, gyr_body=gyr, bz=bz))[0] == (0, 6, "direction (12)")
 
 
@@ -297,7 +299,7 @@ def test_a_pause_on_the_spot_seen_by_the_gyro_does_not_cut() -> None:
     t = _time(steps)
     mag = np.tile([0.3, -0.2, 0.5], (t.size, 1))
     bz = np.array([0.0, 0.0, 1.0])
-    s = LocalizerSettings(gamma3=1e9, turn_detection="gyro")
+    s = LocalizerSettings.paper(gamma3=1e9, turn_detection="gyro")
     still = np.zeros((t.size, 3))
     assert _bounds(cut_segments(t, mag, steps, s, gyr_body=still, bz=bz)) == [(0, 10, "end")]
     turned = _turning_gyro(t, bz, 3.5, 1.0, np.pi)  # a half turn on the spot during the pause
@@ -339,7 +341,7 @@ def test_segments_of_a_simulated_round_trip_are_walked_one_way(walk_factory, pro
         assert a.stop_step == b.first_step
     truth = walk.truth
     nearest = np.argmin(np.abs(prep.steps.peak_time_s[:, None] - truth.step_times_s[None, :]), axis=1)
-    turn = truth.fixes_extra["step_is_turn"].astype(bool)[nearest]
+    turn = truth.step_is_turn[nearest]
     x = walk.truth.position_at(prep.steps.peak_time_s)
     for seg in prep.segments:
         sl = slice(seg.first_step, seg.stop_step)

@@ -69,15 +69,17 @@ def _slow_peaks(x: list[float], height: float, distance: int, prominence: float)
 
 def _oracle(walk: Walk, s: LocalizerSettings) -> list[int]:
     norm = [float(v) if np.isfinite(v) else 9.81 for v in acc_norm(walk.acc_body)]
-    distance = max(1, int(round(s.step_min_interval_s / float(np.median(np.diff(walk.time_s))))))
-    return _slow_peaks(norm, s.step_min_peak, distance, s.step_min_prominence)
+    distance = max(1, int(round(s.steps.step_min_interval_s / float(np.median(np.diff(walk.time_s))))))
+    return _slow_peaks(norm, s.steps.step_min_peak, distance, s.steps.step_min_prominence)
 
 
 SETTINGS = {
     "default": LocalizerSettings(),
-    "low thresholds": LocalizerSettings(step_min_peak=10.0, step_min_prominence=0.3, step_min_interval_s=0.1),
-    "long interval": LocalizerSettings(step_min_interval_s=0.8),
-    "high prominence": LocalizerSettings(step_min_prominence=4.0),
+    "low thresholds": LocalizerSettings.paper(
+        step_min_peak=10.0, step_min_prominence=0.3, step_min_interval_s=0.1
+    ),
+    "long interval": LocalizerSettings.paper(step_min_interval_s=0.8),
+    "high prominence": LocalizerSettings.paper(step_min_prominence=4.0),
 }
 
 
@@ -102,7 +104,7 @@ def test_steps_match_the_simulated_truth_without_noise(walk_factory, seed: int) 
     truth = walk.truth
     assert steps.count == truth.step_times_s.size
     np.testing.assert_allclose(steps.peak_time_s, truth.step_times_s, atol=1e-9)
-    np.testing.assert_allclose(steps.peak_norm, truth.fixes_extra["step_peak_acc"], rtol=1e-12)
+    np.testing.assert_allclose(steps.peak_norm, truth.step_peak_acc, rtol=1e-12)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -115,7 +117,7 @@ def test_steps_match_the_simulated_truth_with_noise(walk_factory, seed: int) -> 
     dt = 1.0 / walk.sample_rate_hz
     assert steps.count == truth.step_times_s.size
     assert np.max(np.abs(steps.peak_time_s - truth.step_times_s)) <= 2 * dt + 1e-9
-    err = steps.peak_norm - truth.fixes_extra["step_peak_acc"]
+    err = steps.peak_norm - truth.step_peak_acc
     assert np.max(np.abs(err)) < 5 * ACC_NOISE
     assert abs(np.mean(err)) < ACC_NOISE  # no gross bias
     assert steps.bout.tolist() == [0] * steps.count
@@ -125,7 +127,7 @@ def test_every_walking_strike_of_a_round_trip_is_found(walk_factory) -> None:
     walk = walk_factory(0, ROUND_TRIP)
     steps = detect_steps(walk.time_s, walk.acc_body, LocalizerSettings())
     truth = walk.truth
-    walking = truth.step_times_s[truth.fixes_extra["step_is_turn"] == 0]
+    walking = truth.step_times_s[~truth.step_is_turn]
     nearest = np.min(np.abs(steps.peak_time_s[None, :] - walking[:, None]), axis=1)
     assert np.max(nearest) <= 0.02 + 1e-9
 
@@ -200,7 +202,7 @@ def test_a_pause_starts_a_new_bout(walk_factory) -> None:
     assert steps.bout.tolist() == [0] * 30 + [1] * (clean.count - 30)
     typical = np.median(np.diff(clean.peak_time_s))
     assert steps.start_time_s[30] == pytest.approx(steps.peak_time_s[30] - typical, abs=0.02)
-    assert steps.peak_time_s[30] - steps.peak_time_s[29] > s.step_max_interval_s
+    assert steps.peak_time_s[30] - steps.peak_time_s[29] > s.steps.step_max_interval_s
 
 
 def test_standstill_bz_is_the_true_up_direction(walk_factory) -> None:
@@ -211,7 +213,7 @@ def test_standstill_bz_is_the_true_up_direction(walk_factory) -> None:
     steps = detect_steps(walk.time_s, walk.acc_body, s)
     bz = standstill_bz(walk.time_s, walk.acc_body, steps, s)
     assert bz is not None
-    n = int(s.standstill_s * walk.sample_rate_hz)
+    n = int(s.steps.standstill_s * walk.sample_rate_hz)
     truth = walk.truth.R_body_nav[:, 2]
     angle = np.arccos(np.clip(bz @ truth, -1.0, 1.0))
     assert angle < 6.0 * ACC_NOISE / (9.81 * np.sqrt(n))
@@ -243,4 +245,4 @@ def test_steps_record_is_consistent(walk_factory) -> None:
     assert steps.count == steps.peak_time_s.size == steps.peak_norm.size == steps.start_time_s.size
     assert np.all(np.diff(steps.peak_time_s) > 0)
     assert np.all(steps.start_time_s < steps.peak_time_s)
-    assert np.all(steps.peak_norm >= LocalizerSettings().step_min_peak)
+    assert np.all(steps.peak_norm >= LocalizerSettings().steps.step_min_peak)

@@ -118,15 +118,15 @@ def test_the_summary_is_printed_when_interrupted(tmp_path: Path) -> None:
 
 
 def test_walk_labels_refuse_a_key_given_twice_or_without_a_value() -> None:
-    from recorder.errors import RecorderError
     from recorder.record_cli import parse_labels
+    from sessions.cli_values import OptionError
 
     assert parse_labels(["person=alice", "route=1-20", "left the door open"]) == {
         "person": "alice",
         "route": "1-20",
         "note": "left the door open",
     }
-    with pytest.raises(RecorderError, match="--label person given twice \\('alice' and 'carol'\\)"):
+    with pytest.raises(OptionError, match="--label person given twice \\('alice' and 'carol'\\)"):
         parse_labels(["person=alice", "person=carol"])
-    with pytest.raises(RecorderError, match="--label person= has no value"):
+    with pytest.raises(OptionError, match="--label person= has no value"):
         parse_labels(["person= "])

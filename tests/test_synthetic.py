@@ -457,8 +457,6 @@ def test_cli_survey_and_walk_round_trip(tmp_path, magloc, capsys):
         (["--route", "1-21"], "cell 21 is outside"),
         (["--route", "1-10,12-1"], "must connect"),
         (["--route", "one-ten"], "not FROM-TO"),
-        (["--hard-iron", "0.1,0.2"], "three numbers"),
-        (["--hard-iron", "a,b,c"], "three numbers"),
         (["--alpha", "0.09"], "too close to gravity"),
         (["--paper-person", "Z"], "--paper-person"),
     ],
@@ -472,6 +470,37 @@ def test_cli_bad_walk_options_give_one_line(tmp_path, magloc, capsys, extra, exp
     assert code == 2
     assert err.startswith("magloc simulate: error: ") and err.count("\n") == 1 and expected in err
     assert not (tmp_path / "w.h5").exists()
+
+
+@pytest.mark.parametrize("text", ["0.1,0.2", "a,b,c", "0.1,0.2,0.3,0.4"])
+def test_cli_hard_iron_not_three_numbers_is_a_usage_error(tmp_path, magloc, capsys, text):
+    s = tmp_path / "s.h5"
+    assert magloc(["simulate", "survey", "--out", str(s), "--cells", "20"]) == 0
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        magloc(["simulate", "walk", "--survey", str(s), "--out", str(tmp_path / "w.h5"), "--hard-iron", text])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1
+    assert err.startswith(
+        f"magloc simulate walk: error: argument --hard-iron: expected three numbers X,Y,Z, got {text!r} "
+    )
+    assert not (tmp_path / "w.h5").exists()
+
+
+def test_cli_negative_vectors_follow_their_option(tmp_path, magloc, capsys):
+    """``--hard-iron -0.3,0.7,-0.2`` as two words (argparse alone takes '-0.3,...' for an option)."""
+    s, w = tmp_path / "s.h5", tmp_path / "w.h5"
+    assert magloc(["simulate", "survey", "--out", str(s), "--cells", "20"]) == 0
+    argv = ["simulate", "walk", "--survey", str(s), "--out", str(w), "--route", "1-5"]
+    assert magloc([*argv, "--hard-iron", "-0.3,0.7,-0.2"]) == 0
+    assert "h [-0.300, 0.700, -0.200] a.u." in capsys.readouterr().out
+    truth = load_walk(w).truth
+    assert truth is not None
+    np.testing.assert_array_equal(truth.hard_iron_body, [-0.3, 0.7, -0.2])
+    assert magloc([*argv, "--overwrite", "--hard-iron=-.1,-2e-1,-0.3"]) == 0
+    truth = load_walk(w).truth
+    assert truth is not None
+    np.testing.assert_array_equal(truth.hard_iron_body, [-0.1, -0.2, -0.3])
 
 
 def test_cli_refuses_a_survey_that_was_not_simulated(tmp_path, magloc, capsys):

@@ -11,12 +11,12 @@ from typing import Any
 
 import numpy as np
 import pytest
-
 from localizer.settings import LocalizerSettings
 from sessions import Survey, load_walk, save_survey, save_walk, synthetic
-from viewer import model
 from viewer.errors import ViewerError
 from viewer.follow import Follower
+
+from viewer import model
 from viewer.scene import LEFT_RGB, PLAY_TICK_S, RIGHT_RGB, ROW_Z0_M, UNKNOWN_RGB, ViewerState
 
 CELLS = 32
@@ -263,7 +263,7 @@ def test_rerun_form_builds_settings_and_rejects_bad_values(state: ViewerState) -
     state.g_number.value = 0.0  # type: ignore[misc]
     state.gamma4_number.value = 0.5  # type: ignore[misc]
     settings, profile = state.settings_from_gui()
-    assert settings.gamma4 == 0.5 and settings.cell_length_m is None and profile == "belt"
+    assert settings.matching.gamma4 == 0.5 and settings.matching.cell_length_m is None and profile == "belt"
     state.alpha_min_number.value = 0.06  # type: ignore[misc]
     state.rerun_from_gui()
     assert "invalid settings" in state.rerun_md.content and "0.06" in state.rerun_md.content
@@ -401,7 +401,6 @@ def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
     import threading
 
     import viser
-
     from sessions.mcap_walk import McapWalkWriter, mcap_is_finished
     from viewer.follow import follow
 
@@ -541,8 +540,12 @@ def test_view_takes_the_localizer_settings_like_localize() -> None:
         ]
     )
     settings = settings_from_args(args)
-    assert settings.track and settings.segment_length_m == 10.0 and settings.gamma4 == 1.4
-    assert settings.level_magnetometer  # the handheld profile's
+    assert (
+        settings.tracking.track
+        and settings.segmentation.segment_length_m == 10.0
+        and settings.matching.gamma4 == 1.4
+    )
+    assert settings.steps.level_magnetometer  # the handheld profile's
     assert args.host == "127.0.0.1"
 
 

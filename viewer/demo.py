@@ -448,7 +448,7 @@ def run_demo(
         reasons += [r.rejected_because or "" for r in loc.segments if not r.located]
     print(summary_table(rows), file=stream)
     if reasons:
-        print(unlocated_legend(reasons, settings.min_points), file=stream)
+        print(unlocated_legend(reasons, settings.matching.min_points), file=stream)
     print(f"done in {time.monotonic() - t0:.1f} s", file=stream, flush=True)
     walks = [str(walk_h5[p.label]) for p in plan.persons]
     view_cmd = shlex.join(["magloc", "view", str(survey_path), *walks])

@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
 from sessions import Survey
 
 from . import model
@@ -35,7 +34,6 @@ from .errors import ViewerError
 
 if TYPE_CHECKING:
     import viser
-
     from localizer.results import Localization, SegmentResult
     from localizer.settings import LocalizerSettings
 
@@ -231,7 +229,7 @@ class ViewerState:
     @property
     def grid_cell_length_m(self) -> float:
         """G of the matching grid: the settings' cell length, else the survey's."""
-        return float(self.settings.cell_length_m or self.survey.cell_length_m)
+        return float(self.settings.matching.cell_length_m or self.survey.cell_length_m)
 
     @property
     def n_grid_cells(self) -> int:
@@ -437,20 +435,20 @@ class ViewerState:
             s = self.settings
             self.profile_dropdown = gui.add_dropdown("Profile", PROFILES, initial_value=self.profile)
             self.g_number = gui.add_number(
-                "G (m, 0 = survey)", initial_value=float(s.cell_length_m or 0.0), min=0.0, step=0.001
+                "G (m, 0 = survey)", initial_value=float(s.matching.cell_length_m or 0.0), min=0.0, step=0.001
             )
-            self.alpha_min_number = gui.add_number("α min", initial_value=s.alpha_min, step=0.001)
-            self.alpha_max_number = gui.add_number("α max", initial_value=s.alpha_max, step=0.001)
-            self.gamma1_number = gui.add_number("γ1", initial_value=s.gamma1, step=0.01)
-            self.gamma2_number = gui.add_number("γ2 (a.u.)", initial_value=s.gamma2, step=0.01)
-            self.gamma4_number = gui.add_number("γ4", initial_value=s.gamma4, step=0.01)
+            self.alpha_min_number = gui.add_number("α min", initial_value=s.matching.alpha_min, step=0.001)
+            self.alpha_max_number = gui.add_number("α max", initial_value=s.matching.alpha_max, step=0.001)
+            self.gamma1_number = gui.add_number("γ1", initial_value=s.matching.gamma1, step=0.01)
+            self.gamma2_number = gui.add_number("γ2 (a.u.)", initial_value=s.segmentation.gamma2, step=0.01)
+            self.gamma4_number = gui.add_number("γ4", initial_value=s.matching.gamma4, step=0.01)
             self.segment_number = gui.add_number(
                 "segment length (m, 0 = γ3)",
-                initial_value=float(s.segment_length_m or 0.0),
+                initial_value=float(s.segmentation.segment_length_m or 0.0),
                 min=0.0,
                 step=0.5,
             )
-            self.track_checkbox = gui.add_checkbox("track", initial_value=s.track)
+            self.track_checkbox = gui.add_checkbox("track", initial_value=s.tracking.track)
             self.rerun_button = gui.add_button("re-run")
             self.rerun_md = gui.add_markdown("")
 
@@ -678,7 +676,7 @@ class ViewerState:
         }
         try:
             if profile == self.profile:  # the page's own settings (command line, --config) with the form's
-                return dataclasses.replace(self.settings, **overrides).validate(), profile
+                return self.settings.replace(**overrides), profile
             return LocalizerSettings.for_profile(profile, **overrides), profile
         except LocalizerError as exc:
             raise ViewerError(f"invalid settings: {exc}") from None
@@ -689,14 +687,14 @@ class ViewerState:
 
         profile = str(self.profile_dropdown.value)
         s = self.settings if profile == self.profile else LocalizerSettings.for_profile(profile)
-        self.g_number.value = float(s.cell_length_m or 0.0)  # type: ignore[misc]
-        self.alpha_min_number.value = s.alpha_min  # type: ignore[misc]
-        self.alpha_max_number.value = s.alpha_max  # type: ignore[misc]
-        self.gamma1_number.value = s.gamma1  # type: ignore[misc]
-        self.gamma2_number.value = s.gamma2  # type: ignore[misc]
-        self.gamma4_number.value = s.gamma4  # type: ignore[misc]
-        self.segment_number.value = float(s.segment_length_m or 0.0)  # type: ignore[misc]
-        self.track_checkbox.value = s.track  # type: ignore[misc]
+        self.g_number.value = float(s.matching.cell_length_m or 0.0)  # type: ignore[misc]
+        self.alpha_min_number.value = s.matching.alpha_min  # type: ignore[misc]
+        self.alpha_max_number.value = s.matching.alpha_max  # type: ignore[misc]
+        self.gamma1_number.value = s.matching.gamma1  # type: ignore[misc]
+        self.gamma2_number.value = s.segmentation.gamma2  # type: ignore[misc]
+        self.gamma4_number.value = s.matching.gamma4  # type: ignore[misc]
+        self.segment_number.value = float(s.segmentation.segment_length_m or 0.0)  # type: ignore[misc]
+        self.track_checkbox.value = s.tracking.track  # type: ignore[misc]
 
     def rerun_from_gui(self) -> None:
         try:
@@ -1114,7 +1112,7 @@ class ViewerState:
             self.fit_measured.visible = self.fit_matched.visible = False
             self.segment_md.content = "Select a segment to see its fit and diagnostics."
             return
-        self.segment_md.content = model.describe_segment(s, loc.settings.gamma4)
+        self.segment_md.content = model.describe_segment(s, loc.settings.matching.gamma4)
         if s.located and s.start_cell is not None and s.end_cell is not None:
             G = loc.cell_length_m
             lo, hi = min(s.start_cell, s.end_cell), max(s.start_cell, s.end_cell)
@@ -1128,7 +1126,7 @@ class ViewerState:
             self.highlight_line.points = np.array([[target.start, target.end]], dtype=np.float64)
             self.highlight_line.visible = True
             mid = 0.5 * (np.asarray(target.start) + np.asarray(target.end))
-            self.selection_label.text = _selection_caption(s, loc.settings.gamma4)
+            self.selection_label.text = _selection_caption(s, loc.settings.matching.gamma4)
             self.selection_label.position = (float(mid[0]), float(mid[1]), float(mid[2]) + 0.7)
             self.selection_label.visible = True
         else:
