@@ -265,6 +265,24 @@ def save_walk(walk: Walk, path: str | os.PathLike[str]) -> None:
     os.replace(tmp, path)
 
 
+_TRUTH_EXTRA: tuple[tuple[str, str, type], ...] = (
+    ("step_peak_acc", "step_peak_acc", np.float64),
+    ("step_residual_m", "step_residual_m", np.float64),
+    ("step_is_turn", "step_is_turn", np.int64),
+    ("step_leg", "step_leg", np.int64),
+    ("heading_rad", "heading_rad", np.float64),
+    ("attitude_quat_xyzw", "attitude_quat_xyzw", np.float64),
+    ("fix_counter", "counter", np.float64),
+    ("fix_latitude_deg", "latitude", np.float64),
+    ("fix_longitude_deg", "longitude", np.float64),
+    ("fix_floor", "floor", np.float64),
+    ("fix_building", "building", np.float64),
+    ("fix_is_endpoint", "endpoint", np.float64),
+)
+"""WalkTruth's per-step and per-fix fields, each with its dataset under ``/truth/extra`` and the dtype
+stored there (``step_is_turn`` as 0/1, ``endpoint`` as 1.0/0.0, as the files have always had them)."""
+
+
 def _write_truth(g: h5py.Group, truth: WalkTruth) -> None:
     g.attrs["kind"] = truth.kind
     g.attrs["mounting"] = truth.mounting
@@ -274,17 +292,19 @@ def _write_truth(g: h5py.Group, truth: WalkTruth) -> None:
         value = getattr(truth, name)
         if value is not None:
             g.create_dataset(name, data=np.asarray(value, dtype=np.float64))
-    if truth.fixes_extra:
+    present = [(name, key, dtype) for name, key, dtype in _TRUTH_EXTRA if getattr(truth, name) is not None]
+    if present:
         extra = g.create_group("extra")
-        for key, value in truth.fixes_extra.items():
-            extra.create_dataset(key, data=np.asarray(value))
+        for name, key, dtype in present:
+            extra.create_dataset(key, data=np.asarray(getattr(truth, name), dtype=dtype))
 
 
 def _read_truth(g: h5py.Group) -> WalkTruth:
     def opt(name: str) -> np.ndarray | None:
         return np.asarray(g[name][()], dtype=np.float64) if name in g else None
 
-    extra = {k: np.asarray(v[()]) for k, v in g["extra"].items()} if "extra" in g else {}
+    stored = g["extra"] if "extra" in g else {}
+    extra = {name: np.asarray(stored[key][()]) for name, key, _ in _TRUTH_EXTRA if key in stored}
     return WalkTruth(
         time_s=opt("time_s"),
         position_m=opt("position_m"),
@@ -295,7 +315,7 @@ def _read_truth(g: h5py.Group) -> WalkTruth:
         mounting=_attr_str(g.attrs.get("mounting", "")),
         step_times_s=opt("step_times_s"),
         step_lengths_m=opt("step_lengths_m"),
-        fixes_extra=extra,
+        **extra,
     )
 
 

@@ -126,6 +126,23 @@ class Survey:
         return (np.arange(self.n_cells) + 0.5) * self.cell_length_m
 
 
+_TRUTH_ARRAY_TYPES: dict[str, type] = {
+    "step_peak_acc": np.float64,
+    "step_residual_m": np.float64,
+    "step_is_turn": np.bool_,
+    "step_leg": np.int64,
+    "heading_rad": np.float64,
+    "attitude_quat_xyzw": np.float64,
+    "fix_counter": np.float64,
+    "fix_latitude_deg": np.float64,
+    "fix_longitude_deg": np.float64,
+    "fix_floor": np.float64,
+    "fix_building": np.float64,
+    "fix_is_endpoint": np.bool_,
+}
+"""The dtype each of :class:`WalkTruth`'s per-step and per-fix arrays is held in."""
+
+
 @dataclass(frozen=True, eq=False)
 class WalkTruth:
     """What is known of where a walk really went; every field is optional.
@@ -148,10 +165,29 @@ class WalkTruth:
         The true rotation C of eq. (1) while walking right (towards increasing cells), excluding sway.
     mounting : str
         Free-form description of how the sensor was worn.
-    step_times_s : ndarray or None
+    step_times_s : ndarray, shape (J,) or None
         True heel-strike times, for step-detector tests.
-    step_lengths_m : ndarray or None
-        True length of each step.
+    step_lengths_m : ndarray, shape (J,) or None
+        True length of each step, m (0 for an in-place turning step).
+    step_peak_acc : ndarray, shape (J,) or None
+        y_a,max,j of each step, the peak of the accelerometer norm around its strike without noise, m/s².
+    step_residual_m : ndarray, shape (J,) or None
+        r_j = L_j − α · y_a,max,j, what eq. (10) misses for each step, m.
+    step_is_turn : ndarray of bool, shape (J,) or None
+        Whether each step is an in-place step while turning.
+    step_leg : ndarray of int, shape (J,) or None
+        The 0-based route leg of each step (a turning step belongs to the leg before the turn).
+    heading_rad : ndarray, shape (K,) or None
+        The walker's heading at ``time_s``, rad (0 = walking right, π = left).
+    attitude_quat_xyzw : ndarray, shape (K, 4) or None
+        The true C(t) (nav → body, sway included) at ``time_s``, as scipy quaternions (x, y, z, w).
+    fix_counter, fix_floor, fix_building : ndarray, shape (K,) or None
+        Per fix (``kind == "fixes"``): the logger's landmark counter, floor and building ids (NaN for
+        an endpoint added as a fix).
+    fix_latitude_deg, fix_longitude_deg : ndarray, shape (K,) or None
+        Per fix: the landmark's latitude and longitude, degrees (NaN for an endpoint).
+    fix_is_endpoint : ndarray of bool, shape (K,) or None
+        Per fix: whether it is one of the walk's two known endpoints rather than a logged landmark.
     """
 
     time_s: np.ndarray | None = None
@@ -163,7 +199,24 @@ class WalkTruth:
     mounting: str = ""
     step_times_s: np.ndarray | None = None
     step_lengths_m: np.ndarray | None = None
-    fixes_extra: dict[str, np.ndarray] = field(default_factory=dict)
+    step_peak_acc: np.ndarray | None = None
+    step_residual_m: np.ndarray | None = None
+    step_is_turn: np.ndarray | None = None
+    step_leg: np.ndarray | None = None
+    heading_rad: np.ndarray | None = None
+    attitude_quat_xyzw: np.ndarray | None = None
+    fix_counter: np.ndarray | None = None
+    fix_latitude_deg: np.ndarray | None = None
+    fix_longitude_deg: np.ndarray | None = None
+    fix_floor: np.ndarray | None = None
+    fix_building: np.ndarray | None = None
+    fix_is_endpoint: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name, dtype in _TRUTH_ARRAY_TYPES.items():
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, np.asarray(value, dtype=dtype))
 
     def position_at(self, t_s: np.ndarray | float) -> np.ndarray:
         """Position along the corridor at the given times, by linear interpolation in time."""

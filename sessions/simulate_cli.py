@@ -180,8 +180,8 @@ def _walk(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise SessionError(args.out, str(exc)) from None
     save_walk(walk, args.out)
-    extra = walk.truth.fixes_extra if walk.truth is not None else {}
-    turn = np.asarray(extra.get("step_is_turn", np.zeros(0)), dtype=bool)
+    is_turn = walk.truth.step_is_turn if walk.truth is not None else None
+    turn = np.asarray(is_turn if is_turn is not None else np.zeros(0), dtype=bool)
     position = walk.truth.position_m if walk.truth is not None else None
     distance = float(np.sum(np.abs(np.diff(position)))) if position is not None else 0.0
     h = ", ".join(f"{v:.3f}" for v in person.hard_iron_body)

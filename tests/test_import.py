@@ -9,7 +9,7 @@ import pytest
 
 import magloc_cli
 import sessions.cli
-from sessions import SessionError, load_survey, load_walk
+from sessions import SessionError, load_survey, load_walk, save_walk
 from sessions.importers import (
     ImportReport,
     import_survey_csv,
@@ -527,8 +527,8 @@ def test_getsensordata(tmp_path: Path) -> None:
     assert truth.time_s is not None and truth.position_m is not None
     np.testing.assert_allclose(truth.time_s, [0.5 - t_first, 3.5 - t_first], atol=1e-9)
     np.testing.assert_allclose(truth.position_m, [2.0, 12.0])
-    np.testing.assert_allclose(truth.fixes_extra["latitude"], [40.3138, 40.3139])
-    np.testing.assert_allclose(truth.fixes_extra["counter"], [1, 2])
+    np.testing.assert_allclose(truth.fix_latitude_deg, [40.3138, 40.3139])
+    np.testing.assert_allclose(truth.fix_counter, [1, 2])
 
 
 def test_getsensordata_with_endpoints_and_errors(tmp_path: Path) -> None:
@@ -539,7 +539,15 @@ def test_getsensordata_with_endpoints_and_errors(tmp_path: Path) -> None:
     assert truth.kind == "fixes" and truth.position_m.size == 4
     assert truth.position_m[0] == 0.0 and truth.position_m[-1] == 20.0
     assert np.isnan(truth.position_m[1:3]).all()
-    assert truth.fixes_extra["endpoint"].tolist() == [1.0, 0.0, 0.0, 1.0]
+    assert truth.fix_is_endpoint.tolist() == [True, False, False, True]
+    assert truth.fix_latitude_deg is not None and np.isnan(truth.fix_latitude_deg[[0, 3]]).all()
+    # Saved and read back: the same arrays (the file keeps its /truth/extra layout, endpoint as 1.0/0.0).
+    save_walk(walk, tmp_path / "w.h5")
+    back = load_walk(tmp_path / "w.h5").truth
+    assert back is not None and back.fix_is_endpoint is not None
+    assert back.fix_is_endpoint.tolist() == [True, False, False, True]
+    for name in ("fix_counter", "fix_latitude_deg", "fix_longitude_deg", "fix_floor", "fix_building"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(truth, name))
     with pytest.raises(SessionError, match="2 POSI fixes"):
         import_walk_getsensordata(path, fix_positions_m=[1.0])
     no_acc = _write(tmp_path / "n.txt", ["MAGN;0;0;1;2;3;3", "MAGN;1;1;1;2;3;3"])

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from sessions import SessionError, Survey, load_survey, load_walk
+from sessions import SessionError, Survey, load_survey, load_walk, save_walk
 from sessions.sim.seeds import TAG_SURVEY
 from sessions.synthetic import (
     GRAVITY,
@@ -279,13 +279,54 @@ def test_walk_is_reproducible_from_its_seed(corridor, person):
     assert a.n_samples != c.n_samples or np.any(a.mag_body != c.mag_body)
 
 
+STEP_EXTRA = (
+    "step_peak_acc",
+    "step_residual_m",
+    "step_is_turn",
+    "step_leg",
+    "heading_rad",
+    "attitude_quat_xyzw",
+)
+
+
+def test_walk_truth_round_trips_through_hdf5_in_the_extra_group(tmp_path, round_trip):
+    import h5py
+
+    path = tmp_path / "w.h5"
+    save_walk(round_trip, path)
+    with h5py.File(path, "r") as f:  # the layout of docs/formats.md: /truth/extra/<name>, 0/1 turns
+        extra = f["truth/extra"]
+        assert sorted(extra) == sorted(STEP_EXTRA)
+        assert extra["step_is_turn"].dtype == np.int64 and extra["step_leg"].dtype == np.int64
+        assert set(np.unique(extra["step_is_turn"][()])) == {0, 1}
+        assert extra["attitude_quat_xyzw"].shape == (round_trip.n_samples, 4)
+    back = load_walk(path).truth
+    assert back is not None and back.step_is_turn is not None and back.step_is_turn.dtype == bool
+    for name in STEP_EXTRA:
+        np.testing.assert_array_equal(getattr(back, name), getattr(round_trip.truth, name))
+
+
+def test_a_walk_file_with_other_extra_datasets_still_loads(tmp_path, round_trip):
+    """A file whose /truth/extra has a dataset magloc does not know: the known ones load, it is skipped."""
+    import h5py
+
+    path = tmp_path / "w.h5"
+    save_walk(round_trip, path)
+    with h5py.File(path, "r+") as f:
+        f["truth/extra"].create_dataset("note_per_step", data=np.zeros(3))
+        del f["truth/extra/heading_rad"]
+    back = load_walk(path).truth
+    assert back is not None and back.heading_rad is None
+    np.testing.assert_array_equal(back.step_leg, round_trip.truth.step_leg)
+
+
 def test_each_leg_covers_exactly_its_cells(round_trip):
     tr = round_trip.truth
     x = tr.position_m
     assert x[0] == 0.0 and abs(x[-1]) < 1e-9
     assert abs(x.max() - 60 * G) < 1e-9
-    leg = tr.fixes_extra["step_leg"]
-    walking = tr.fixes_extra["step_is_turn"] == 0
+    leg = tr.step_leg
+    walking = ~tr.step_is_turn
     for i in (0, 1):
         assert abs(tr.step_lengths_m[walking & (leg == i)].sum() - 60 * G) < 0.03
     # x(t) moves smoothly: no jump larger than the top walking speed allows.
@@ -299,15 +340,15 @@ def test_peak_of_the_acceleration_norm_is_the_step_model(round_trip, person):
     norm = np.linalg.norm(round_trip.acc_body, axis=1)
     k, mids = _strike_windows(round_trip)
     window_max = np.array([norm[mids[j] : mids[j + 1]].max() for j in range(k.size)])
-    peaks = tr.fixes_extra["step_peak_acc"]
+    peaks = tr.step_peak_acc
     np.testing.assert_allclose(window_max, peaks, rtol=0, atol=1e-9)
-    residual = tr.fixes_extra["step_residual_m"]
-    walking = tr.fixes_extra["step_is_turn"] == 0
+    residual = tr.step_residual_m
+    walking = ~tr.step_is_turn
     np.testing.assert_allclose(
         peaks[walking], (tr.step_lengths_m[walking] - residual[walking]) / person.alpha
     )
     # Cruising steps (not a leg's first or last): the residual is the person's zero-mean scatter.
-    leg = tr.fixes_extra["step_leg"]
+    leg = tr.step_leg
     first_or_last = np.zeros_like(walking)
     for i in np.unique(leg):
         idx = np.flatnonzero(walking & (leg == i))
@@ -320,10 +361,10 @@ def test_peak_of_the_acceleration_norm_is_the_step_model(round_trip, person):
 
 def test_alpha_times_the_peaks_gives_the_distance_within_two_percent(round_trip, person):
     tr = round_trip.truth
-    walking = tr.fixes_extra["step_is_turn"] == 0
+    walking = ~tr.step_is_turn
     for i in (0, 1):
-        sel = walking & (tr.fixes_extra["step_leg"] == i)
-        estimate = person.alpha * tr.fixes_extra["step_peak_acc"][sel].sum()
+        sel = walking & (tr.step_leg == i)
+        estimate = person.alpha * tr.step_peak_acc[sel].sum()
         assert abs(estimate / (60 * G) - 1.0) < 0.02
 
 
@@ -333,20 +374,20 @@ def test_noisy_peaks_stay_within_the_noise(corridor, person):
     norm = np.linalg.norm(w.acc_body, axis=1)
     k, mids = _strike_windows(w)
     window_max = np.array([norm[mids[j] : mids[j + 1]].max() for j in range(k.size)])
-    assert np.max(np.abs(window_max - w.truth.fixes_extra["step_peak_acc"])) < 5 * noise
+    assert np.max(np.abs(window_max - w.truth.step_peak_acc)) < 5 * noise
 
 
 def test_magnetometer_is_rotated_field_plus_hard_iron_plus_noise(corridor, person):
     noise = 0.005
     w = simulate_walk(corridor, person, route=[(1, 60), (60, 1)], cell_length_m=G, seed=5, mag_noise_au=noise)
     tr = w.truth
-    attitude = Rotation.from_quat(tr.fixes_extra["attitude_quat_xyzw"])
+    attitude = Rotation.from_quat(tr.attitude_quat_xyzw)
     residual = w.mag_body - attitude.apply(corridor.field_nav(tr.position_m)) - person.hard_iron_body
     np.testing.assert_allclose(residual.std(axis=0), noise, rtol=0.05)
     assert np.all(np.abs(residual.mean(axis=0)) < 4 * noise / np.sqrt(w.n_samples))
     # Attitude = sway · yaw · R_mount: while walking right it stays within the sway of R_mount, and after
     # the turn within the sway of C(b_z, π) · R_mount (eq. (17)).
-    heading = tr.fixes_extra["heading_rad"]
+    heading = tr.heading_rad
     k_mid1, k_mid2 = np.searchsorted(tr.position_m[: w.n_samples // 2], 45.0), None
     k_mid2 = w.n_samples // 2 + int(np.argmin(np.abs(tr.position_m[w.n_samples // 2 :] - 45.0)))
     flip = Rotation.from_rotvec(np.pi * person.b_z_body)
@@ -365,7 +406,7 @@ def test_standing_accelerometer_is_gravity_along_b_z(round_trip, person):
 def test_gyroscope_is_the_rate_of_the_attitude(corridor, person):
     noise = 0.01
     w = simulate_walk(corridor, person, route=[(1, 20), (20, 1)], cell_length_m=G, seed=6, gyr_noise=noise)
-    attitude = Rotation.from_quat(w.truth.fixes_extra["attitude_quat_xyzw"])
+    attitude = Rotation.from_quat(w.truth.attitude_quat_xyzw)
     dt = 1.0 / w.sample_rate_hz
     rate = -(attitude[1:] * attitude[:-1].inv()).as_rotvec() / dt  # Ċ = −[ω×] C
     mean_gyro = 0.5 * (w.gyr_body[1:] + w.gyr_body[:-1])
@@ -376,7 +417,7 @@ def test_gyroscope_is_the_rate_of_the_attitude(corridor, person):
 
 def test_turning_around_turns_the_heading_by_pi_in_the_gyro(round_trip, person):
     tr = round_trip.truth
-    turn = tr.fixes_extra["step_is_turn"] == 1
+    turn = tr.step_is_turn
     assert 3 <= turn.sum() <= 5
     k = np.round(tr.step_times_s[turn] * round_trip.sample_rate_hz).astype(int)
     rate = round_trip.sample_rate_hz
@@ -446,7 +487,7 @@ def test_cli_survey_and_walk_round_trip(tmp_path, magloc, capsys):
     assert walk.labels["route"] == "1-20,20-1"
     np.testing.assert_allclose(walk.truth.position_m.max(), 20 * 1.495)
     field = corridor_from_survey(survey)
-    attitude = Rotation.from_quat(walk.truth.fixes_extra["attitude_quat_xyzw"])
+    attitude = Rotation.from_quat(walk.truth.attitude_quat_xyzw)
     residual = walk.mag_body - attitude.apply(field.field_nav(walk.truth.position_m)) - [0.1, 0.2, -0.3]
     assert np.all(residual.std(axis=0) < 0.006)
 

@@ -69,9 +69,9 @@ def simulate_walk(
     -------
     Walk
         Samples in body frame at exactly k / rate_hz; ``truth`` holds the trajectory, α, h, R_mount,
-        heel-strike times and true step lengths, and in ``fixes_extra``: ``step_peak_acc`` (y_a,max,j,
-        m/s²), ``step_residual_m``, ``step_is_turn`` (0/1), ``step_leg`` (0-based), ``heading_rad`` and
-        ``attitude_quat_xyzw`` (C(t), nav → body, scipy order) per sample.
+        and per heel strike (walking and turning) its time, true length, ``step_peak_acc`` (y_a,max,j,
+        m/s²), ``step_residual_m``, ``step_is_turn``, ``step_leg`` (0-based), and per sample
+        ``heading_rad`` and ``attitude_quat_xyzw`` (C(t), nav → body, scipy order).
     """
     _check_walk_options(field, person, route, cell_length_m, rate_hz, stand_s, end_stand_s)
     rng = rng_for(seed, TAG_WALK)
@@ -106,14 +106,12 @@ def simulate_walk(
         mounting=person.mounting,
         step_times_s=strikes.sample * (1.0 / rate_hz),
         step_lengths_m=strikes.length_m,
-        fixes_extra={
-            "step_peak_acc": strikes.peak_acc,
-            "step_residual_m": strikes.residual_m,
-            "step_is_turn": strikes.is_turn.astype(np.int64),
-            "step_leg": strikes.leg,
-            "heading_rad": pose.heading_rad,
-            "attitude_quat_xyzw": pose.body_nav.as_quat(),
-        },
+        step_peak_acc=strikes.peak_acc,
+        step_residual_m=strikes.residual_m,
+        step_is_turn=strikes.is_turn,
+        step_leg=strikes.leg,
+        heading_rad=pose.heading_rad,
+        attitude_quat_xyzw=pose.body_nav.as_quat(),
     )
     return Walk(
         time_s=motion.time_s,

@@ -14,7 +14,7 @@ from ..errors import SessionError
 from ..import_report import ImportReport, list_some
 from ..import_tables import GSD_STREAMS
 from ..model import Walk
-from .assemble import build_walk
+from .assemble import LandmarkFixes, build_walk
 
 
 def import_walk_getsensordata(
@@ -46,7 +46,7 @@ def import_walk_getsensordata(
     -------
     walk : Walk
         With ``truth.kind == "fixes"`` when the file has POSI lines (the endpoints, if given, added as
-        fixes with ``fixes_extra["endpoint"] == 1``).
+        fixes with ``truth.fix_is_endpoint`` true).
     report : ImportReport
 
     Notes
@@ -117,7 +117,7 @@ def import_walk_getsensordata(
         raise SessionError(source, "no valid ACCE (accelerometer) lines")
     if "magnetometer" not in streams:
         raise SessionError(source, "no valid MAGN (magnetometer) lines")
-    fix_arrays: dict[str, np.ndarray] | None = None
+    fix_arrays: LandmarkFixes | None = None
     if fixes:
         f = np.asarray(fixes)
         if fix_positions_m is not None:
@@ -129,15 +129,15 @@ def import_walk_getsensordata(
             position = np.asarray(fix_positions_m, dtype=np.float64)
         else:
             position = np.full(f.shape[0], np.nan)
-        fix_arrays = {
-            "time_s": f[:, 0],
-            "position_m": position,
-            "counter": f[:, 1],
-            "latitude": f[:, 2],
-            "longitude": f[:, 3],
-            "floor": f[:, 4],
-            "building": f[:, 5],
-        }
+        fix_arrays = LandmarkFixes(
+            time_s=f[:, 0],
+            position_m=position,
+            counter=f[:, 1],
+            latitude_deg=f[:, 2],
+            longitude_deg=f[:, 3],
+            floor=f[:, 4],
+            building=f[:, 5],
+        )
     elif fix_positions_m is not None:
         raise SessionError(source, "--fix-positions given but the file has no POSI lines")
     return build_walk(
