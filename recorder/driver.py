@@ -30,7 +30,15 @@ from sessions.mcap_walk import PacketGapTracker, SampleTimeUnwrapper
 
 from . import codec
 from .errors import DeviceError, DeviceTimeout, PortError, RecorderError, XbusError
-from .protocol import DATA_ID_FULL_TYPE_MASK, DATA_IDS_BY_NAME, FREQ_MAX, MID
+from .protocol import (
+    DATA_ID_FULL_TYPE_MASK,
+    DATA_IDS_BY_NAME,
+    FREQ_MAX,
+    LEGACY_PERIOD_CLOCK_HZ,
+    MAG_MAX_HZ,
+    MID,
+    TICKS_PER_S,
+)
 
 try:
     from termios import error as _TermiosError  # a vanished pty fails tcflush with this, not OSError
@@ -41,10 +49,6 @@ PORT_ERRORS = (serial.SerialException, OSError, _TermiosError)
 
 log = logging.getLogger(__name__)
 
-MAG_MAX_HZ = 100
-"""Highest magnetometer rate of an MTi (reference §1.5)."""
-TICKS_PER_S = 10_000
-"""SampleTimeFine ticks per second."""
 WAKEUP_TIMEOUT_S = 3.0
 """How long to wait for WakeUp after a Reset (a real MTi-G-700 took ~1.7 s)."""
 
@@ -64,7 +68,6 @@ LEGACY_OUTPUT_MODE = 0x0002
 """Legacy SetOutputMode: calibrated data (acc, gyr, mag)."""
 LEGACY_OUTPUT_SETTINGS = 0x00000001
 """Legacy SetOutputSettings: sample counter, Float32."""
-LEGACY_PERIOD_CLOCK_HZ = 115_200
 
 
 class OutputConfigError(RecorderError):

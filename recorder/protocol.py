@@ -69,6 +69,27 @@ MAX_OUTPUT_CONFIGURATION_ENTRIES = 32
 PRODUCT_CODE_SIZE = 20
 """ProductCode payload: ASCII, at most 20 bytes; real devices pad it with spaces (ethz-asl issue #33)."""
 
+TICKS_PER_S = 10_000
+"""SampleTimeFine ticks per second (0.1 ms ticks, LLCP Table 16)."""
+SAMPLE_TIME_FINE_WRAP = 864_000_000
+"""SampleTimeFine wraps after exactly one day on the 10/100-series (LLCP p.47; 1- and 600-series: 2**32)."""
+PACKET_COUNTER_WRAP = 65_536
+"""PacketCounter is a U2 that wraps."""
+WAKEUP_WINDOW_S = 0.5
+"""After power-up or Reset, the MT waits this long for WakeUpAck before it starts measuring (LLCP §4)."""
+MAG_MAX_HZ = 100
+"""Highest magnetometer rate of an MTi (LLCP Table 16-17; MT0605P)."""
+LEGACY_PERIOD_CLOCK_HZ = 115_200
+"""Legacy SetPeriod and the Configuration's sampling period count in 1/115200 s (MT0100P)."""
+LEGACY_DEFAULT_PERIOD = 1152
+"""Legacy default period: 100 Hz (MT0100P p.30)."""
+LEGACY_MIN_PERIOD = 225
+"""Shortest legacy period, about 512 Hz (ethz-asl usage text)."""
+LEGACY_SKIP_POLL = 0xFFFF
+"""Legacy SetOutputSkipFactor value meaning "send only on ReqData"."""
+LEGACY_MODE_OUTPUT_CONFIGURATION: tuple[tuple[int, int], ...] = ((0x0000, 0),)
+"""SetOutputConfiguration list switching mark-IV firmware to legacy MTData (ethz-asl ``configure_legacy``)."""
+
 
 @unique
 class MID(IntEnum):
