@@ -15,8 +15,9 @@ import typing
 from sessions.cli_values import join_negative_values
 from sessions.errors import MaglocError
 
-# Packages whose ``cli.register`` adds subcommands, in the order they appear in ``magloc --help``.
-_PACKAGES = ("sessions", "recorder", "localizer", "viewer")
+# Packages whose ``cli.register`` adds subcommands, in the order they appear in ``magloc --help``;
+# ``magloc_app`` (the cross-package wiring: demo, bench, walk --view) comes last.
+_PACKAGES = ("sessions", "recorder", "localizer", "viewer", "magloc_app")
 
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130

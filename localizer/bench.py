@@ -1,5 +1,6 @@
-"""``magloc bench``: throughput of the segment search, memory on a huge corridor, a 1-hour walk, and the
-Xbus decoder — each beside a straightforward baseline measured in the same run."""
+"""The localizer's benchmarks: throughput of the segment search, memory on a huge corridor, a 1-hour walk —
+each beside a straightforward baseline measured in the same run (``magloc bench``, with the Xbus
+decoder's from :mod:`magloc_app.bench`)."""
 
 from __future__ import annotations
 
@@ -152,15 +153,9 @@ def bench_hour_walk(duration_s: float = 3600.0) -> dict[str, float]:
 
 
 def run_bench(quick: bool = False) -> dict[str, Any]:
+    """The localizer's benchmarks (``magloc bench`` adds the Xbus decoder's: magloc_app.bench)."""
     out: dict[str, Any] = {}
     out.update(bench_search(0.3 if quick else 2.0))
     out.update(bench_long_corridor(2000 if quick else 20_000))
     out.update(bench_hour_walk(300.0 if quick else 3600.0))
-    try:
-        from recorder.bench_codec import bench_decode
-    except ImportError:  # the recorder is optional for the localizer's bench
-        pass
-    else:
-        codec = bench_decode(0.3 if quick else 2.0)
-        out.update({f"xbus_{k}": v for k, v in codec.items()})
     return out

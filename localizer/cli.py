@@ -1,14 +1,15 @@
-"""Subcommands owned by the localizer: ``localize``, ``evaluate``, ``experiment``, ``bench``."""
+"""Subcommands owned by the localizer: ``localize``, ``evaluate``, ``experiment``."""
 
 from __future__ import annotations
 
 import argparse
 import enum
-import json
-import sys
 from pathlib import Path
 from typing import Any
 
+from sessions.cli_values import add_json, print_json
+
+from .experiments import EXPERIMENTS
 from .settings import PROFILES, LocalizerSettings, knobs, load_config
 
 
@@ -97,24 +98,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("localize", help="locate a walk's segments on a surveyed corridor (Tables 3/4)")
     p.add_argument("--survey", required=True, help="survey file (HDF5)")
     p.add_argument("walk", help="walk file (HDF5 or MCAP)")
-    p.add_argument("--json", action="store_true", help="print exactly one JSON object to stdout")
+    add_json(p)
     add_settings_arguments(p)
     p.set_defaults(func=_localize)
 
     e = sub.add_parser("evaluate", help="compare the localizer's result with the truth stored in walks")
     e.add_argument("--survey", required=True, help="survey file (HDF5)")
     e.add_argument("walks", nargs="+", help="walk files with truth (simulated, or imported with endpoints)")
-    e.add_argument("--json", action="store_true", help="print exactly one JSON object to stdout")
+    add_json(e)
     add_settings_arguments(e)
     e.set_defaults(func=_evaluate)
 
     x = sub.add_parser(
         "experiment", help="reproduce the paper's experiments and print our figures beside its"
     )
-    x.add_argument(
-        "name", choices=("table3", "table4", "table6", "kaist", "missing"), help="which experiment"
-    )
-    x.add_argument("--json", action="store_true", help="print exactly one JSON object to stdout")
+    x.add_argument("name", choices=EXPERIMENTS, help="which experiment")
+    add_json(x)
     x.add_argument("--seed", type=int, default=2014, help="seed of the simulated world")
     x.add_argument("--runs", type=int, default=100, help="table6: Monte-Carlo runs per entry")
     x.add_argument("--noise", type=float, default=None, help="table6: noise (a.u.); default: calibrated")
@@ -123,11 +122,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_settings_arguments(x)
     x.set_defaults(func=_experiment)
-
-    b = sub.add_parser("bench", help="speed of the segment search, of a 1-hour walk, and of the Xbus decoder")
-    b.add_argument("--json", action="store_true", help="print exactly one JSON object to stdout")
-    b.add_argument("--quick", action="store_true", help="shorter measurements (for tests)")
-    b.set_defaults(func=_bench)
 
 
 def _load(args: argparse.Namespace, walk_path: str) -> tuple[Any, Any]:
@@ -144,8 +138,7 @@ def _localize(args: argparse.Namespace) -> int:
     survey, walk = _load(args, args.walk)
     loc = localize(survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(args.walk).name)
     if args.json:
-        json.dump(loc.to_json(), sys.stdout)
-        sys.stdout.write("\n")
+        print_json(loc.to_json())
     else:
         print(localization_table(loc))
     return 0
@@ -166,37 +159,40 @@ def _evaluate(args: argparse.Namespace) -> int:
         loc = localize(survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(path).name)
         evaluations.append(evaluate(walk, loc, Path(path).name))
     if args.json:
-        json.dump({"walks": [e.to_json() for e in evaluations]}, sys.stdout)
-        sys.stdout.write("\n")
+        print_json({"walks": [e.to_json() for e in evaluations]})
     else:
         for ev in evaluations:
             print(evaluation_table(ev))
     return 0
 
 
+def settings_given(args: argparse.Namespace) -> list[str]:
+    """The settings options the command line gave (--profile, --config, --track, any knob)."""
+    given = [f"--{name}" for name in ("profile", "config", "track") if getattr(args, name, None) is not None]
+    return given + [k.flag for k in knobs() if k.name != "track" and getattr(args, k.name, None) is not None]
+
+
 def _experiment(args: argparse.Namespace) -> int:
     from . import experiments
+    from .errors import LocalizerError
 
+    given = settings_given(args)
+    if given and args.name in experiments.OWN_SETTINGS:
+        raise LocalizerError(
+            f"experiment {args.name} uses no localizer settings, so {', '.join(given)} would be ignored"
+        )
     settings = settings_from_args(args)
     result = experiments.run(
-        args.name, settings=settings, seed=args.seed, runs=args.runs, noise=args.noise, data=args.data
+        args.name,
+        settings=settings,
+        settings_given=bool(given),
+        seed=args.seed,
+        runs=args.runs,
+        noise=args.noise,
+        data=args.data,
     )
     if args.json:
-        json.dump(result.data, sys.stdout)
-        sys.stdout.write("\n")
+        print_json(result.data)
     else:
         print(result.text)
-    return 0
-
-
-def _bench(args: argparse.Namespace) -> int:
-    from .bench import run_bench
-
-    result = run_bench(quick=args.quick)
-    if args.json:
-        json.dump(result, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        for key, value in result.items():
-            print(f"{key:36s} {value:.4g}" if isinstance(value, float) else f"{key:36s} {value}")
     return 0

@@ -1,4 +1,5 @@
-"""``magloc demo``: the whole tool with no hardware.
+"""``magloc demo``: the whole tool with no hardware (it drives the emulator, the recorder, the localizer
+and the viewer, so it lives above them all, in the top-level wiring).
 
 Steps (docs/demo.md): start virtual MTis (``recorder.emulator.MtiEmulator`` on pseudo-terminals, in
 threads), survey the simulated corridor through ``magloc survey`` (scripted: the bar is moved before each
@@ -22,8 +23,8 @@ from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
-from . import model
-from .errors import ViewerError
+from viewer import model
+from viewer.errors import ViewerError
 
 if TYPE_CHECKING:
     from localizer.results import Localization
@@ -455,7 +456,7 @@ def run_demo(
     print(f"open them again with: {view_cmd}", file=stream, flush=True)
     if not view:
         return 0
-    from .app import run_view
+    from viewer.app import run_view
 
     stop = stop or threading.Event()
     if fast:

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from magloc_app.demo import FAST
 from sessions import load_survey, load_walk, session_kind
-from viewer.demo import FAST
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,7 +58,7 @@ def test_demo_fast_records_localizes_and_summarizes(tmp_path: Path) -> None:
 
 
 def test_unlocated_legend_counts_each_reason() -> None:
-    from viewer.demo import unlocated_legend
+    from magloc_app.demo import unlocated_legend
 
     text = unlocated_legend(
         ["too short: 2 points < min_points 6", "g = 1.6 > gamma4 = 1.5", "no candidate fits"], 6

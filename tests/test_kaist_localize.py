@@ -11,7 +11,15 @@ import pytest
 from localizer.errors import LocalizerError
 from localizer.estimator import localize
 from localizer.evaluation import evaluate
-from localizer.kaist import EAST, GRID_PATH, KAIST, MAP2017_PATH, TRUE_LENGTH_M, WEST, kaist_folder
+from localizer.experiments.kaist import (
+    EAST,
+    GRID_PATH,
+    KAIST,
+    MAP2017_PATH,
+    TRUE_LENGTH_M,
+    WEST,
+    kaist_folder,
+)
 from localizer.settings import LocalizerSettings
 
 DATA = Path(__file__).resolve().parent / "data" / "kaist-n1-7f"  # tests/data/README.md
@@ -81,7 +89,7 @@ def test_joins_place_the_segments_the_field_alone_cannot(kaist) -> None:
 
 
 def test_the_rotation_and_offset_fit_absorbs_the_2017_maps_axes(kaist) -> None:
-    from localizer.kaist import map_transforms
+    from localizer.experiments.kaist import map_transforms
 
     maps, walks = kaist
     out = map_transforms(maps["grid"], maps["2017"], [("east", walks[0]), ("west", walks[1])])
@@ -98,9 +106,9 @@ def test_the_rotation_and_offset_fit_absorbs_the_2017_maps_axes(kaist) -> None:
 def test_kaist_folder_search_order(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``magloc experiment kaist`` without --data: $MAGLOC_DATA alone when set, else ../shared/data beside
     the checkout, else the checkout's tests/data; --data and $MAGLOC_DATA may name the folder itself."""
-    import localizer.kaist
+    import localizer.experiments.kaist as kaist_module
 
-    checkout = Path(localizer.kaist.__file__).resolve().parents[1]
+    checkout = Path(kaist_module.__file__).resolve().parents[2]
     shared = checkout.parent / "shared" / "data" / KAIST
     monkeypatch.delenv("MAGLOC_DATA", raising=False)
     assert kaist_folder() == (shared if shared.is_dir() else checkout / "tests" / "data" / KAIST)

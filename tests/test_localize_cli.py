@@ -207,7 +207,8 @@ def _cells(data: Any) -> list[Any]:
 def test_settings_from_the_command_line_change_the_result(capsys, saved) -> None:
     belt = _localize_json(capsys, saved.survey, saved.round_trip)
     paper = _localize_json(capsys, saved.survey, saved.round_trip, "--profile", "paper")
-    assert paper["profile_settings"]["matching"]["subcell"] == 1 and belt["profile_settings"]["matching"]["subcell"] == 4
+    assert paper["profile_settings"]["matching"]["subcell"] == 1
+    assert belt["profile_settings"]["matching"]["subcell"] == 4
     assert _cells(paper) != _cells(belt)
     strict = _localize_json(capsys, saved.survey, saved.round_trip, "--profile", "paper", "--gamma4", "1.2")
     assert strict["profile_settings"]["matching"]["gamma4"] == 1.2

@@ -1,4 +1,4 @@
-"""Subcommands owned by the viewer package: ``view`` and ``demo`` (docs/viewer.md, docs/demo.md)."""
+"""Subcommands owned by the viewer package: ``view`` (docs/viewer.md)."""
 
 from __future__ import annotations
 
@@ -33,66 +33,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_settings_arguments(p)  # --profile, --config, --track and every setting, as for localize
     p.set_defaults(func=_view)
 
-    d = sub.add_parser("demo", help="the whole tool with no hardware: emulate, record, localize, view")
-    d.add_argument("--out", help="recordings folder (default $MAGLOC_RECORDINGS or ./recordings)")
-    d.add_argument("--fast", action="store_true", help="a short non-interactive run (CI): small, no viewer")
-    d.add_argument("--no-view", action="store_true", help="do not start the viewer at the end")
-    d.add_argument(
-        "--port", type=port_number, default=8080, help="viewer port (default 8080; 0 = any free port)"
-    )
-    d.add_argument(
-        "--simulated",
-        action="store_true",
-        help="make the sessions with the simulator, not through the emulator",
-    )
-    d.set_defaults(func=_demo)
-
-    _extend_walk(sub)
-
-
-def _extend_walk(sub: argparse._SubParsersAction) -> None:
-    """Give the recorder's ``magloc walk`` a ``--view SURVEY`` option: the page follows the MCAP being
-    written (the viewer extends the recorder's command; the recorder never imports the viewer)."""
-    walk = sub.choices.get("walk")
-    if walk is None:
-        return
-    walk.add_argument(
-        "--view", metavar="SURVEY", help="follow the recording live in the browser against SURVEY"
-    )
-    walk.add_argument(
-        "--view-port", type=port_number, default=8080, help="viewer port for --view (0 = any free port)"
-    )
-    record = walk.get_default("func")
-
-    def walk_with_view(args: argparse.Namespace) -> int:
-        if not args.view:
-            return int(record(args) or 0)
-        import threading
-
-        from sessions import load_survey
-        from sessions.outputs import check_output
-
-        from .app import start_server
-        from .follow import follow
-
-        check_output(args.out, (), args.overwrite, writes="MCAP")  # before the page shows an old file
-        load_survey(args.view)  # a bad survey is one clear line before anything is recorded
-        server = start_server(port=args.view_port)
-        print(f"viewer: http://127.0.0.1:{server.get_port()}/ (following {args.out})", flush=True)
-        stop = threading.Event()
-        thread = threading.Thread(
-            target=follow, args=(args.view, args.out, server), kwargs={"stop": stop}, daemon=True
-        )
-        thread.start()
-        try:
-            return int(record(args) or 0)
-        finally:
-            stop.set()
-            thread.join(timeout=5)
-            server.stop()
-
-    walk.set_defaults(func=walk_with_view)
-
 
 def _view(args: argparse.Namespace) -> int:
     from pathlib import Path
@@ -106,7 +46,8 @@ def _view(args: argparse.Namespace) -> int:
     if not Path(args.survey).exists():
         raise SessionError(args.survey, "no such file (the survey to view)")
     if args.folder is not None and not Path(args.folder).is_dir():
-        raise SessionError(args.folder, "no such folder (--folder)")
+        what = "is not a folder" if Path(args.folder).exists() else "no such folder"
+        raise SessionError(args.folder, f"{what} (--folder)")
     settings, profile = settings_and_profile_from_args(args)
     return run_view(
         args.survey,
@@ -117,12 +58,4 @@ def _view(args: argparse.Namespace) -> int:
         follow_path=args.follow,
         settings=settings,
         profile=profile,
-    )
-
-
-def _demo(args: argparse.Namespace) -> int:
-    from .demo import run_demo
-
-    return run_demo(
-        out=args.out, fast=args.fast, view=not args.no_view, port=args.port, simulated=args.simulated
     )

@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import LocalizerError
-from .estimator import localize
-from .evaluation import evaluate
-from .settings import LocalizerSettings
+from ..errors import LocalizerError
+from ..estimator import localize
+from ..evaluation import evaluate
+from ..settings import LocalizerSettings
 
 # The presets of docs/import.md: the corridor along y ≈ 21.1 (grid) / 20.65 (2017 map), x 8.4 … 71.4.
 GRID_PATH = (8.4, 21.1, 71.4, 21.1)
@@ -37,7 +37,7 @@ def kaist_folder(data: str | None = None) -> Path:
         if not root.is_dir():
             raise LocalizerError(f"{root}: the KAIST recordings are not there ({what})")
         return root
-    checkout = Path(__file__).resolve().parents[1]
+    checkout = Path(__file__).resolve().parents[2]
     searched = [checkout.parent / "shared" / "data" / KAIST, checkout / "tests" / "data" / KAIST]
     for root in searched:
         if root.is_dir():
@@ -48,10 +48,14 @@ def kaist_folder(data: str | None = None) -> Path:
     )
 
 
-def kaist_experiment(data: str | None) -> Any:
+def kaist_experiment(data: str | None, settings: LocalizerSettings | None = None) -> Any:
+    """Both walks on both maps, with several segment lengths, with and without tracking and joins.
+
+    ``settings`` (given when the command line set any): each run starts from them instead of the
+    hand-held profile, its segment length, tracking and joins set on top."""
     from sessions.importers import import_survey_csv, import_walk_android
 
-    from .experiments import ExperimentResult
+    from .common import ExperimentResult
 
     root = kaist_folder(data)
     grid, _ = import_survey_csv(root / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
@@ -63,9 +67,11 @@ def kaist_experiment(data: str | None) -> Any:
         walk, _ = import_walk_android(root / name, unit="uT", start_at=start, end_at=end)
         walks.append((name, walk))
 
+    base = settings or LocalizerSettings.handheld()
     lines = [
-        "KAIST N1 7F corridor, hand-held phone (profile handheld), G = 1 m; truth: the walks' known ends, "
-        "interpolated linearly in step count"
+        f"KAIST N1 7F corridor, hand-held phone (profile {base.profile.value}"
+        + (", settings as given" if settings is not None else "")
+        + "), G = 1 m; truth: the walks' known ends, interpolated linearly in step count"
     ]
     transforms = map_transforms(grid, map17, walks)
     lines.extend(transforms.pop("lines"))
@@ -76,9 +82,9 @@ def kaist_experiment(data: str | None) -> Any:
     for map_name, survey in (("grid 0.5 m", grid), ("map 1 m 2017", map17)):
         independent: dict[tuple[float, bool], dict[str, Any]] = {}
         for seg_len, label, track, join in runs:
-            overrides: dict[str, Any] = {} if join else {"join_doubtful_g": None}
-            settings = LocalizerSettings.handheld(segment_length_m=seg_len, track=track, **overrides)
-            row = _run(survey, walks, settings, map_name, label, lines)
+            joins = base.refinement.join_doubtful_g if join else None
+            run = base.replace(segment_length_m=seg_len, track=track, join_doubtful_g=joins)
+            row = _run(survey, walks, run, map_name, label, lines)
             mode = ("tracking" if track else "independent") + ("" if join else ", no joins")
             pct, pct_loc = row["within_2_m_pct"], 100.0 * row["within_2_m"] / max(row["locatable"], 1)
             lines.append(
@@ -182,7 +188,7 @@ def map_transforms(grid: Any, map17: Any, walks: list[tuple[str, Any]]) -> dict[
     """How the 2017 map's axes relate to the grid's: fitted directly between the two maps (Lemma 1 over
     the cells both have), and recovered from the localizer's own fits of each whole walk against each map
     (y = C_g z_g + h_g = C_17 z_17 + h_17 gives z_17 = C_17ᵀ C_g z_g + C_17ᵀ (h_g − h_17))."""
-    from .kabsch import kabsch
+    from ..kabsch import kabsch
 
     a, b = map17.signature_nav, grid.signature_nav
     both = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)

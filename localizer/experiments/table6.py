@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .experiments import ExperimentResult
+from .common import ExperimentResult
 
 PAPER_TABLE6 = [  # rows N_seg = 1..10; columns G = 0.5, 1.0, 1.5 m
     [28.90, 33.10, 40.59],
@@ -78,7 +78,7 @@ def _table6_base(seed: int, base: str = "building") -> np.ndarray:
     """
     from sessions import synthetic
 
-    from .errors import LocalizerError
+    from ..errors import LocalizerError
 
     if base not in TABLE6_BASES:
         raise LocalizerError(f"table6 base must be one of {TABLE6_BASES}, got {base!r}")
