@@ -63,6 +63,7 @@ from .protocol import (
     MID,
     OUTPUT_MODE_BITS,
     PACKET_COUNTER_WRAP,
+    PREAMBLE,
     SAMPLE_TIME_FINE_WRAP,
     STATUS_WORD_BITS,
     TICKS_PER_S,
@@ -479,7 +480,7 @@ class MtiDevice:
             self._error(ErrorCode.INVALID_PARAMETER, bid)
             return
         if request is M.SET_PERIOD:
-            if not LEGACY_MIN_PERIOD <= value <= 0xFFFF:
+            if value < LEGACY_MIN_PERIOD:
                 self._error(ErrorCode.INVALID_PERIOD, bid)
                 return
             self._legacy_period = value
@@ -544,13 +545,13 @@ class MtiDevice:
             else:
                 frame = self._mtdata2_frame(counter, ticks, k, acc[j], gyr[j], mag[j])
             if f.bad_checksum_every and index % f.bad_checksum_every == 0:
-                frame = frame[:-1] + bytes([frame[-1] ^ 0x5A])
+                frame = frame[:-1] + bytes([frame[-1] ^ 0x5A])  # any change of the checksum byte
                 self.stats.bad_checksums += 1
             out.append(frame)
             self.stats.frames_sent += 1
             if f.junk_every and index % f.junk_every == 0:
                 junk = bytearray(self._rng.integers(0, 256, int(self._rng.integers(1, 17)), dtype=np.uint8))
-                junk[0] = 0xFA  # a false preamble
+                junk[0] = PREAMBLE  # a false preamble
                 out.append(bytes(junk))
                 self.stats.junk_bytes += len(junk)
         return [] if self.settings.faults.silent else out
