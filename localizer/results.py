@@ -92,7 +92,8 @@ class Localization:
     unit: str
     """The walk's magnetometer unit (h and ĥ are reported in it)."""
     scale: float
-    """Walk magnetometer values were divided by this to get a.u. (the survey's mean ‖z_sig‖ for µT/nT)."""
+    """Walk magnetometer values were divided by this to get a.u.: 1 for a.u., 49 for µT, 49 000 for nT
+    (Xsens' 1 a.u. = 49 µT, :func:`localizer.units.field_scale`)."""
     segments: list[SegmentResult]
     steps: Steps
     state: EstimatorState

@@ -465,7 +465,9 @@ def search(
             f = f + (f_min / (3.0 * n_eff))[:, None] * _prior_by_first_index(
                 prior, rows, row_n, sig.subcell, prior_at
             )
-    excl = max(1, int(np.ceil(settings.exclusion_m / sig.cell_length_m * sig.subcell)))
+    # f̄₂ is the best candidate *more than* exclusion_m from the best one (docs/algorithm.md): the fine
+    # samples within exclusion_m of it, |k − best| · G / subcell <= exclusion_m, are left out
+    excl = int(math.floor(settings.exclusion_m * sig.subcell / sig.cell_length_m + 1e-9))
     best, p1, f1, f2 = _best_gated(sig, f, costs, bz, excl, settings)
     if best < 0:
         return None
@@ -560,7 +562,7 @@ def _best_gated(
     best_row, best_idx = divmod(k, P)
     f1 = float(f[best_row, best_idx])
     far = f[best_row].copy()
-    far[max(0, best_idx - excl) : best_idx + excl + 1] = np.inf  # f̄₂: more than excl samples away
+    far[max(0, best_idx - excl) : best_idx + excl + 1] = np.inf  # f̄₂: more than excl samples away (eq. (8))
     k2 = _first_passing(
         far, ok[best_row], unknown[best_row], lambda idx: settle(np.full(idx.size, best_row), idx)
     )

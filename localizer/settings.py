@@ -85,12 +85,14 @@ class BzSource(StrEnum):
 
 
 class DirectionReference(StrEnum):
-    """Which Ĉ, ĥ the direction test (19)–(20) uses."""
+    """Which Ĉ, ĥ the direction test (19)–(20) uses.  Every profile, ``paper`` included, uses LAST: the
+    paper prints (19)–(20) with Ĉ1, ĥ1 but notes that Ĉ_{k−1}, ĥ_{k−1} "(which are generally more
+    accurate) could be used for the k-th segment instead"."""
 
     FIRST = "first"
-    """The paper: Ĉ1, ĥ1 of the first fix."""
+    """Ĉ1, ĥ1 of the first fix, as eqs. (19)–(20) are printed."""
     LAST = "last"
-    """Ĉ_{k−1}, ĥ_{k−1} of the last fix."""
+    """Ĉ_{k−1}, ĥ_{k−1} of the last fix (the paper's own suggestion below eq. (20))."""
 
 
 class DistanceAlpha(StrEnum):
@@ -266,7 +268,8 @@ class MatchSettings:
     )
     direction_reference: DirectionReference = knob(
         DirectionReference.LAST,
-        "Which Ĉ, ĥ the direction test (19)–(20) uses: first (the paper: Ĉ1, ĥ1) or last.",
+        "Which Ĉ, ĥ the direction test (19)–(20) uses: first (Ĉ1, ĥ1, as printed) or last (Ĉ_{k−1}, "
+        "ĥ_{k−1}, as the paper suggests below eq. (20); every profile's).",
     )
 
     def __post_init__(self) -> None:

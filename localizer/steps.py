@@ -109,8 +109,10 @@ def standstill_bz(
 ) -> np.ndarray | None:
     """b_z from the still period before the first step (eqs. (4)–(5)), or None if there is none.
 
-    Uses the ``standstill_s`` seconds ending a quarter step before the first step begins, if at least
-    half of that time is available and the accelerometer norm there stays within 0.5 m/s² of its mean.
+    Uses the ``standstill_s`` seconds ending 0.15 s before the first step begins (the walk's last
+    ``standstill_s`` when it has no step), if at least 5 samples spanning half of that time are there and
+    the accelerometer is still: its norm varies by at most 1.5 m/s² (peak to peak) and its mean is within
+    1 m/s² of 9.81 m/s².
     """
     if steps.count == 0:
         end_t = time_s[-1]

@@ -121,11 +121,11 @@ def test_f1_and_f2_match_a_brute_force_search(world, exclusion_m: float, gamma1:
     best = int(np.argmin(f))
     assert best == m.first_index == 7
     assert m.f1 == pytest.approx(f[best], rel=1e-4, abs=1e-9)
-    excl = int(np.ceil(exclusion_m / G))
-    far = np.abs(np.arange(f.size) - best) > excl
+    # the documented rule: f̄₂ is the least cost at a start more than exclusion_m (metres) from the best
+    far = np.abs(np.arange(f.size) - best) * G > exclusion_m + 1e-9
     second = int(np.argmin(np.where(far, f, np.inf)))
     if np.isfinite(f[second]):
-        assert abs(second - best) * G >= exclusion_m
+        assert abs(second - best) * G > exclusion_m
         assert m.f2 == pytest.approx(f[second], rel=1e-4)
     else:
         assert m.f2 == np.inf  # every far candidate gated out
@@ -460,7 +460,8 @@ def _ref_gate_pairs(sig, Ywr, first, bz, gamma1):
     return Cez @ bz > gamma1
 
 
-def _ref_best_gated(sig, f, Ywr, bz, excl, settings):
+def _ref_best_gated(sig, f, Ywr, bz, exclusion_m, settings):
+    """f̄₁ and f̄₂ as documented: f̄₂ the least gated cost at a start more than exclusion_m metres away."""
     R, P = f.shape
     flat = f.ravel()
     order = np.argsort(flat, kind="stable")
@@ -473,7 +474,8 @@ def _ref_best_gated(sig, f, Ywr, bz, excl, settings):
     def far_in_row(row, idx):
         row_f = f[row]
         ro = np.argsort(row_f, kind="stable")
-        return ro[np.isfinite(row_f[ro]) & (np.abs(ro - idx) > excl)]
+        away_m = np.abs(ro - idx) * sig.cell_length_m / sig.subcell
+        return ro[np.isfinite(row_f[ro]) & (away_m > exclusion_m + 1e-9)]
 
     lead_row, lead_idx = divmod(int(order[0]), P)
     far = far_in_row(lead_row, lead_idx)
@@ -538,8 +540,7 @@ def _ref_search(sig, y_by_alpha, alphas, bz, settings, directions=("right", "lef
             f = f + (f_min / (3.0 * n_eff))[:, None] * _ref_prior_by_first_index(
                 prior, rows, row_n, sig.subcell
             )
-    excl = max(1, int(np.ceil(settings.matching.exclusion_m / sig.cell_length_m * sig.subcell)))
-    best, p1, f1, f2 = _ref_best_gated(sig, f, Ywr, bz, excl, settings)
+    best, p1, f1, f2 = _ref_best_gated(sig, f, Ywr, bz, settings.matching.exclusion_m, settings)
     if best < 0:
         return None
     a, d = rows[best]
