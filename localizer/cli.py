@@ -7,7 +7,7 @@ import enum
 from pathlib import Path
 from typing import Any
 
-from sessions.cli_values import add_json, print_json
+from sessions.cli_values import add_json, add_output, print_json
 
 from .experiments import EXPERIMENTS
 from .settings import PROFILES, LocalizerSettings, knobs, load_config
@@ -109,6 +109,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_settings_arguments(e)
     e.set_defaults(func=_evaluate)
 
+    m = sub.add_parser(
+        "map",
+        help="survey a route by walking: its signature from walks with landmark fixes",
+        description="Build a route's survey from walks that carry landmark fixes (GetSensorData logs, "
+        "their POSI lines placed along the route through the landmarks; or walk files with fixes, or "
+        "--fixes CSVs): positions between fixes from the walk's steps, the magnetometer levelled into the "
+        "route's frame, every pass fitted onto the others, averaged into cells (docs/import.md).",
+    )
+    m.add_argument("walks", nargs="+", help="GetSensorData logs (.txt, .txt.gz) or walk files (HDF5, MCAP)")
+    m.add_argument("--cell-length", type=float, required=True, help="G, the cell length in metres")
+    m.add_argument(
+        "--fixes",
+        action="append",
+        default=[],
+        metavar="CSV",
+        help="time_s,position_m of landmark fixes for the walk in the same place (repeat once per walk, "
+        "in order; replaces the walk's own fixes)",
+    )
+    m.add_argument("--route", default="", help="the route's name stored in the survey")
+    add_output(m, "the survey file to write (HDF5)")
+    add_json(m)
+    m.set_defaults(func=_map)
+
     x = sub.add_parser(
         "experiment", help="reproduce the paper's experiments and print our figures beside its"
     )
@@ -195,4 +218,31 @@ def _experiment(args: argparse.Namespace) -> int:
         print_json(result.data)
     else:
         print(result.text)
+    return 0
+
+
+def _map(args: argparse.Namespace) -> int:
+    from sessions import save_survey
+    from sessions.outputs import check_output, warn_cell_length
+
+    from .errors import LocalizerError
+    from .route_map import build_route_map, read_fixes_csv, read_mapping_walk
+
+    check_output(args.out, args.walks + args.fixes, args.overwrite)
+    warn_cell_length(args.cell_length)
+    if args.fixes and len(args.fixes) != len(args.walks):
+        raise LocalizerError(
+            f"--fixes given {len(args.fixes)} times for {len(args.walks)} walks (once per walk)"
+        )
+    walks = []
+    for i, path in enumerate(args.walks):
+        fixes = read_fixes_csv(args.fixes[i]) if args.fixes else None
+        walks.append((Path(path).name, read_mapping_walk(path, fixes)))
+    survey, report = build_route_map(walks, args.cell_length, route_name=args.route)
+    save_survey(survey, args.out)
+    if args.json:
+        print_json({"out": args.out, **report.to_json()})
+    else:
+        print("\n".join(report.lines()))
+        print(f"wrote {args.out}: {survey.n_cells} cells of {survey.cell_length_m:g} m, {survey.unit}")
     return 0

@@ -46,7 +46,7 @@ def resample_signature(survey_z: np.ndarray, survey_G: float, G: float) -> np.nd
     return np.stack([np.interp(x_new, x_old, survey_z[:, i]) for i in range(3)], axis=1)
 
 
-def _levelled(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: float) -> np.ndarray:
+def level_field(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: float) -> np.ndarray:
     """Tilt-compensate each magnetometer sample: rotate it so the low-passed gravity is e_z."""
     dt = float(np.median(np.diff(time_s)))
     width = max(1, int(round(window_s / dt)))
@@ -106,7 +106,7 @@ def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> Prepa
         mag = uniform_filter1d(mag, width, axis=0, mode="nearest")
     levelled = settings.steps.level_magnetometer
     if levelled:
-        mag = _levelled(t, acc, mag, window_s=1.0)
+        mag = level_field(t, acc, mag, window_s=1.0)
     bz_cut = np.array([0.0, 0.0, 1.0]) if levelled else (bz0 if bz0 is not None else gravity_direction(acc))
     if settings.steps.turn_step_deg is not None and walk.gyr_body is not None:
         turned = np.abs(

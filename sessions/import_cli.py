@@ -22,6 +22,11 @@ FORMAT_OPTIONS = {
 """Walk options that only one --format reads: given with another, they are an error, not ignored."""
 
 
+def _fix_positions(text: str) -> list[float] | str:
+    """``--fix-positions``: comma-separated metres, or ``route``."""
+    return "route" if text.strip().lower() == "route" else floats(text)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("import", help="import surveys and walks recorded by others (CSV, Android logs)")
     isub = p.add_subparsers(dest="import_command", metavar="ACTION", required=True)
@@ -79,8 +84,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--end-at", type=float, help="the walker's end position along the corridor (m)")
     w.add_argument(
         "--fix-positions",
-        type=floats,
-        help="getsensordata: positions along the corridor (m) of the POSI fixes, comma-separated",
+        type=_fix_positions,
+        metavar="P1,P2,...|route",
+        help="getsensordata: positions along the corridor (m) of the POSI fixes, comma-separated; 'route': "
+        "along the route through the fixes' landmarks, from their latitude and longitude",
     )
     w.add_argument("--label", help="who walked / what: stored as labels person and label")
     w.add_argument(

@@ -287,6 +287,38 @@ class Walk:
     def n_samples(self) -> int:
         return int(self.time_s.shape[0])
 
+    def between(self, t0_s: float, t1_s: float) -> Walk:
+        """The samples with ``t0_s <= time_s <= t1_s``, times (and the truth's) counted from the first kept
+        sample; per-sample truth arrays are cut alike, gaps before the span dropped."""
+        keep = (self.time_s >= t0_s) & (self.time_s <= t1_s)
+        idx = np.flatnonzero(keep)
+        if idx.size == 0:
+            raise ValueError(f"no sample between {t0_s} s and {t1_s} s")
+        first, last = int(idx[0]), int(idx[-1])
+        t_first = float(self.time_s[first])
+        truth = self.truth
+        if truth is not None:
+            changes: dict[str, object] = {}
+            for name in ("time_s", "step_times_s"):
+                value = getattr(truth, name)
+                if value is not None:
+                    changes[name] = value - t_first
+            for name in ("heading_rad", "attitude_quat_xyzw"):
+                value = getattr(truth, name)
+                if value is not None and len(value) == self.n_samples:
+                    changes[name] = value[first : last + 1]
+            truth = dataclasses.replace(truth, **changes)  # type: ignore[arg-type]
+        gaps = self.gaps[(self.gaps[:, 0] > first) & (self.gaps[:, 0] <= last)] - [first, 0]
+        return dataclasses.replace(
+            self,
+            time_s=self.time_s[first : last + 1] - t_first,
+            acc_body=self.acc_body[first : last + 1],
+            mag_body=self.mag_body[first : last + 1],
+            gyr_body=None if self.gyr_body is None else self.gyr_body[first : last + 1],
+            gaps=gaps,
+            truth=truth,
+        )
+
     @property
     def duration_s(self) -> float:
         return float(self.time_s[-1] - self.time_s[0]) if self.n_samples else 0.0

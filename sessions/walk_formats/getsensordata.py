@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import gzip
 import os
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
@@ -13,8 +15,11 @@ from ..align import Stream
 from ..errors import SessionError
 from ..import_report import ImportReport, list_some
 from ..import_tables import GSD_STREAMS
+from ..landmarks import route_from_fixes
 from ..model import Walk
 from .assemble import LandmarkFixes, build_walk
+
+GZIP_MAGIC = b"\x1f\x8b"
 
 
 def import_walk_getsensordata(
@@ -25,7 +30,7 @@ def import_walk_getsensordata(
     end_at: float | None = None,
     label: str | None = None,
     rate_hz: float | Literal["auto"] | None = None,
-    fix_positions_m: Sequence[float] | None = None,
+    fix_positions_m: Sequence[float] | Literal["route"] | None = None,
 ) -> tuple[Walk, ImportReport]:
     """Read a "GetSensorData" Android logger file.
 
@@ -34,13 +39,16 @@ def import_walk_getsensordata(
     path : path-like
         ``;``-separated lines ``ACCE;AppTimestamp(s);SensorTimestamp(s);X;Y;Z;Accuracy`` (also ``GYRO``,
         ``MAGN`` in µT) and ``POSI;Timestamp(s);Counter;Latitude;Longitude;floor_ID;Building_ID``;
-        ``%`` starts a comment; other record types are counted and ignored.
+        ``%`` starts a comment; other record types are counted and ignored.  A gzip-compressed log
+        (``.txt.gz``) is read as it is.
     unit : str
         The magnetometer's unit (the format says µT).
     start_at, end_at, label, rate_hz
         As for :func:`import_walk_android`.
-    fix_positions_m : sequence of float or None
-        Positions along the corridor (metres) of the POSI fixes, in file order; default NaN.
+    fix_positions_m : sequence of float, "route" or None
+        Positions along the corridor (metres) of the POSI fixes, in file order; ``"route"``: along the
+        route through the fixes' landmarks (:func:`sessions.landmarks.route_from_fixes`: the polyline
+        through the landmarks in the order first reached, from their latitude and longitude); default NaN.
 
     Returns
     -------
@@ -59,9 +67,14 @@ def import_walk_getsensordata(
     if not source.is_file():
         raise SessionError(source, "no such file" if not source.exists() else "is not a file")
     try:
-        text = source.read_text(encoding="utf-8", errors="replace")
+        data = source.read_bytes()
+        if data[:2] == GZIP_MAGIC:  # a .txt.gz log, read as it is
+            data = gzip.decompress(data)
     except OSError as exc:
         raise SessionError(source, f"unreadable: {exc.strerror}") from None
+    except (EOFError, zlib.error, gzip.BadGzipFile) as exc:
+        raise SessionError(source, f"a damaged gzip file ({exc})") from None
+    text = data.decode("utf-8", errors="replace")
     rows: dict[str, list[list[float]]] = {tag: [] for tag in GSD_STREAMS}
     fixes: list[list[float]] = []
     ignored: dict[str, int] = {}
@@ -120,7 +133,20 @@ def import_walk_getsensordata(
     fix_arrays: LandmarkFixes | None = None
     if fixes:
         f = np.asarray(fixes)
-        if fix_positions_m is not None:
+        if isinstance(fix_positions_m, str):
+            if fix_positions_m != "route":
+                raise SessionError(
+                    source, f"--fix-positions takes numbers or 'route', got {fix_positions_m!r}"
+                )
+            route = route_from_fixes(f[:, 2], f[:, 3])
+            position = route.fix_position_m
+            report.add(
+                "fix_positions_from_route",
+                int(f.shape[0]),
+                f"POSI fixes placed along the route through their {len(route.landmark_position_m)} landmarks "
+                f"({route.length_m:.1f} m)",
+            )
+        elif fix_positions_m is not None:
             if len(fix_positions_m) != f.shape[0]:
                 raise SessionError(
                     source,
