@@ -73,7 +73,7 @@ from .protocol import (
 
 log = logging.getLogger(__name__)
 
-M = MessageType
+_M = MessageType
 _ID = DATA_IDS_BY_NAME
 
 # What the emulated MTi can put in an MTData2 message.
@@ -265,7 +265,7 @@ class MtiDevice:
             self._splitter = FrameSplitter()  # the UART restarts: a partial frame is lost
             self.state = State.WAKEUP
             self._state_until = now + WAKEUP_WINDOW_S
-            self._reply(M.WAKEUP.build())
+            self._reply(_M.WAKEUP.build())
         elif self.state == State.WAKEUP and now >= self._state_until:
             self._reply(configuration_reply(self.configuration()))
             self._enter_measurement(now)
@@ -384,10 +384,10 @@ class MtiDevice:
         if self.state == State.MEASUREMENT and self._goto_config_deaf:
             return
         self.state = State.CONFIG
-        self._reply(M.GOTO_CONFIG_ACK.build(bid=bid))
+        self._reply(_M.GOTO_CONFIG_ACK.build(bid=bid))
 
     def _on_reset(self, request: MessageType, payload: bytes, bid: int, now: float) -> None:
-        self._reply(M.RESET_ACK.build(bid=bid))
+        self._reply(_M.RESET_ACK.build(bid=bid))
         self.stats.resets += 1
         self.state = State.RESETTING
         self._state_until = now + self.settings.reset_delay_s
@@ -395,25 +395,25 @@ class MtiDevice:
 
     def _on_identity(self, request: MessageType, payload: bytes, bid: int, now: float) -> None:
         s = self.settings
-        if request is M.REQ_DID:
+        if request is _M.REQ_DID:
             self._reply(device_id_reply(s.device_id, bid=bid))
-        elif request is M.REQ_PRODUCT_CODE:
+        elif request is _M.REQ_PRODUCT_CODE:
             self._reply(product_code_reply(s.product_code, bid=bid))
-        elif request is M.REQ_FW_REV:
+        elif request is _M.REQ_FW_REV:
             major, minor, rev = s.firmware
             if self.legacy_mode and s.legacy:  # an old MTi: the 3-byte form
                 self._reply(firmware_rev_reply(FirmwareRevision(major, minor, rev), bid=bid))
             else:
                 fw = FirmwareRevision(major, minor, rev, _FIRMWARE_BUILD, _FIRMWARE_SCM)
                 self._reply(firmware_rev_reply(fw, bid=bid))
-        elif request is M.REQ_HARDWARE_VERSION:
+        elif request is _M.REQ_HARDWARE_VERSION:
             self._reply(hardware_version_reply(HardwareVersion(*s.hardware), bid=bid))
         else:
             self._reply(configuration_reply(self.configuration(), bid=bid))
 
     def _on_baudrate(self, request: MessageType, payload: bytes, bid: int, now: float) -> None:
-        if request is M.REQ_BAUDRATE:
-            self._reply(M.REQ_BAUDRATE_ACK.build(self.baud, bid=bid))
+        if request is _M.REQ_BAUDRATE:
+            self._reply(_M.REQ_BAUDRATE_ACK.build(self.baud, bid=bid))
             return
         try:
             rate = request.parse(payload)
@@ -424,19 +424,19 @@ class MtiDevice:
             self._error(ErrorCode.BAUD_RATE_INVALID, bid)
             return
         self._pending_baud = rate  # applied after the next Reset (LLCP §4.1)
-        self._reply(M.SET_BAUDRATE_ACK.build(bid=bid))
+        self._reply(_M.SET_BAUDRATE_ACK.build(bid=bid))
 
     def _on_goto_measurement(self, request: MessageType, payload: bytes, bid: int, now: float) -> None:
         if not self._needs_config(bid):
             return
-        self._reply(M.GOTO_MEASUREMENT_ACK.build(bid=bid))
+        self._reply(_M.GOTO_MEASUREMENT_ACK.build(bid=bid))
         self._enter_measurement(now)
 
     def _on_output_configuration(self, request: MessageType, payload: bytes, bid: int, now: float) -> None:
         if self.settings.legacy:
             self._error(ErrorCode.INVALID_MESSAGE, bid)  # a legacy MTi does not know it (ethz-asl issue #66)
             return
-        if request is M.REQ_OUTPUT_CONFIGURATION:
+        if request is _M.REQ_OUTPUT_CONFIGURATION:
             self._reply(output_configuration_reply(self._plan.entries, bid=bid))
             return
         if not self._needs_config(bid):
@@ -462,10 +462,10 @@ class MtiDevice:
 
     def _legacy_value(self, request: MessageType) -> int:
         return {
-            M.REQ_OUTPUT_MODE: self._legacy_output_mode,
-            M.REQ_OUTPUT_SETTINGS: self._legacy_settings,
-            M.REQ_PERIOD: self._legacy_period,
-            M.REQ_OUTPUT_SKIP_FACTOR: self._legacy_skip,
+            _M.REQ_OUTPUT_MODE: self._legacy_output_mode,
+            _M.REQ_OUTPUT_SETTINGS: self._legacy_settings,
+            _M.REQ_PERIOD: self._legacy_period,
+            _M.REQ_OUTPUT_SKIP_FACTOR: self._legacy_skip,
         }[request]
 
     def _on_legacy_setting(self, request: MessageType, payload: bytes, bid: int, now: float) -> None:
@@ -479,14 +479,14 @@ class MtiDevice:
         except XbusError:
             self._error(ErrorCode.INVALID_PARAMETER, bid)
             return
-        if request is M.SET_PERIOD:
+        if request is _M.SET_PERIOD:
             if value < LEGACY_MIN_PERIOD:
                 self._error(ErrorCode.INVALID_PERIOD, bid)
                 return
             self._legacy_period = value
-        elif request is M.SET_OUTPUT_MODE:
+        elif request is _M.SET_OUTPUT_MODE:
             self._legacy_output_mode = value
-        elif request is M.SET_OUTPUT_SETTINGS:
+        elif request is _M.SET_OUTPUT_SETTINGS:
             self._legacy_settings = value
         else:
             self._legacy_skip = 0 if value == LEGACY_SKIP_POLL else value
@@ -596,39 +596,39 @@ class MtiDevice:
 _Handler = Callable[[MtiDevice, MessageType, bytes, int, float], None]
 
 _HANDLERS: dict[MessageType, _Handler] = {
-    M.GOTO_CONFIG: MtiDevice._on_goto_config,
-    M.RESET: MtiDevice._on_reset,
-    M.REQ_DID: MtiDevice._on_identity,
-    M.REQ_PRODUCT_CODE: MtiDevice._on_identity,
-    M.REQ_FW_REV: MtiDevice._on_identity,
-    M.REQ_HARDWARE_VERSION: MtiDevice._on_identity,
-    M.REQ_CONFIGURATION: MtiDevice._on_identity,
-    M.REQ_BAUDRATE: MtiDevice._on_baudrate,
-    M.SET_BAUDRATE: MtiDevice._on_baudrate,
-    M.GOTO_MEASUREMENT: MtiDevice._on_goto_measurement,
-    M.REQ_OUTPUT_CONFIGURATION: MtiDevice._on_output_configuration,
-    M.SET_OUTPUT_CONFIGURATION: MtiDevice._on_output_configuration,
-    M.REQ_PERIOD: MtiDevice._on_legacy_setting,
-    M.SET_PERIOD: MtiDevice._on_legacy_setting,
-    M.REQ_OUTPUT_MODE: MtiDevice._on_legacy_setting,
-    M.SET_OUTPUT_MODE: MtiDevice._on_legacy_setting,
-    M.REQ_OUTPUT_SETTINGS: MtiDevice._on_legacy_setting,
-    M.SET_OUTPUT_SETTINGS: MtiDevice._on_legacy_setting,
-    M.REQ_OUTPUT_SKIP_FACTOR: MtiDevice._on_legacy_setting,
-    M.SET_OUTPUT_SKIP_FACTOR: MtiDevice._on_legacy_setting,
+    _M.GOTO_CONFIG: MtiDevice._on_goto_config,
+    _M.RESET: MtiDevice._on_reset,
+    _M.REQ_DID: MtiDevice._on_identity,
+    _M.REQ_PRODUCT_CODE: MtiDevice._on_identity,
+    _M.REQ_FW_REV: MtiDevice._on_identity,
+    _M.REQ_HARDWARE_VERSION: MtiDevice._on_identity,
+    _M.REQ_CONFIGURATION: MtiDevice._on_identity,
+    _M.REQ_BAUDRATE: MtiDevice._on_baudrate,
+    _M.SET_BAUDRATE: MtiDevice._on_baudrate,
+    _M.GOTO_MEASUREMENT: MtiDevice._on_goto_measurement,
+    _M.REQ_OUTPUT_CONFIGURATION: MtiDevice._on_output_configuration,
+    _M.SET_OUTPUT_CONFIGURATION: MtiDevice._on_output_configuration,
+    _M.REQ_PERIOD: MtiDevice._on_legacy_setting,
+    _M.SET_PERIOD: MtiDevice._on_legacy_setting,
+    _M.REQ_OUTPUT_MODE: MtiDevice._on_legacy_setting,
+    _M.SET_OUTPUT_MODE: MtiDevice._on_legacy_setting,
+    _M.REQ_OUTPUT_SETTINGS: MtiDevice._on_legacy_setting,
+    _M.SET_OUTPUT_SETTINGS: MtiDevice._on_legacy_setting,
+    _M.REQ_OUTPUT_SKIP_FACTOR: MtiDevice._on_legacy_setting,
+    _M.SET_OUTPUT_SKIP_FACTOR: MtiDevice._on_legacy_setting,
 }
 """Host request -> handler; every other message (ReqData, SetStringOutputType, an unknown MID) gets
 Error 0x04, as a real MTi answers what it does not implement."""
 
 _LEGACY_REQ_ACKS = {
-    M.REQ_PERIOD: M.REQ_PERIOD_ACK,
-    M.REQ_OUTPUT_MODE: M.REQ_OUTPUT_MODE_ACK,
-    M.REQ_OUTPUT_SETTINGS: M.REQ_OUTPUT_SETTINGS_ACK,
-    M.REQ_OUTPUT_SKIP_FACTOR: M.REQ_OUTPUT_SKIP_FACTOR_ACK,
+    _M.REQ_PERIOD: _M.REQ_PERIOD_ACK,
+    _M.REQ_OUTPUT_MODE: _M.REQ_OUTPUT_MODE_ACK,
+    _M.REQ_OUTPUT_SETTINGS: _M.REQ_OUTPUT_SETTINGS_ACK,
+    _M.REQ_OUTPUT_SKIP_FACTOR: _M.REQ_OUTPUT_SKIP_FACTOR_ACK,
 }
 _LEGACY_SET_ACKS = {
-    M.SET_PERIOD: M.SET_PERIOD_ACK,
-    M.SET_OUTPUT_MODE: M.SET_OUTPUT_MODE_ACK,
-    M.SET_OUTPUT_SETTINGS: M.SET_OUTPUT_SETTINGS_ACK,
-    M.SET_OUTPUT_SKIP_FACTOR: M.SET_OUTPUT_SKIP_FACTOR_ACK,
+    _M.SET_PERIOD: _M.SET_PERIOD_ACK,
+    _M.SET_OUTPUT_MODE: _M.SET_OUTPUT_MODE_ACK,
+    _M.SET_OUTPUT_SETTINGS: _M.SET_OUTPUT_SETTINGS_ACK,
+    _M.SET_OUTPUT_SKIP_FACTOR: _M.SET_OUTPUT_SKIP_FACTOR_ACK,
 }

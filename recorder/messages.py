@@ -531,7 +531,7 @@ def parse(frame: Frame, sender: Sender) -> Message:
 
 # ===================================================================== named helpers (one row each)
 
-M = MessageType
+_M = MessageType
 
 
 # --- host -> device
@@ -539,57 +539,57 @@ M = MessageType
 
 def wakeup_ack() -> bytes:
     """WakeUpAck (0x3F): keeps the MT in Config after its WakeUp."""
-    return M.WAKEUP_ACK.build()
+    return _M.WAKEUP_ACK.build()
 
 
 def goto_config() -> bytes:
     """GoToConfig (0x30); valid in both states, acked by 0x31."""
-    return M.GOTO_CONFIG.build()
+    return _M.GOTO_CONFIG.build()
 
 
 def goto_measurement() -> bytes:
     """GoToMeasurement (0x10), acked by 0x11."""
-    return M.GOTO_MEASUREMENT.build()
+    return _M.GOTO_MEASUREMENT.build()
 
 
 def reset() -> bytes:
     """Reset (0x40), acked by 0x41; the MT then sends WakeUp again."""
-    return M.RESET.build()
+    return _M.RESET.build()
 
 
 def restore_factory_defaults() -> bytes:
     """RestoreFactoryDef (0x0E), acked by 0x0F."""
-    return M.RESTORE_FACTORY_DEF.build()
+    return _M.RESTORE_FACTORY_DEF.build()
 
 
 def req_device_id() -> bytes:
     """ReqDID (0x00); reply DeviceID (0x01), parse with ``parse_device_id``."""
-    return M.REQ_DID.build()
+    return _M.REQ_DID.build()
 
 
 def req_product_code() -> bytes:
     """ReqProductCode (0x1C); reply 0x1D, parse with ``parse_product_code``."""
-    return M.REQ_PRODUCT_CODE.build()
+    return _M.REQ_PRODUCT_CODE.build()
 
 
 def req_firmware_rev() -> bytes:
     """ReqFWRev (0x12); reply 0x13, parse with ``parse_firmware_rev``."""
-    return M.REQ_FW_REV.build()
+    return _M.REQ_FW_REV.build()
 
 
 def req_hardware_version() -> bytes:
     """ReqHardwareVersion (0x1E); reply 0x1F, parse with ``parse_hardware_version``."""
-    return M.REQ_HARDWARE_VERSION.build()
+    return _M.REQ_HARDWARE_VERSION.build()
 
 
 def req_configuration() -> bytes:
     """ReqConfiguration (0x0C); reply 0x0D, parse with ``Configuration.from_payload``."""
-    return M.REQ_CONFIGURATION.build()
+    return _M.REQ_CONFIGURATION.build()
 
 
 def req_baudrate() -> bytes:
     """ReqBaudrate (0x18, LEN 0); reply 0x19 with the code, parse with ``parse_baudrate``."""
-    return M.REQ_BAUDRATE.build()
+    return _M.REQ_BAUDRATE.build()
 
 
 def set_baudrate(rate: int) -> bytes:
@@ -600,52 +600,52 @@ def set_baudrate(rate: int) -> bytes:
     XbusError
         If ``rate`` has no baud code (see ``recorder.protocol.BAUD_CODES``).
     """
-    return M.SET_BAUDRATE.build(rate)
+    return _M.SET_BAUDRATE.build(rate)
 
 
 def req_output_configuration() -> bytes:
     """ReqOutputConfiguration (0xC0, LEN 0); reply 0xC1, parse with ``parse_output_configuration``."""
-    return M.REQ_OUTPUT_CONFIGURATION.build()
+    return _M.REQ_OUTPUT_CONFIGURATION.build()
 
 
 def encode_output_configuration(entries: Sequence[tuple[int, int]]) -> bytes:
     """Payload of SetOutputConfiguration / its ack: ``DataID (U2) Frequency (U2)`` per entry."""
-    return M.OUTPUT_CONFIGURATION.encode(entries)
+    return _M.OUTPUT_CONFIGURATION.encode(entries)
 
 
 def set_output_configuration(entries: Sequence[tuple[int, int]]) -> bytes:
     """SetOutputConfiguration (0xC0) with ``[(data_id, frequency_hz), ...]`` (0xFFFF: max / every message)."""
-    return M.SET_OUTPUT_CONFIGURATION.build(entries)
+    return _M.SET_OUTPUT_CONFIGURATION.build(entries)
 
 
 def req_data() -> bytes:
     """ReqData (0x34): poll one data message."""
-    return M.REQ_DATA.build()
+    return _M.REQ_DATA.build()
 
 
 def set_period(period: int) -> bytes:
     """Legacy SetPeriod (0x04), in 1/115200 s (1152 = 100 Hz)."""
-    return M.SET_PERIOD.build(period)
+    return _M.SET_PERIOD.build(period)
 
 
 def set_output_mode(mode: int) -> bytes:
     """Legacy SetOutputMode (0xD0), U2 bit mask."""
-    return M.SET_OUTPUT_MODE.build(mode)
+    return _M.SET_OUTPUT_MODE.build(mode)
 
 
 def set_output_settings(settings: int) -> bytes:
     """Legacy SetOutputSettings (0xD2), U4."""
-    return M.SET_OUTPUT_SETTINGS.build(settings)
+    return _M.SET_OUTPUT_SETTINGS.build(settings)
 
 
 def set_output_skip_factor(skip: int) -> bytes:
     """Legacy SetOutputSkipFactor (0xD4), U2 (0xFFFF: only on ReqData)."""
-    return M.SET_OUTPUT_SKIP_FACTOR.build(skip)
+    return _M.SET_OUTPUT_SKIP_FACTOR.build(skip)
 
 
 def set_string_output_type(output_type: int = 0) -> bytes:
     """SetStringOutputType (0x8E), U2; 0 switches NMEA strings off (back to MTData2)."""
-    return M.SET_STRING_OUTPUT_TYPE.build(output_type)
+    return _M.SET_STRING_OUTPUT_TYPE.build(output_type)
 
 
 # --- reply parsers
@@ -653,12 +653,12 @@ def set_string_output_type(output_type: int = 0) -> bytes:
 
 def parse_device_id(payload: bytes) -> int:
     """DeviceID (0x01) payload (4 or 8 bytes, big-endian) -> device id."""
-    return int(M.DEVICE_ID.parse(payload))
+    return int(_M.DEVICE_ID.parse(payload))
 
 
 def parse_product_code(payload: bytes) -> str:
     """ProductCode (0x1D) payload (ASCII, at most 20 bytes, space or NUL padded) -> product code."""
-    return str(M.PRODUCT_CODE.parse(payload))
+    return str(_M.PRODUCT_CODE.parse(payload))
 
 
 def parse_firmware_rev(payload: bytes) -> FirmwareRevision:
@@ -678,12 +678,12 @@ def parse_configuration(payload: bytes) -> Configuration:
 
 def parse_baudrate(payload: bytes) -> int:
     """ReqBaudrateAck (0x19) or SetBaudrate (0x18) payload: 1-byte code -> rate in bit/s."""
-    return int(M.REQ_BAUDRATE_ACK.parse(payload))
+    return int(_M.REQ_BAUDRATE_ACK.parse(payload))
 
 
 def parse_output_configuration(payload: bytes) -> list[tuple[int, int]]:
     """SetOutputConfiguration / its ack (0xC1) payload -> ``[(data_id, frequency_hz), ...]``."""
-    return list(M.OUTPUT_CONFIGURATION.parse(payload))
+    return list(_M.OUTPUT_CONFIGURATION.parse(payload))
 
 
 def parse_u16(payload: bytes) -> int:
@@ -707,7 +707,7 @@ def parse_error(payload: bytes) -> tuple[int, str, bytes]:
 
 def wakeup() -> bytes:
     """WakeUp (0x3E), sent by the MT at power-up and after Reset."""
-    return M.WAKEUP.build()
+    return _M.WAKEUP.build()
 
 
 def ack(mid: int, payload: bytes = b"", *, bid: int = BID_MASTER) -> bytes:
@@ -717,39 +717,39 @@ def ack(mid: int, payload: bytes = b"", *, bid: int = BID_MASTER) -> bytes:
 
 def device_id_reply(device_id: int, size: int = 4, *, bid: int = BID_MASTER) -> bytes:
     """DeviceID (0x01) with a 4-byte (1/10/100-series) or 8-byte (600-series) id."""
-    return M.DEVICE_ID.build(device_id, bid=bid, size=size)
+    return _M.DEVICE_ID.build(device_id, bid=bid, size=size)
 
 
 def product_code_reply(code: str, *, bid: int = BID_MASTER) -> bytes:
     """ProductCode (0x1D), space padded to 20 bytes as real devices send it."""
-    return M.PRODUCT_CODE.build(code, bid=bid)
+    return _M.PRODUCT_CODE.build(code, bid=bid)
 
 
 def firmware_rev_reply(rev: FirmwareRevision, *, bid: int = BID_MASTER) -> bytes:
     """FirmwareRev (0x13): 11 bytes if ``build`` is set, else the 3-byte form."""
-    return M.FIRMWARE_REV.build(rev, bid=bid)
+    return _M.FIRMWARE_REV.build(rev, bid=bid)
 
 
 def hardware_version_reply(version: HardwareVersion, *, bid: int = BID_MASTER) -> bytes:
     """HardwareVersion (0x1F)."""
-    return M.HARDWARE_VERSION.build(version, bid=bid)
+    return _M.HARDWARE_VERSION.build(version, bid=bid)
 
 
 def configuration_reply(config: Configuration, *, bid: int = BID_MASTER) -> bytes:
     """Configuration (0x0D), 118 bytes."""
-    return M.CONFIGURATION.build(config, bid=bid)
+    return _M.CONFIGURATION.build(config, bid=bid)
 
 
 def baudrate_reply(rate: int, *, bid: int = BID_MASTER) -> bytes:
     """ReqBaudrateAck (0x19) carrying the code of ``rate``."""
-    return M.REQ_BAUDRATE_ACK.build(rate, bid=bid)
+    return _M.REQ_BAUDRATE_ACK.build(rate, bid=bid)
 
 
 def output_configuration_reply(entries: Sequence[tuple[int, int]], *, bid: int = BID_MASTER) -> bytes:
     """OutputConfiguration (0xC1): the list the device actually uses."""
-    return M.OUTPUT_CONFIGURATION.build(entries, bid=bid)
+    return _M.OUTPUT_CONFIGURATION.build(entries, bid=bid)
 
 
 def error_reply(code: int, extra: bytes = b"", *, bid: int = BID_MASTER) -> bytes:
     """Error (0x42) with ``code`` (an ``ErrorCode``) and optional extra bytes (4 after code 0x28)."""
-    return M.ERROR.build(ErrorReport(code, bytes(extra)), bid=bid)
+    return _M.ERROR.build(ErrorReport(code, bytes(extra)), bid=bid)
