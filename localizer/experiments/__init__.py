@@ -8,7 +8,7 @@ from ..errors import LocalizerError
 from ..settings import LocalizerSettings
 from .common import ExperimentResult
 
-EXPERIMENTS = ("table3", "table4", "table6", "kaist", "missing")
+EXPERIMENTS = ("table3", "table4", "table6", "kaist", "missing", "realdata")
 """What ``magloc experiment`` runs."""
 
 OWN_SETTINGS = ("table6",)
@@ -44,6 +44,10 @@ def run(
         from .kaist import kaist_experiment
 
         return kaist_experiment(data, settings if settings_given else None)
+    if name == "realdata":
+        from .realdata import realdata_experiment
+
+        return realdata_experiment(data, settings if settings_given else None)
     if name == "missing":
         from .missing import missing_cells
 
