@@ -280,7 +280,7 @@ def test_rerun_unchanged_keeps_the_pages_own_settings_and_another_profile_shows_
         assert profile == "handheld" and settings == opened  # re-running unchanged changes nothing
         st.profile_dropdown.value = "belt"  # type: ignore[misc]
         st._show_profile_defaults()  # what the dropdown's on_update does in the browser
-        assert st.alpha_max_number.value == LocalizerSettings.belt().alpha_max
+        assert st.alpha_max_number.value == LocalizerSettings.belt().matching.alpha_max
         settings, profile = st.settings_from_gui()
         assert profile == "belt" and settings == LocalizerSettings.belt()
         st.segment_number.value = 8.0  # type: ignore[misc]
