@@ -267,6 +267,105 @@ def test_page_shows_scene_plots_selection_and_timeline(browser: Any, sessions: P
     assert "broken.h5" in err  # one line in the terminal too
 
 
+_UPLOTS_JS = """() => Object.values(window.__viserTestpoints?.uplots || {}).map(({chart}) => {
+    const x = chart.data[0] || [];
+    return {title: chart.root.querySelector('.u-title')?.innerText || '', n: x.length, x0: x[0],
+            x1: x[x.length - 1], min: chart.scales.x.min, max: chart.scales.x.max};
+})"""
+"""Each uPlot chart's x data and x scale, from viser's own test hook (``window.__viserTestpoints``)."""
+
+
+def _trace_plots(page: Any) -> list[dict[str, Any]]:
+    plots = [p for p in page.evaluate(_UPLOTS_JS) if p["title"].startswith(("accelerometer", "magnetometer"))]
+    assert len(plots) == 2, plots
+    return plots
+
+
+def _assert_traces_shown(page: Any, when: str) -> None:
+    """Both trace plots have data and an x scale over it (what blanked them: a null or stale x scale)."""
+    for p in _trace_plots(page):
+        assert p["n"] >= 2 and p["min"] is not None and p["max"] is not None, (when, p)
+        overlap = min(p["max"], p["x1"]) - max(p["min"], p["x0"])
+        assert overlap >= 0.9 * (p["x1"] - p["x0"]), (when, p)
+
+
+def test_play_keeps_the_timeline_plots_drawn(browser: Any, sessions: Path) -> None:
+    """Play, then Pause, then a jump of the slider: the accelerometer and magnetometer plots keep their
+    data in view all along (they went blank while playing and kept a stale x axis afterwards)."""
+    import viser
+
+    from viewer.scene import ViewerState
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    state = ViewerState(server, sessions / "survey.h5", [sessions / "walk.h5"], folder=sessions)
+    try:
+        page = _open(browser, server.get_port(), "segments located")
+        page.wait_for_function("Object.keys(window.__viserTestpoints?.uplots || {}).length >= 10")
+        _assert_traces_shown(page, "before Play")
+        state.speed_dropdown.value = "2x"  # type: ignore[misc]
+        assert state.toggle_play()
+        seen: set[float] = set()
+        deadline = time.monotonic() + 60
+        while len(seen) < 4 and state.playing and time.monotonic() < deadline:
+            time.sleep(0.3)
+            seen.add(round(state.time_s, 1))
+            _assert_traces_shown(page, f"playing, t = {state.time_s:.1f} s")
+        assert len(seen) >= 4, seen  # the samples were taken while the time moved
+        assert not state.toggle_play()
+        assert state._player is not None
+        state._player.join(timeout=5)
+        page.wait_for_timeout(800)
+        _assert_traces_shown(page, "paused")
+        state.set_time(51.0)
+        page.wait_for_function(
+            """() => Object.values(window.__viserTestpoints.uplots).some(({chart}) =>
+                (chart.root.querySelector('.u-title')?.innerText || '').startsWith('accelerometer')
+                && chart.data[0][0] > 40)"""
+        )
+        page.wait_for_timeout(500)
+        _assert_traces_shown(page, "after a jump to 51 s")
+    finally:
+        state.close()
+        server.stop()
+
+
+def test_label_widths_hold_the_browsers_text(browser: Any, sessions: Path) -> None:
+    """The layout's text widths (viewer.layout.text_width_em) are at least what this browser's label font
+    needs, and its line at most LINE_EM: label boxes computed on the server hold the drawn text."""
+    import viser
+
+    from viewer import layout
+    from viewer.scene import ViewerState
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    state = ViewerState(server, sessions / "survey.h5", [sessions / "walk.h5"], folder=sessions)
+    try:
+        loc = state.localization()
+        assert loc is not None
+        state.select_segment(loc.segments[0].index)
+        texts = [h.text for h in state._segment_labels + state._row_labels + state._cell_labels]
+        texts += [
+            state.selection_label.text,
+            "▶ 12: ? · g 1.59 vs γ4 1.5 → rejected: g = 1.587 > gamma4 = 1.5",
+        ]
+        page = _open(browser, server.get_port(), "segments located")
+        measured = page.evaluate(
+            """(texts) => { const c = document.createElement('canvas').getContext('2d');
+                c.font = '100px -apple-system, BlinkMacSystemFont, "Segoe UI", "Roboto", "Helvetica Neue", '
+                    + 'Arial, sans-serif';
+                const m = c.measureText('Mgj');
+                return {line: (m.fontBoundingBoxAscent + m.fontBoundingBoxDescent) / 100,
+                        widths: texts.map((t) => c.measureText(t).width / 100)}; }""",
+            texts,
+        )
+        assert measured["line"] <= layout.LINE_EM, measured["line"]
+        for text, width in zip(texts, measured["widths"], strict=True):
+            assert layout.text_width_em(text) >= width, (text, width)
+    finally:
+        state.close()
+        server.stop()
+
+
 def test_bad_survey_keeps_the_server_up_with_the_error_on_the_page(browser: Any, sessions: Path) -> None:
     view = ViewProcess([str(sessions / "broken.h5"), "--folder", str(sessions)])
     try:

@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from localizer.settings import LocalizerSettings
 from sessions import Survey, load_walk, save_survey, save_walk, synthetic
+from viewer import camera, layout, model
 from viewer.errors import ViewerError
 from viewer.follow import Follower
-
-from viewer import model
-from viewer.scene import LEFT_RGB, PLAY_TICK_S, RIGHT_RGB, ROW_Z0_M, UNKNOWN_RGB, ViewerState
+from viewer.scene import LEFT_RGB, PLAY_TICK_S, RIGHT_RGB, UNKNOWN_RGB, ViewerState
 
 CELLS = 32
 G = 1.495
@@ -91,14 +91,19 @@ def test_segments_coloured_by_direction_and_unknown_apart(state: ViewerState) ->
         assert tuple(c[0]) == want
     assert RIGHT_RGB != LEFT_RGB
     pts = state.segment_lines.points
-    np.testing.assert_allclose(pts[:, :, 2], ROW_Z0_M)  # the first walk's row
+    lanes = [state.rows.place(0, s.index) for s in located]  # the first (only) walk's lanes
+    u = np.array([p.u for p in lanes if p is not None])
+    assert u.size == len(located)
+    np.testing.assert_allclose(pts[:, 0, 1], state.rows_y0 + u, atol=1e-4)  # on its lane: y and z climb
+    np.testing.assert_allclose(pts[:, 0, 2], state.rows_z0 + u, atol=1e-4)
+    assert np.all(pts[:, 0, 2] == pts[:, 1, 2])
     np.testing.assert_allclose(
         np.asarray(pts[:, 0, 0], float), np.array([s.start_m for s in located], float), atol=1e-5
     )
     if unknown:
         assert state.unknown_lines.visible
         assert state.unknown_lines.points.shape[0] == len(unknown)
-        assert np.all(state.unknown_lines.points[:, :, 2] < ROW_Z0_M)  # a row of its own
+        assert np.all(state.unknown_lines.points[:, :, 2] < pts[:, :, 2].min())  # a row of its own, below
         assert tuple(state.unknown_lines.colors.reshape(-1, 3)[0]) == UNKNOWN_RGB
 
 
@@ -284,14 +289,15 @@ def test_rerun_unchanged_keeps_the_pages_own_settings_and_another_profile_shows_
         settings, profile = st.settings_from_gui()
         assert profile == "belt" and settings == LocalizerSettings.belt()
         st.segment_number.value = 8.0  # type: ignore[misc]
-        assert st.settings_from_gui()[0].segment_length_m == 8.0
+        assert st.settings_from_gui()[0].segmentation.segment_length_m == 8.0
 
 
 def test_bad_walk_file_is_reported_on_the_page(state: ViewerState, sessions: tuple[Path, Path, Path]) -> None:
     _, _, broken = sessions
     entry = state.add_walk_path(broken)
-    assert entry.error and str(broken) in entry.error
-    assert str(broken) in state.notice_md.content
+    assert entry.error.startswith("cannot read the walk:") and str(broken) not in entry.error
+    assert entry.message.startswith(f"{broken}: cannot read the walk:")
+    assert state.notice_md.content.count(str(broken)) == 1  # named once
     assert len(state.walks) == 2 and state.walks[0].loc is not None  # the good walk is still there
 
 
@@ -401,6 +407,7 @@ def test_follow_shows_a_real_mcap_walk_while_it_is_being_written(
     import threading
 
     import viser
+
     from sessions.mcap_walk import McapWalkWriter, mcap_is_finished
     from viewer.follow import follow
 
@@ -549,24 +556,274 @@ def test_view_takes_the_localizer_settings_like_localize() -> None:
     assert args.host == "127.0.0.1"
 
 
-def test_labels_of_neighbouring_question_mark_segments_do_not_overlap(tmp_path: Path) -> None:
-    """Short '?' segments side by side (around the turns of a walk 1→20→5→25) get labels at alternating
-    heights, so neighbours do not overlap."""
+def _drawn_label_boxes(st: ViewerState) -> list[tuple[str, layout.Box]]:
+    """The box each text of the rows covers, computed from the label nodes themselves (text, position,
+    height, anchor): every label is a scene-sized billboard on the rows' layout plane."""
+    handles = (
+        st._row_labels + st._segment_labels + ([st.selection_label] if st.selection_label.visible else [])
+    )
+    out = []
+    for h in handles:
+        assert h.font_size_mode == "scene"
+        x, y, z = (float(v) for v in h.position)
+        u = z - st.rows_z0
+        assert y - st.rows_y0 == pytest.approx(u, abs=1e-4)  # on the layout plane
+        out.append((h.text, layout.label_box(h.text, h.font_scene_height, x, u, h.anchor)))
+    return out
+
+
+def _assert_no_overlap(boxes: list[tuple[str, layout.Box]]) -> None:
+    for i, (ta, a) in enumerate(boxes):
+        for tb, b in boxes[i + 1 :]:
+            assert not a.overlaps(b), f"{ta!r} {a} overlaps {tb!r} {b}"
+
+
+def test_no_two_texts_overlap_on_a_round_trip_whatever_is_selected(tmp_path: Path) -> None:
+    """A walk 1→20→5→25 (its legs over the same cells, short '?' segments side by side at the turns):
+    no two labels overlap, and the caption of each selected segment overlaps none of them."""
     survey, walk = _save_sessions(tmp_path, "1-20,20-5,5-25", [])
     with _open_state(survey, [walk]) as st:
         loc = st.localization()
         assert loc is not None
-        labels = st._segment_labels  # one per segment of the only walk, in order
-        assert len(labels) == len(loc.segments)
-        pairs = [
-            (i, i + 1)
-            for i in range(len(loc.segments) - 1)
-            if not loc.segments[i].located and not loc.segments[i + 1].located
-        ]
-        assert pairs, "the walk's turns should leave neighbouring '?' segments"
-        for i, j in pairs:
-            zi, zj = float(labels[i].position[2]), float(labels[j].position[2])
-            assert abs(zi - zj) == pytest.approx(0.25)
+        assert sum(not s.located for s in loc.segments) >= 2
+        assert max(b.lanes for b in st.rows.bands) >= 2  # the legs back and forth are on lanes of their own
+        boxes = _drawn_label_boxes(st)
+        assert len(boxes) >= len(loc.segments) // 2 + 1  # most segments are labelled, the name is
+        _assert_no_overlap(boxes)
+        for s in loc.segments:
+            st.select_segment(s.index)
+            assert st.selection_label.visible and f"{s.index}:" in st.selection_label.text
+            _assert_no_overlap(_drawn_label_boxes(st))
+
+
+def test_a_long_walk_labels_what_fits_and_nothing_overlaps() -> None:
+    """The layout of a 1-hour walk: 64 legs of the whole corridor, 390 segments with '?' turns: every
+    segment gets a bar (each lane's bars apart), labels only where they fit, none overlapping."""
+    L, G = 89.7, 1.495
+    segments, k, t = [], 0, 0.0
+    for leg in range(64):
+        cells = range(0, 60, 10)
+        for c in cells:
+            k += 1
+            a, b = c * G, (c + 10) * G
+            x0, x1 = (a, b) if leg % 2 == 0 else (L - a, L - b)
+            segments.append(layout.SegmentSpec(k, True, x0, x1, f"{k}: 22.1 m g 1.05", str(k)))
+            t += 10.0
+        k += 1
+        segments.append(layout.SegmentSpec(k, False, t / 3900 * L, (t + 2) / 3900 * L, f"{k}: ?", str(k)))
+    walks = [layout.WalkSpec("long.h5", segments), layout.WalkSpec("short.h5", segments[:7])]
+    rows = layout.layout_rows(walks, L)
+    assert len(rows.segments) == len(segments) + 7
+    assert rows.bands[0].lanes == 64 and rows.bands[1].lanes == 1
+    labels = rows.labels()
+    assert 0 < rows.hidden < len(segments)  # some labels left out, not all
+    boxes = [(lb.text, lb.box) for lb in labels]
+    _assert_no_overlap(boxes)
+    bars = [p.bar(rows.em_m) for p in rows.segments]
+    for text, box in boxes:  # a text covers no bar
+        assert not any(box.overlaps(b) for b in bars), text
+    by_lane: dict[float, list[layout.Box]] = {}
+    for b in bars:
+        by_lane.setdefault(round(0.5 * (b.u0 + b.u1), 6), []).append(b)
+    for lane in by_lane.values():
+        lane.sort(key=lambda b: b.x0)
+        assert all(b.x0 >= a.x1 - 0.5 * rows.em_m for a, b in zip(lane, lane[1:], strict=False))
+    for p in rows.segments[:50]:  # every caption fits its header line, beside the name
+        cap = rows.caption(p.walk, p.index, f"▶ {p.index}: cells 31→40 · g 1.05 vs γ4 1.5 → accepted")
+        assert cap is not None and not any(cap.box.overlaps(b) for _, b in boxes if _ != cap.text)
+
+
+def test_a_long_walk_in_the_viewer_has_no_overlapping_text(tmp_path: Path) -> None:
+    legs = ",".join(["1-30,30-1"] * 6)
+    survey, walk = _save_sessions(tmp_path, legs, [])
+    with _open_state(survey, [walk]) as st:
+        loc = st.localization()
+        assert loc is not None and len(loc.segments) > 30
+        _assert_no_overlap(_drawn_label_boxes(st))
+        st.select_segment(loc.segments[len(loc.segments) // 2].index)
+        _assert_no_overlap(_drawn_label_boxes(st))
+
+
+def test_floor_numbers_do_not_touch(state: ViewerState) -> None:
+    boxes = []
+    for h in state._cell_labels:
+        assert h.font_size_mode == "scene" and h.anchor == "top-center"
+        x = float(h.position[0])
+        boxes.append((h.text, layout.label_box(h.text, h.font_scene_height, x, 0.0, "top-center")))
+    assert [int(t) for t, _ in boxes] == state.cell_label_numbers
+    _assert_no_overlap(boxes)
+    for n, G_ in ((30, 1.495), (60, 1.495), (200, 0.5), (20_000, 1.5), (12, 1.0)):
+        em = layout.em_for_length(n * G_) * 0.8
+        numbers = layout.cell_label_numbers(n, G_, em)
+        xs = [(m - 0.5) * G_ for m in numbers]
+        _assert_no_overlap(
+            [
+                (str(m), layout.label_box(str(m), em, x, 0.0, "top-center"))
+                for m, x in zip(numbers, xs, strict=True)
+            ]
+        )
+
+
+def _initial_pose(st: ViewerState) -> camera.CameraPose:
+    cam = st.server.initial_camera
+    return camera.CameraPose(tuple(cam.position), tuple(cam.look_at), float(cam.fov))  # type: ignore[arg-type]
+
+
+def _drawn_points(st: ViewerState) -> np.ndarray:
+    """Every point of what the scene draws, read from its nodes: the floor's corners, the cell lines, the
+    arrows, the segments' lines, and the four corners of every text's box (the floor's numbers hang in
+    front of and below the floor; the rows' texts lie on the rows' plane)."""
+    L, W = st.corridor_length_m, 2.0
+    pts = [np.array([[x, y, 0.0] for x in (0.0, L) for y in (-W / 2, W / 2)])]
+    for node in (st.cell_lines, st.signature_arrows, st.segment_lines, st.unknown_lines):
+        if node.visible:
+            pts.append(np.asarray(node.points, float).reshape(-1, 3))
+    for h in st._cell_labels:
+        box = layout.label_box(h.text, h.font_scene_height, float(h.position[0]), 0.0, h.anchor)
+        y, d = float(h.position[1]), box.u1 - box.u0
+        pts.append(np.array([[x, y - d * a, -d * (1 - a)] for x in (box.x0, box.x1) for a in (0.0, 1.0)]))
+    for _, box in _drawn_label_boxes(st):
+        pts.append(np.array([st.to_scene(x, u) for x in (box.x0, box.x1) for u in (box.u0, box.u1)]))
+    return np.concatenate(pts)
+
+
+def _inside(ndc: np.ndarray, region: tuple[float, float, float, float]) -> bool:
+    x0, x1, y0, y1 = region
+    t = 1e-6
+    return bool(
+        np.all((ndc[:, 0] >= x0 - t) & (ndc[:, 0] <= x1 + t) & (ndc[:, 1] >= y0 - t) & (ndc[:, 1] <= y1 + t))
+    )
+
+
+def test_the_first_view_frames_everything_drawn_names_included(state: ViewerState) -> None:
+    """The initial camera sees every point drawn (floor, numbers, arrows, rows, the walks' names and the
+    caption) inside the window left of the GUI panel, and what is drawn spans that region."""
+    loc = state.localization()
+    assert loc is not None
+    state.select_segment(loc.segments[-1].index)  # a caption on the header line too
+    w, h = camera.WINDOW_PX
+    x0, x1, y0, y1 = region = camera.region(w, h)
+    ndc, depth = camera.project(_drawn_points(state), _initial_pose(state), w / h)
+    assert np.all(depth > 0)
+    assert _inside(ndc, region), (ndc.min(axis=0), ndc.max(axis=0), region)
+    fill = max(np.ptp(ndc[:, 0]) / (x1 - x0), np.ptp(ndc[:, 1]) / (y1 - y0))
+    assert fill > 0.9  # framed, not floating small in the middle
+    names = [b for t, b in _drawn_label_boxes(state) if t in {e.name for e in state.walks}]
+    assert names and all(b.x0 >= 0.0 for b in names)  # the names start at the corridor's first cell
+
+
+@pytest.mark.parametrize("view", ["overview", "top", "side"])
+def test_camera_views_frame_the_scene(state: ViewerState, view: camera.View) -> None:
+    for w, h in ((1440, 860), (1280, 720), (900, 1000)):
+        pose = state.camera_pose(view, w, h)
+        x0, x1, y0, y1 = camera.region(w, h)
+        ndc, depth = camera.project(_drawn_points(state), pose, w / h)
+        assert np.all(depth > 0)
+        assert _inside(ndc, (x0, x1, y0, y1)), (view, w, h, ndc.min(axis=0), ndc.max(axis=0))
+        assert max(np.ptp(ndc[:, 0]) / (x1 - x0), np.ptp(ndc[:, 1]) / (y1 - y0)) > 0.9
+
+
+def test_the_top_view_keeps_the_walks_apart(
+    state: ViewerState, sessions: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    """From above, two walks' rows do not fall onto one another (the rows climb in y as in z)."""
+    _, walk_path, _ = sessions
+    second = tmp_path / "second.h5"
+    second.write_bytes(walk_path.read_bytes())
+    state.add_walk_path(second)
+    pose = state.camera_pose("top")
+    names = [np.array(h.position, float) for h in state._row_labels]
+    (a, b), _ = camera.project(np.array(names), pose, camera.WINDOW_PX[0] / camera.WINDOW_PX[1])
+    band = state.rows.bands[0]
+    assert abs(b[1] - a[1]) > 0.02  # apart on the screen
+    assert band.u1 < state.rows.bands[1].u0
+
+
+def test_fig12_range_holds_every_alpha_point_with_room(state: ViewerState) -> None:
+    loc = state.localization()
+    assert loc is not None
+    lo, hi = state.alpha_plot.scales["y"]["range"]
+    x, a_star, a_hat, a_true = (np.asarray(d, float) for d in state.alpha_plot.data)
+    values = np.concatenate([a_star, a_hat, a_true])
+    values = values[np.isfinite(values)]
+    assert values.size >= 3
+    span = values.max() - values.min()
+    assert lo <= values.min() - 0.08 * span and hi >= values.max() + 0.08 * span  # points not on an edge
+    k = np.array([s.index for s in loc.segments], float)
+    assert x[0] < k.min() and x[-1] > k.max()  # nor at the left or right edge
+    assert np.isnan(a_star[0]) and np.isnan(a_star[-1])
+    assert all(
+        p.padding is not None and p.padding[0] > 0 for p in (state.alpha_plot, state.h_plot, state.acc_plot)
+    )
+
+
+def test_play_sends_the_traces_data_only(state: ViewerState) -> None:
+    """What blanked the plots during Play: every tick re-sent the traces' series and scales with their data
+    (each a message that makes the browser's uPlot apply its options again, losing its x scale).  A tick
+    now sends data alone; the options are set once per walk."""
+    sent: list[tuple[str, str]] = []
+    for plot, name in ((state.acc_plot, "acc"), (state.mag_plot, "mag")):
+        queue = plot._queue_update
+
+        def record(prop: str, value: Any, queue: Any = queue, name: str = name) -> None:
+            sent.append((name, prop))
+            queue(prop, value)
+
+        plot._queue_update = record  # type: ignore[method-assign]
+    for t in (2.0, 2.3, 2.6, 9.0, 30.0):
+        state.set_time(t)
+    assert sent and {prop for _, prop in sent} == {"data"}, sent
+    lo, hi = state.acc_plot.scales["y"]["range"]
+    from localizer.steps import acc_norm
+
+    e = state.entry()
+    assert e is not None and e.walk is not None
+    norm = acc_norm(e.walk.acc_body)
+    assert lo < norm.min() and hi > norm.max()  # the whole walk's range: it holds while the window moves
+
+
+def test_a_broken_walk_first_in_the_list_is_not_the_one_selected(sessions: tuple[Path, Path, Path]) -> None:
+    survey_path, walk_path, broken = sessions
+    with _open_state(survey_path, [broken, walk_path]) as st:
+        assert st.walks[0].error and st.selected_walk == 1
+        assert st.walk_dropdown.value == walk_path.name and st.localization() is not None
+
+
+def test_a_walk_the_localizer_cannot_take_is_named_once(
+    sessions: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    survey_path, walk_path, _ = sessions
+    full = load_walk(walk_path)
+    still = tmp_path / "still.h5"
+    n = 400
+    save_walk(
+        dataclasses.replace(
+            full, time_s=full.time_s[:n], acc_body=np.tile([0.0, 0.0, 9.81], (n, 1)),
+            mag_body=full.mag_body[:n], gyr_body=None if full.gyr_body is None else full.gyr_body[:n],
+            truth=None,
+        ),
+        still,
+    )  # fmt: skip
+    with _open_state(survey_path, [walk_path, still]) as st:
+        e = st.walks[1]
+        assert e.error.startswith("the localizer failed:"), e.error
+        assert st.notice_md.content.count("still.h5") == 1
+        st.select_walk(1)
+        assert st.walk_md.content.count("still.h5") == 1, st.walk_md.content
+
+
+def test_the_rerun_line_says_what_the_form_did(state: ViewerState) -> None:
+    state.alpha_min_number.value = 0.06  # type: ignore[misc]
+    state.rerun_from_gui()
+    assert "invalid settings" in state.rerun_md.content
+    state.profile_dropdown.value = "paper"  # type: ignore[misc]  # picking a profile fills the form only
+    assert "paper" in state.rerun_md.content and "re-run" in state.rerun_md.content
+    assert "invalid" not in state.rerun_md.content and state.profile == "belt"
+    state.alpha_min_number.value = 0.06  # type: ignore[misc]
+    state.rerun_from_gui()
+    assert "invalid settings" in state.rerun_md.content
+    state.rerun(LocalizerSettings.belt())  # a valid re-run, by any path, clears it
+    assert state.rerun_md.content.startswith("re-ran 1 walk(s) with profile belt")
 
 
 def test_signature_plots_use_the_localizers_au_for_physical_units(sessions: tuple[Path, Path, Path]) -> None:

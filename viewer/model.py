@@ -114,19 +114,27 @@ class WalkEntry:
     loc: Localization | None = None
     evaluation: WalkEvaluation | None = None
     error: str = ""
+    """What went wrong, without the file's name (the page and the log put the name in front once)."""
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def message(self) -> str:
+        """``error`` with the file it is about: ``PATH: cannot read the walk: …`` ('' when all is well)."""
+        return f"{self.path}: {self.error}" if self.error else ""
 
 
 def load_walk_entry(path: Path) -> WalkEntry:
     """Read a walk file; a bad file gives an entry with ``error`` set (never raises for the file)."""
     from sessions import load_walk
-    from sessions.errors import MaglocError
+    from sessions.errors import MaglocError, SessionError
 
     entry = WalkEntry(name=path.name, path=path)
     try:
         entry.walk = load_walk(path)
+    except SessionError as exc:  # it names the file itself; the entry's message names it once
+        entry.error = f"cannot read the walk: {exc.problem if exc.path == str(path) else exc}"
     except (MaglocError, OSError, ValueError, KeyError) as exc:
-        entry.error = f"{path}: cannot read the walk: {exc}"
+        entry.error = f"cannot read the walk: {exc}"
     return entry
 
 
@@ -154,7 +162,7 @@ def localize_entry(survey: Survey, survey_name: str, entry: WalkEntry, settings:
     try:
         loc = localize(survey, entry.walk, settings, survey_name=survey_name, walk_name=entry.name)
     except (MaglocError, ValueError) as exc:
-        entry.error = f"{entry.name}: the localizer failed: {exc}"
+        entry.error = f"the localizer failed: {exc}"
         return
     entry.error = ""
     entry.loc = loc

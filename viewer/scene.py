@@ -2,18 +2,20 @@
 
 Scene layout (metres, nav frame: x along the corridor, z up):
 
-* the corridor floor at z = 0, cell boundaries of the matching grid, a label every few cells;
-* the survey signature as one arrow per cell starting at ``z = ARROW_Z_M`` (``ARROW_SCALE_M`` metres per
-  a.u.), flagged cells marked red on the floor;
-* one row per walk at ``z = ROW_Z0_M + i · ROW_DZ_M``: located segments as lines from their start to their
-  end (blue right, orange left; y offset grows with the segment's time order), '?' segments on a grey row
-  just below it, placed by time (x = t / duration · corridor length);
+* the corridor floor at z = 0, cell boundaries of the matching grid, a number every few cells;
+* the survey signature as one arrow per cell starting ``ARROW_BASE_EM`` above the floor (``ARROW_EM_PER_AU``
+  em per a.u.), flagged cells marked red on the floor;
+* the walks' rows behind and above it (:mod:`viewer.layout`): per walk, its '?' segments (grey, placed by
+  time: x = t / duration · corridor length), its located segments on lanes (blue right, orange left; a
+  round trip's legs on lanes of their own) and a header line with its name and the selected segment's
+  caption; labels only where they fit;
 * segments are clickable (one batched-mesh node of thin bars; the instance clicked selects the segment);
 * the selected segment: a magenta box over its cells, and its fit (measured points mapped back through Ĉ
   and ĥ, red arrows, against the matched signature points, magenta arrows) above the corridor;
 * the walker (red ball) at the estimated position of the timeline's time, the truth (green) beside it.
 
 Every collection is one node (one ``add_arrows`` / ``add_line_segments``); updates go through handles.
+Text is drawn in scene units (``em_m`` metres high), so the layout's boxes are what the browser shows.
 """
 
 from __future__ import annotations
@@ -27,13 +29,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
 from sessions import Survey
 
-from . import model
+from . import camera, layout, model
 from .errors import ViewerError
 
 if TYPE_CHECKING:
     import viser
+
     from localizer.results import Localization, SegmentResult
     from localizer.settings import LocalizerSettings
 
@@ -45,8 +49,6 @@ LEFT_RGB = (255, 127, 14)
 """Colour of segments walked left."""
 UNKNOWN_RGB = (150, 150, 150)
 """Colour of '?' (not located) segments."""
-UNKNOWN_LABEL_STEP_M = 0.25
-"""Height between the labels of consecutive '?' segments (they alternate)."""
 HIGHLIGHT_RGB = (214, 0, 200)
 """Magenta: the selected segment's cells and its matched signature points."""
 FLAG_RGB = (214, 39, 40)
@@ -55,21 +57,24 @@ MEASURED_RGB = (214, 39, 40)
 WALKER_RGB = (220, 20, 60)
 TRUTH_RGB = (44, 160, 44)
 
-ARROW_SCALE_M = 4.0
-"""Arrow length in metres per a.u. of field."""
-ARROW_Z_M = 2.2
-ROW_Z0_M = 5.8
-ROW_DZ_M = 1.1
-UNKNOWN_DZ_M = -0.45
+ARROW_EM_PER_AU = 5.0
+"""Arrow length per a.u. of field, in the scene's em (so the arrows keep their size beside the text)."""
+ARROW_BASE_EM = 2.0
+"""Height of the arrows' feet above the floor, em."""
+ARROW_SHAFT_EM = 0.05
+WALKER_EM = 0.5
+"""Radius of the walker's ball, em (the truth's is three quarters of it)."""
 CORRIDOR_WIDTH_M = 2.0
-PICK_BAR_M = 0.28
-"""Thickness of a segment's clickable bar (a thin box around its line), metres."""
+CELL_LABEL_EM = 0.8
+"""The floor's cell numbers, in the scene's em."""
 PICK_OPACITY = 0.45
 TRACE_WINDOW_S = 10.0
 """Half-width of the timeline's trace window."""
 PLAY_TICK_S = 0.1
-OVERVIEW_AIM = 0.63
-"""Where along the corridor (fraction of its length) the first view aims."""
+PLOT_PADDING = (14, 24, 0, 0)
+"""uPlot padding (top, right, bottom, left), pixels: room above the plot for its top tick label."""
+PLOT_MARGIN = 0.1
+"""Space left above and below a plot's values, as a fraction of their range (markers are not cut)."""
 SPEEDS = ("1x", "2x", "5x", "10x", "30x")
 
 _NO_WALK = "(no walk)"
@@ -83,18 +88,43 @@ def _x_scale() -> dict[str, Any]:
     return {"x": {"time": False}}
 
 
+def y_range(*series: np.ndarray) -> tuple[float, float]:
+    """A y range holding every finite value of ``series`` with ``PLOT_MARGIN`` of their span to spare."""
+    ys = [np.asarray(y, dtype=np.float64).ravel() for y in series]
+    values = np.concatenate(ys) if ys else np.zeros(0)
+    finite = values[np.isfinite(values)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    pad = PLOT_MARGIN * (hi - lo) if hi > lo else max(abs(hi) * PLOT_MARGIN, 1e-3)
+    return lo - pad, hi + pad
+
+
+def _set_options(handle: Any, **options: Any) -> None:
+    """Assign uPlot options (``series``, ``scales``, ``title``) that differ from the handle's.
+
+    Every assignment is a message that makes the browser's uPlot apply its options again; done between
+    the data pushes of Play, it loses the x scale (nothing drawn, then a stale x window): only data may
+    change on every tick."""
+    for name, value in options.items():
+        if getattr(handle, name) != value:
+            setattr(handle, name, value)
+
+
 def _set_plot(handle: Any, data: tuple[np.ndarray, ...]) -> None:
     """Put ``data`` (x, then the series) on a uPlot with its y range fixed from the finite values.
 
     uPlot's automatic range turns NaN (a series' gaps: steps marked at a few samples, a truth that is not
     known) into an empty plot; with the range given, NaN points are simply not drawn."""
-    ys = [np.asarray(y, dtype=np.float64).ravel() for y in data[1:]]
-    values = np.concatenate(ys) if ys else np.zeros(0)
-    finite = values[np.isfinite(values)]
-    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi) * 0.05, 1e-3)
+    lo, hi = y_range(*data[1:])
     handle.data = data
-    handle.scales = {"x": {"time": False}, "y": {"auto": False, "range": [lo - pad, hi + pad]}}
+    _set_options(handle, scales={"x": {"time": False}, "y": {"auto": False, "range": [lo, hi]}})
+
+
+def _padded_x(k: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``(k, *ys)`` with a NaN point half a step before the first and after the last ``k``: uPlot's x range
+    then leaves room for the markers at both ends."""
+    step = float(np.min(np.diff(k))) if k.size > 1 else 1.0
+    x = np.concatenate([[k[0] - step / 2], k, [k[-1] + step / 2]])
+    return (x, *(np.concatenate([[np.nan], np.asarray(y, dtype=np.float64), [np.nan]]) for y in ys))
 
 
 def _discard(value: object) -> None:
@@ -113,17 +143,6 @@ def _xyz_series(x_label: str, solid: str, dashed: str) -> tuple[Any, ...]:
     return tuple(out)
 
 
-def overview_camera(length_m: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """The first view: (position, look_at) in front of the corridor, seen slightly from above.
-
-    The camera aims at ``OVERVIEW_AIM`` of the corridor's length, right of its middle, so the corridor
-    and its rows sit left of the GUI panel (which covers the right ~23 % of a 1440-pixel window).
-    """
-    L = length_m
-    x = OVERVIEW_AIM * L
-    return (x, -0.48 * L - 6.0, 0.18 * L + 5.0), (x, 0.0, 2.8)
-
-
 def _ramp(f: float) -> str:
     """A CSS colour from blue (f = 0) to red (f = 1)."""
     f = min(max(f, 0.0), 1.0)
@@ -131,8 +150,9 @@ def _ramp(f: float) -> str:
     return f"rgb({r:.0f},{g:.0f},{b:.0f})"
 
 
-def _arrow_points(start: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    return np.stack([start, start + ARROW_SCALE_M * vec], axis=1)
+def _arrow_points(start: np.ndarray, vec: np.ndarray, em_m: float) -> np.ndarray:
+    """Arrows (N, 2, 3) from ``start`` (N, 3) along the field ``vec`` (N, 3, a.u.)."""
+    return np.stack([start, start + ARROW_EM_PER_AU * em_m * vec], axis=1)
 
 
 def _hidden_segment() -> np.ndarray:
@@ -211,13 +231,18 @@ class ViewerState:
         self._segment_labels: list[Any] = []
         self._row_labels: list[Any] = []
         self._cell_labels: list[Any] = []
+        self.rows = layout.RowsLayout(length_m=self.corridor_length_m, em_m=self.em_m)
+        """Where the rows, bars and labels are (the layout plane of :mod:`viewer.layout`)."""
         self.pick_targets: list[PickTarget] = []
         self.pick_node: Any = None
         self._suppress = False
+        self.selection_caption: layout.Label | None = None
+        """The selected segment's caption as placed on its walk's header line (None: nothing selected)."""
         self._build_static_scene()
         self._build_gui()
         for p in walk_paths or []:
             self.add_walk_path(Path(p), refresh=False)
+        self.selected_walk = self.first_good_walk()
         self.refresh()
 
     # ------------------------------------------------------------------------------------ properties
@@ -225,6 +250,20 @@ class ViewerState:
     @property
     def corridor_length_m(self) -> float:
         return self.survey.length_m
+
+    @property
+    def em_m(self) -> float:
+        """Height of the scene's text, metres: in proportion to the corridor (`layout.em_for_length`)."""
+        return layout.em_for_length(self.corridor_length_m)
+
+    @property
+    def arrow_base_z_m(self) -> float:
+        """Height of the signature arrows' feet (and the fit's), metres."""
+        return ARROW_BASE_EM * self.em_m
+
+    def to_scene(self, x: float, u: float) -> tuple[float, float, float]:
+        """The scene point (nav frame, metres) of the rows' layout point ``(x, u)``."""
+        return (float(x), self.rows_y0 + float(u), self.rows_z0 + float(u))
 
     @property
     def grid_cell_length_m(self) -> float:
@@ -238,6 +277,10 @@ class ViewerState:
             if e.loc is not None:
                 return int(e.loc.n_cells)
         return int(math.floor(self.corridor_length_m / self.grid_cell_length_m + 1e-9))
+
+    def first_good_walk(self) -> int:
+        """The first walk that was read and localized (0 when none was)."""
+        return next((i for i, e in enumerate(self.walks) if e.loc is not None), 0)
 
     def entry(self) -> model.WalkEntry | None:
         if 0 <= self.selected_walk < len(self.walks):
@@ -276,17 +319,23 @@ class ViewerState:
         ok = np.all(np.isfinite(z), axis=1)
         centres = self.survey.cell_centres_m()
         self.arrow_cells = np.flatnonzero(ok) + 1
-        starts = np.stack([centres[ok], np.zeros(ok.sum()), np.full(ok.sum(), ARROW_Z_M)], axis=1)
+        em = self.em_m
+        starts = np.stack([centres[ok], np.zeros(ok.sum()), np.full(ok.sum(), self.arrow_base_z_m)], axis=1)
         self.flags = model.cell_flags(self.survey)
         flagged = {f.cell for f in self.flags}
         colors = np.array([FLAG_RGB if m in flagged else SIGNATURE_RGB for m in self.arrow_cells], np.uint8)
+        arrow_points = _arrow_points(starts, z[ok], em) if ok.any() else _hidden_segment()
+        self.arrow_extent = arrow_points.reshape(-1, 3)
+        """Every arrow's start and tip: what the rows stand behind and above."""
+        self.rows_y0 = max(CORRIDOR_WIDTH_M / 2, float(np.max(np.abs(self.arrow_extent[:, 1])))) + em
+        self.rows_z0 = float(np.max(self.arrow_extent[:, 2])) + em
         self.signature_arrows = scene.add_arrows(
             "/signature/arrows",
-            _arrow_points(starts, z[ok]) if ok.any() else _hidden_segment(),
+            arrow_points,
             colors.reshape(-1, 3) if ok.any() else SIGNATURE_RGB,
-            shaft_radius=0.03,
-            head_radius=0.08,
-            head_length=0.15,
+            shaft_radius=ARROW_SHAFT_EM * em,
+            head_radius=3 * ARROW_SHAFT_EM * em,
+            head_length=5 * ARROW_SHAFT_EM * em,
         )
         flag_x = np.array([(f.cell - 0.5) * self.survey.cell_length_m for f in self.flags])
         self.flag_points = scene.add_point_cloud(
@@ -316,20 +365,51 @@ class ViewerState:
             "/selection/line", _hidden_segment(), HIGHLIGHT_RGB, thickness=12.0, thickness_units="screen"
         )
         self.highlight_line.visible = False
+        self.leader_line = scene.add_line_segments(
+            "/selection/leader", _hidden_segment(), HIGHLIGHT_RGB, thickness=2.5, thickness_units="screen"
+        )
+        self.leader_line.visible = False
         self.selection_label = scene.add_label(
-            "/selection/label", "", position=(0.0, 0.0, ROW_Z0_M), anchor="bottom-center", visible=False
+            "/selection/label",
+            "",
+            position=self.to_scene(0.0, 0.0),
+            anchor="bottom-center",
+            font_size_mode="scene",
+            font_scene_height=em,
+            visible=False,
         )
         self.fit_measured = scene.add_arrows(
-            "/selection/fit_measured", _hidden_segment(), MEASURED_RGB, shaft_radius=0.025, visible=False
+            "/selection/fit_measured",
+            _hidden_segment(),
+            MEASURED_RGB,
+            shaft_radius=0.8 * ARROW_SHAFT_EM * em,
+            head_radius=2.4 * ARROW_SHAFT_EM * em,
+            head_length=4 * ARROW_SHAFT_EM * em,
+            visible=False,
         )
         self.fit_matched = scene.add_arrows(
-            "/selection/fit_matched", _hidden_segment(), HIGHLIGHT_RGB, shaft_radius=0.025, visible=False
+            "/selection/fit_matched",
+            _hidden_segment(),
+            HIGHLIGHT_RGB,
+            shaft_radius=0.8 * ARROW_SHAFT_EM * em,
+            head_radius=2.4 * ARROW_SHAFT_EM * em,
+            head_length=4 * ARROW_SHAFT_EM * em,
+            visible=False,
         )
-        self.walker = scene.add_icosphere("/walker/estimate", radius=0.6, color=WALKER_RGB, visible=False)
-        self.truth_marker = scene.add_icosphere("/walker/truth", radius=0.45, color=TRUTH_RGB, visible=False)
-        position, look_at = overview_camera(L)
-        self.server.initial_camera.position = position
-        self.server.initial_camera.look_at = look_at
+        r = WALKER_EM * em
+        self.walker = scene.add_icosphere("/walker/estimate", radius=r, color=WALKER_RGB, visible=False)
+        self.truth_marker = scene.add_icosphere(
+            "/walker/truth", radius=0.75 * r, color=TRUTH_RGB, visible=False
+        )
+
+    @property
+    def cell_label_em_m(self) -> float:
+        return CELL_LABEL_EM * self.em_m
+
+    def cell_label_anchor(self, cell: int) -> tuple[float, float, float]:
+        """Where cell ``cell``'s number hangs: in front of the floor (top-centre anchored, so it reads below
+        the floor from the front and in front of it from above)."""
+        return ((cell - 0.5) * self.grid_cell_length_m, -CORRIDOR_WIDTH_M / 2 - 0.15 * self.em_m, 0.0)
 
     def _draw_cells(self) -> None:
         n = self.n_grid_cells
@@ -342,18 +422,52 @@ class ViewerState:
         self.cell_lines.points = pts.astype(np.float32)
         for h in self._cell_labels:
             h.remove()
-        every = 1 if n <= 15 else 5 if n <= 80 else 10
-        numbers = [1] + [m for m in range(every, n + 1, every) if m != 1]
+        numbers = layout.cell_label_numbers(n, G, self.cell_label_em_m)
         self._cell_labels = [
             self.server.scene.add_label(
                 f"/corridor/labels/{m}",
                 str(m),
-                position=((m - 0.5) * G, -CORRIDOR_WIDTH_M / 2 - 0.4, 0.0),
-                anchor="center-center",
+                position=self.cell_label_anchor(m),
+                anchor="top-center",
+                font_size_mode="scene",
+                font_scene_height=self.cell_label_em_m,
             )
             for m in numbers
         ]
         self.cell_label_numbers = numbers
+
+    def scene_points(self) -> np.ndarray:
+        """Points (N, 3) whose bounding box holds everything drawn: the floor and its numbers, the arrows,
+        the walker, the rows and their labels (a header line as long as the corridor for the caption)."""
+        L, W = self.corridor_length_m, CORRIDOR_WIDTH_M
+        em_c = self.cell_label_em_m
+        numbers_depth = 0.15 * self.em_m + layout.BOX_EM * em_c
+        widest, _ = layout.label_size_m(str(self.n_grid_cells), em_c)
+        lo, hi = -widest / 2, max(L, self.n_grid_cells * self.grid_cell_length_m) + widest / 2
+        r = WALKER_EM * self.em_m  # the walker's ball and the truth's beside the floor
+        corners = [
+            (x, y, z)
+            for x in (lo, hi)
+            for y in (-W / 2 - numbers_depth, W / 2 + r)
+            for z in (-numbers_depth, 2 * r)
+        ]
+        box = self.rows.extent()
+        rows = [self.to_scene(x, u) for x in (box.x0, box.x1) for u in (box.u0, box.u1)]
+        return np.concatenate([np.array(corners), self.arrow_extent, np.array(rows)])
+
+    def camera_pose(
+        self, view: camera.View, width_px: float | None = None, height_px: float | None = None
+    ) -> camera.CameraPose:
+        """``view`` framed on :meth:`scene_points` for a window of that size (default: the first view's)."""
+        w, h = camera.WINDOW_PX
+        return camera.frame(self.scene_points(), view, width_px=width_px or w, height_px=height_px or h)
+
+    def _frame_initial_camera(self) -> None:
+        pose = self.camera_pose("overview")
+        cam = self.server.initial_camera
+        cam.fov, cam.near, cam.far = pose.fov_y_rad, pose.near_m, pose.far_m
+        cam.position = pose.position
+        cam.look_at = pose.look_at
 
     # ------------------------------------------------------------------------------------------- GUI
 
@@ -374,6 +488,7 @@ class ViewerState:
                 scales=_x_scale(),
                 title=FIT_TITLE,
                 aspect=2.0,
+                padding=PLOT_PADDING,
             )
             self.segments_md = gui.add_markdown("")
 
@@ -388,6 +503,7 @@ class ViewerState:
                 scales=_x_scale(),
                 title="accelerometer norm, m/s² (steps marked)",
                 aspect=2.0,
+                padding=PLOT_PADDING,
             )
             self.mag_plot = gui.add_uplot(
                 data=(np.zeros(2),) * 5,
@@ -395,6 +511,7 @@ class ViewerState:
                 scales=_x_scale(),
                 title="magnetometer (body frame)",
                 aspect=2.0,
+                padding=PLOT_PADDING,
             )
 
         self.signature_folder = gui.add_folder("Signature")
@@ -412,6 +529,7 @@ class ViewerState:
                 scales=_x_scale(),
                 title="α*_k and α̂_k (Fig. 12)",
                 aspect=2.0,
+                padding=PLOT_PADDING,
             )
             self.h_plot = gui.add_uplot(
                 data=(np.zeros(2),) * 7,
@@ -427,6 +545,7 @@ class ViewerState:
                 scales=_x_scale(),
                 title="ĥ_k components",
                 aspect=2.0,
+                padding=PLOT_PADDING,
             )
 
         with gui.add_folder("Re-run the localizer"):
@@ -493,6 +612,7 @@ class ViewerState:
             scales=_x_scale(),
             title="‖z_sig,m‖ with ±‖σ‖ (Fig. 8), a.u.",
             aspect=2.0,
+            padding=PLOT_PADDING,
         )
         self.xy_plot = gui.add_uplot(
             data=(cells, zz[:, 0], zz[:, 1]),
@@ -504,6 +624,7 @@ class ViewerState:
             scales=_x_scale(),
             title="x and y of z_sig per cell, a.u.",
             aspect=2.0,
+            padding=PLOT_PADDING,
         )
         self.xz_plot = gui.add_uplot(
             data=(cells, zz[:, 0], zz[:, 2]),
@@ -515,6 +636,7 @@ class ViewerState:
             scales=_x_scale(),
             title="x and z of z_sig per cell, a.u.",
             aspect=2.0,
+            padding=PLOT_PADDING,
         )
         self.fig9_plots = self._add_fig9_plots()
 
@@ -547,22 +669,21 @@ class ViewerState:
                     legend={"show": False},
                     title=f"z_sig,m as vectors, {name} plane (Fig. 9 {side}), a.u.; cell 1 blue → red",
                     aspect=1.0,
+                    padding=PLOT_PADDING,
                 )
             )
         return out[0], out[1]
 
-    def _set_camera(self, client: Any, view: str) -> None:
+    def _set_camera(self, client: Any, view: camera.View) -> None:
+        """Point ``client``'s camera along ``view``, framed on the scene for its window's size."""
         if client is None:
             return
-        L = self.corridor_length_m
-        if view == "top":
-            client.camera.position = (L / 2, -0.01, 0.9 * L)
-        elif view == "side":
-            client.camera.position = (L / 2, -0.9 * L, ARROW_Z_M)
-        else:
-            client.camera.position, client.camera.look_at = overview_camera(L)
-            return
-        client.camera.look_at = (L / 2, 0.0, ARROW_Z_M)
+        cam = client.camera
+        pose = self.camera_pose(view, getattr(cam, "image_width", 0), getattr(cam, "image_height", 0))
+        with self.server.atomic():
+            cam.fov, cam.near, cam.far = pose.fov_y_rad, pose.near_m, pose.far_m
+            cam.position = pose.position
+            cam.look_at = pose.look_at
 
     # ------------------------------------------------------------------------------------------ texts
 
@@ -589,7 +710,7 @@ class ViewerState:
         return "\n".join(lines)
 
     def _notice_text(self) -> str:
-        errs = self.errors + [e.error for e in self.walks if e.error]
+        errs = self.errors + [e.message for e in self.walks if e.error]
         lines = [f"*{self.status}*  "] if self.status else []
         lines += [f"**⚠ {e}**  " for e in errs]
         return "\n".join(lines)
@@ -624,7 +745,7 @@ class ViewerState:
             if not entry.error:
                 model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
             if entry.error:
-                log.log(logging.DEBUG if live else logging.ERROR, "%s", entry.error)
+                log.log(logging.DEBUG if live else logging.ERROR, "%s", entry.message)
             existing = [i for i, e in enumerate(self.walks) if e.path == entry.path]
             if existing:
                 self.walks[existing[0]] = entry
@@ -654,6 +775,10 @@ class ViewerState:
                     model.localize_entry(self.survey, self.survey_path.name, e, settings)
             self.last_run_s = time.monotonic() - t0
             self.refresh(keep_time=True)
+            # whatever the form said before (an invalid value, a profile picked) no longer holds
+            self.rerun_md.content = (
+                f"re-ran {len(self.walks)} walk(s) with profile {self.profile} in {self.last_run_s:.2f} s"
+            )
             return self.last_run_s
 
     def settings_from_gui(self) -> tuple[LocalizerSettings, str]:
@@ -695,6 +820,9 @@ class ViewerState:
         self.gamma4_number.value = s.matching.gamma4  # type: ignore[misc]
         self.segment_number.value = float(s.segmentation.segment_length_m or 0.0)  # type: ignore[misc]
         self.track_checkbox.value = s.tracking.track  # type: ignore[misc]
+        self.rerun_md.content = (
+            f"profile {profile}: its settings are in the form; *re-run* applies them (nothing re-ran yet)"
+        )
 
     def rerun_from_gui(self) -> None:
         try:
@@ -704,8 +832,7 @@ class ViewerState:
             log.error("%s", exc)
             return
         self.rerun_md.content = "running…"
-        took = self.rerun(settings, profile)
-        self.rerun_md.content = f"re-ran {len(self.walks)} walk(s) with profile {profile} in {took:.2f} s"
+        self.rerun(settings, profile)
 
     # ------------------------------------------------------------------------------------ file picker
 
@@ -807,75 +934,80 @@ class ViewerState:
             try:
                 self._draw_cells()
                 self._draw_segments()
+                self._frame_initial_camera()
                 names = [e.name for e in self.walks] or [_NO_WALK]
                 self.walk_dropdown.options = names
                 if self.selected_walk >= len(self.walks):
-                    self.selected_walk = 0
+                    self.selected_walk = self.first_good_walk()
                 self.walk_dropdown.value = names[self.selected_walk] if self.walks else _NO_WALK  # type: ignore[misc]
                 self.notice_md.content = self._notice_text()
                 self._refresh_walk(keep_time=keep_time)
             finally:
                 self._suppress = False
 
+    def _walk_specs(self) -> list[layout.WalkSpec]:
+        """What the rows' layout needs of each walk: its name, and each segment's bar and label texts."""
+        L = self.corridor_length_m
+        specs = []
+        for e in self.walks:
+            segments = []
+            loc = e.loc
+            if loc is not None and e.walk is not None:
+                duration = max(e.walk.duration_s, 1e-9)
+                for s in loc.segments:
+                    if s.located and s.start_m is not None and s.end_m is not None:
+                        text = (
+                            f"{s.index}: {s.distance_m:.1f} m g {s.g:.2f}"
+                            if s.g is not None
+                            else str(s.index)
+                        )
+                        x0, x1 = float(s.start_m), float(s.end_m)
+                        segments.append(layout.SegmentSpec(s.index, True, x0, x1, text, str(s.index)))
+                    else:
+                        x0, x1 = s.t_start_s / duration * L, s.t_end_s / duration * L
+                        segments.append(
+                            layout.SegmentSpec(s.index, False, x0, x1, f"{s.index}: ?", str(s.index))
+                        )
+            specs.append(layout.WalkSpec(e.name + (" (error)" if e.error else ""), segments))
+        return specs
+
+    def _add_label(self, name: str, label: layout.Label) -> Any:
+        return self.server.scene.add_label(
+            name,
+            label.text,
+            position=self.to_scene(label.x, label.u),
+            anchor=label.anchor,
+            font_size_mode="scene",
+            font_scene_height=label.em_m,
+        )
+
     def _draw_segments(self) -> None:
-        located: list[tuple[np.ndarray, tuple[int, int, int]]] = []
-        unknown: list[np.ndarray] = []
+        """The walks' rows: lines, clickable bars and the labels that fit (:func:`layout.layout_rows`)."""
         for h in self._segment_labels + self._row_labels:
             h.remove()
-        self._segment_labels, self._row_labels = [], []
-        L = self.corridor_length_m
-        scene = self.server.scene
-        self.segment_nodes: list[tuple[int, int, str]] = []  # (walk, segment index, 'located'|'unknown')
+        self.rows = layout.layout_rows(self._walk_specs(), self.corridor_length_m, self.em_m)
+        self._row_labels = [self._add_label(f"/segments/rows/{b.walk}", b.name) for b in self.rows.bands]
+        self._segment_labels = [
+            self._add_label(f"/segments/labels/{p.walk}_{p.index}", p.label)
+            for p in self.rows.segments
+            if p.label is not None
+        ]
+        located: list[tuple[np.ndarray, tuple[int, int, int]]] = []
+        unknown: list[np.ndarray] = []
         targets: list[PickTarget] = []
         target_rgb: list[tuple[int, int, int]] = []
-        for wi, e in enumerate(self.walks):
-            z_row = ROW_Z0_M + wi * ROW_DZ_M
-            self._row_labels.append(
-                scene.add_label(
-                    f"/segments/rows/{wi}",
-                    e.name + (" (error)" if e.error else ""),
-                    position=(-0.5, 0.0, z_row),
-                    anchor="center-right",
-                )
-            )
-            loc = e.loc
-            if loc is None or e.walk is None:
-                continue
-            n = max(len(loc.segments) - 1, 1)
-            duration = max(e.walk.duration_s, 1e-9)
-            for k, s in enumerate(loc.segments):
-                y = -0.9 + 1.8 * k / n
-                if s.located and s.start_m is not None and s.end_m is not None:
-                    pts = np.array([[s.start_m, y, z_row], [s.end_m, y, z_row]])
-                    rgb = RIGHT_RGB if s.direction == "right" else LEFT_RGB
-                    located.append((pts, rgb))
-                    mid = (0.5 * (s.start_m + s.end_m), y, z_row + 0.15)
-                    text = f"{s.index}: {s.distance_m:.1f} m g {s.g:.2f}" if s.g is not None else str(s.index)
-                    kind = "located"
-                else:
-                    x0 = s.t_start_s / duration * L
-                    x1 = max(s.t_end_s / duration * L, x0 + 0.3)
-                    zq = z_row + UNKNOWN_DZ_M
-                    pts = np.array([[x0, y, zq], [x1, y, zq]])
-                    unknown.append(pts)
-                    rgb = UNKNOWN_RGB
-                    # short '?' segments sit side by side (a turn on the spot, a left-over): their labels
-                    # alternate between two heights so that neighbours do not overlap
-                    mid = (0.5 * (x0 + x1), y, zq - 0.1 - UNKNOWN_LABEL_STEP_M * (k % 2))
-                    text = f"{s.index}: ?"
-                    kind = "unknown"
-                self.segment_nodes.append((wi, s.index, kind))
-                targets.append(PickTarget(wi, s.index, tuple(pts[0].tolist()), tuple(pts[1].tolist())))  # type: ignore[arg-type]
-                target_rgb.append(rgb)
-                self._segment_labels.append(
-                    scene.add_label(
-                        f"/segments/labels/{wi}_{s.index}",
-                        text,
-                        position=mid,
-                        anchor="bottom-center",
-                        font_screen_scale=0.8,
-                    )
-                )
+        for p in self.rows.segments:
+            start, end = self.to_scene(p.x_start, p.u), self.to_scene(p.x_end, p.u)
+            pts = np.array([start, end])
+            if p.located:
+                seg = self._segment_of(p.walk, p.index)
+                rgb = RIGHT_RGB if seg is not None and seg.direction == "right" else LEFT_RGB
+                located.append((pts, rgb))
+            else:
+                rgb = UNKNOWN_RGB
+                unknown.append(pts)
+            targets.append(PickTarget(p.walk, p.index, start, end))
+            target_rgb.append(rgb)
         if located:
             self.segment_lines.points = np.stack([p for p, _ in located])
             self.segment_lines.colors = np.stack(
@@ -895,6 +1027,12 @@ class ViewerState:
 
         self._draw_pick_bars(targets, target_rgb)
 
+    def _segment_of(self, walk: int, index: int) -> SegmentResult | None:
+        loc = self.walks[walk].loc if 0 <= walk < len(self.walks) else None
+        if loc is None:
+            return None
+        return next((s for s in loc.segments if s.index == index), None)
+
     def _draw_pick_bars(self, targets: list[PickTarget], rgb: list[tuple[int, int, int]]) -> None:
         """One batched-mesh node of thin boxes, one instance per segment, whose click selects it.
 
@@ -909,10 +1047,10 @@ class ViewerState:
             return
         a = np.array([t.start for t in targets], dtype=np.float64)
         b = np.array([t.end for t in targets], dtype=np.float64)
+        bar = layout.BAR_EM * self.em_m  # as thick along y as along z: the rows climb at 45°
         scales = np.stack(
-            [np.maximum(np.abs(b[:, 0] - a[:, 0]), PICK_BAR_M), np.full(len(a), PICK_BAR_M),
-             np.full(len(a), PICK_BAR_M)], axis=1,
-        )  # fmt: skip
+            [np.maximum(np.abs(b[:, 0] - a[:, 0]), bar), np.full(len(a), bar), np.full(len(a), bar)], axis=1
+        )
         vertices, faces = _unit_box()
         self.pick_node = self.server.scene.add_batched_meshes_simple(
             "/segments/pick",
@@ -968,6 +1106,7 @@ class ViewerState:
         self.walk_md.content = self._walk_text(e)
         self.segments_md.content = self._segments_table(loc)
         self._draw_convergence(e)
+        self._configure_traces(e)
         duration = e.walk.duration_s if e is not None and e.walk is not None else 1.0
         self.time_slider.max = max(duration, 0.1)
         if not keep_time:
@@ -1028,12 +1167,15 @@ class ViewerState:
         a_hat = np.array([model.finite_or_nan(s.alpha_hat) for s in loc.segments])
         truth = e.walk.truth if e is not None and e.walk is not None else None
         a_true = np.full(k.shape, truth.alpha if truth is not None and truth.alpha is not None else np.nan)
-        _set_plot(self.alpha_plot, (k, a_star, a_hat, a_true))
-        self.alpha_plot.series = (
-            {"label": "segment"},
-            {"label": "α*_k", "stroke": "#1f77b4", "points": {"show": True, "size": 8}, "width": 0},
-            {"label": "α̂_k", "stroke": "#d62728", "width": 2},
-            {"label": "α true", "stroke": "#2ca02c", "dash": (6.0, 4.0)},
+        _set_plot(self.alpha_plot, _padded_x(k, a_star, a_hat, a_true))
+        _set_options(
+            self.alpha_plot,
+            series=(
+                {"label": "segment"},
+                {"label": "α*_k", "stroke": "#1f77b4", "points": {"show": True, "size": 8}, "width": 0},
+                {"label": "α̂_k", "stroke": "#d62728", "width": 2},
+                {"label": "α true", "stroke": "#2ca02c", "dash": (6.0, 4.0)},
+            ),
         )
         h_hat = np.array([s.h_hat for s in loc.segments], dtype=np.float64)
         h_true = (
@@ -1043,10 +1185,13 @@ class ViewerState:
         )
         _set_plot(
             self.h_plot,
-            (k, *(h_hat[:, i] for i in range(3)), *(np.full(k.shape, h_true[i]) for i in range(3))),
+            _padded_x(k, *(h_hat[:, i] for i in range(3)), *(np.full(k.shape, h_true[i]) for i in range(3))),
         )
-        self.h_plot.series = _xyz_series("segment", "ĥ{}", "h{} true")
-        self.h_plot.title = f"ĥ_k components, {loc.unit} (truth dashed)"
+        _set_options(
+            self.h_plot,
+            series=_xyz_series("segment", "ĥ{}", "h{} true"),
+            title=f"ĥ_k components, {loc.unit} (truth dashed)",
+        )
 
     # -------------------------------------------------------------------------------------- selection
 
@@ -1108,7 +1253,8 @@ class ViewerState:
         loc = self.localization()
         if s is None or loc is None:
             self.highlight_box.visible = False
-            self.highlight_line.visible = self.selection_label.visible = False
+            self.highlight_line.visible = self.leader_line.visible = self.selection_label.visible = False
+            self.selection_caption = None
             self.fit_measured.visible = self.fit_matched.visible = False
             self.segment_md.content = "Select a segment to see its fit and diagnostics."
             return
@@ -1122,36 +1268,59 @@ class ViewerState:
         else:
             self.highlight_box.visible = False
         target = self.pick_target(self.selected_walk, s.index)
-        if target is not None:
+        place = self.rows.place(self.selected_walk, s.index)
+        caption = self.rows.caption(
+            self.selected_walk, s.index, _selection_caption(s, loc.settings.matching.gamma4)
+        )
+        if target is not None and place is not None and caption is not None:
+            # the bar, and a leader from the bar up to the caption on the walk's header line
+            mid = 0.5 * (place.x_start + place.x_end)
+            box = caption.box
+            below = (
+                place.label.box.u1
+                if place.label is not None and place.label.anchor == "bottom-center"
+                else None
+            )
+            leader = (  # from above the segment's own label (or its bar) to the caption
+                self.to_scene(mid, below if below is not None else place.u + layout.BAR_EM * self.em_m / 2),
+                self.to_scene(min(max(mid, box.x0), box.x1), caption.u),
+            )
             self.highlight_line.points = np.array([[target.start, target.end]], dtype=np.float64)
-            self.highlight_line.visible = True
-            mid = 0.5 * (np.asarray(target.start) + np.asarray(target.end))
-            self.selection_label.text = _selection_caption(s, loc.settings.matching.gamma4)
-            self.selection_label.position = (float(mid[0]), float(mid[1]), float(mid[2]) + 0.7)
+            self.leader_line.points = np.array([leader], dtype=np.float64)
+            self.highlight_line.visible = self.leader_line.visible = True
+            self.selection_label.text = caption.text
+            self.selection_label.font_scene_height = caption.em_m
+            self.selection_label.position = self.to_scene(caption.x, caption.u)
             self.selection_label.visible = True
+            self.selection_caption = caption
         else:
-            self.highlight_line.visible = self.selection_label.visible = False
+            self.highlight_line.visible = self.leader_line.visible = self.selection_label.visible = False
+            self.selection_caption = None
         match = s.match
         if s.located and match is not None:
             y_nav, z_nav = model.fit_overlay_nav(match)
             xs = model.segment_point_positions_m(s, y_nav.shape[0])
-            starts = np.stack([xs, np.full_like(xs, 0.35), np.full_like(xs, ARROW_Z_M)], axis=1)
-            self.fit_measured.points = _arrow_points(starts, y_nav)
+            side = 0.3 * self.em_m  # the measured arrows just behind the signature's, the matched in front
+            starts = np.stack([xs, np.full_like(xs, side), np.full_like(xs, self.arrow_base_z_m)], axis=1)
+            self.fit_measured.points = _arrow_points(starts, y_nav, self.em_m)
             matched_starts = starts.copy()
-            matched_starts[:, 1] = -0.35
+            matched_starts[:, 1] = -side
             surveyed = np.all(np.isfinite(z_nav), axis=1)  # a masked window's missing cells drawn as nothing
-            self.fit_matched.points = _arrow_points(matched_starts[surveyed], z_nav[surveyed])
+            self.fit_matched.points = _arrow_points(matched_starts[surveyed], z_nav[surveyed], self.em_m)
             self.fit_measured.visible = self.fit_matched.visible = True
             idx = np.arange(1.0, y_nav.shape[0] + 1)
             _set_plot(
                 self.fit_plot, (idx, *(y_nav[:, i] for i in range(3)), *(z_nav[:, i] for i in range(3)))
             )
-            self.fit_plot.series = _xyz_series("point", "meas {}", "sig {}")
-            self.fit_plot.title = FIT_TITLE
+            _set_options(self.fit_plot, series=_xyz_series("point", "meas {}", "sig {}"), title=FIT_TITLE)
         else:
             self.fit_measured.visible = self.fit_matched.visible = False
             _set_plot(self.fit_plot, (np.array([1.0, 2.0]), *(np.full(2, np.nan) for _ in range(6))))
-            self.fit_plot.title = f"segment {s.index}: no fit to show (not located)"
+            _set_options(
+                self.fit_plot,
+                series=_xyz_series("point", "meas {}", "sig {}"),
+                title=f"segment {s.index}: no fit to show (not located)",
+            )
 
     # ----------------------------------------------------------------------------------------- timeline
 
@@ -1189,11 +1358,12 @@ class ViewerState:
     def _draw_time(self) -> None:
         e = self.entry()
         est, tru = self.walker_position_m()
+        r = WALKER_EM * self.em_m
         if est is not None:
-            self.walker.position = (est, 0.0, 0.6)
+            self.walker.position = (est, 0.0, r)
         self.walker.visible = est is not None
         if tru is not None:
-            self.truth_marker.position = (tru, 1.2, 0.45)
+            self.truth_marker.position = (tru, CORRIDOR_WIDTH_M / 2 + 0.2 * r, 0.75 * r)
         self.truth_marker.visible = tru is not None
         G = self.grid_cell_length_m
         parts = [f"t = {self.time_s:.1f} s"]
@@ -1230,25 +1400,46 @@ class ViewerState:
         now = np.full(tt.shape, np.nan)
         jn = int(np.clip(np.searchsorted(tt, self.time_s), 0, tt.size - 1))
         now[jn] = norm[jn]
-        _set_plot(self.acc_plot, (tt, norm, steps, now))
-        self.acc_plot.series = (
-            {"label": "t (s)"},
-            {"label": "‖acc‖", "stroke": "#555555"},
-            {"label": "steps", "stroke": "#1f77b4", "width": 0, "points": {"show": True, "size": 7}},
-            {"label": "now", "stroke": "#d62728", "width": 0, "points": {"show": True, "size": 12}},
-        )
         mag = w.mag_body[sl]
         now_m = np.full(tt.shape, np.nan)
         now_m[jn] = mag[jn, 0]
-        _set_plot(self.mag_plot, (tt, mag[:, 0], mag[:, 1], mag[:, 2], now_m))
-        self.mag_plot.series = (
-            {"label": "t (s)"},
-            {"label": "x", "stroke": "#1f77b4"},
-            {"label": "y", "stroke": "#2ca02c"},
-            {"label": "z", "stroke": "#d62728"},
-            {"label": "now", "stroke": "#000000", "width": 0, "points": {"show": True, "size": 12}},
+        # data only: the options were set for this walk (``_configure_traces``); re-sending them on every
+        # tick of Play blanks the plots in the browser
+        self.acc_plot.data = (tt, norm, steps, now)
+        self.mag_plot.data = (tt, mag[:, 0], mag[:, 1], mag[:, 2], now_m)
+
+    def _configure_traces(self, e: model.WalkEntry | None) -> None:
+        """The trace plots' series, title and y range for walk ``e`` (its whole recording, so the range
+        holds while the window moves)."""
+        from localizer.steps import acc_norm
+
+        w = e.walk if e is not None else None
+        acc_range = y_range(acc_norm(w.acc_body)) if w is not None else (0.0, 1.0)
+        mag_range = y_range(w.mag_body) if w is not None else (0.0, 1.0)
+        _set_options(
+            self.acc_plot,
+            series=(
+                {"label": "t (s)"},
+                {"label": "‖acc‖", "stroke": "#555555"},
+                {"label": "steps", "stroke": "#1f77b4", "width": 0, "points": {"show": True, "size": 7}},
+                {"label": "now", "stroke": "#d62728", "width": 0, "points": {"show": True, "size": 12}},
+            ),
+            scales={"x": {"time": False}, "y": {"auto": False, "range": list(acc_range)}},
         )
-        self.mag_plot.title = f"magnetometer (body frame), {w.mag_unit}"
+        _set_options(
+            self.mag_plot,
+            series=(
+                {"label": "t (s)"},
+                {"label": "x", "stroke": "#1f77b4"},
+                {"label": "y", "stroke": "#2ca02c"},
+                {"label": "z", "stroke": "#d62728"},
+                {"label": "now", "stroke": "#000000", "width": 0, "points": {"show": True, "size": 12}},
+            ),
+            scales={"x": {"time": False}, "y": {"auto": False, "range": list(mag_range)}},
+            title=f"magnetometer (body frame), {w.mag_unit}"
+            if w is not None
+            else "magnetometer (body frame)",
+        )
 
     def toggle_play(self) -> bool:
         """Start or stop replaying the selected walk; returns whether it now plays."""
