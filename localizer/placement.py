@@ -155,6 +155,26 @@ def direction_test(
     return None
 
 
+def _doubtful_direction(
+    ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None, match: Match
+) -> str | None:
+    """Why the match's direction is in doubt (the other way fits within ``direction_margin`` of f̄₁ at
+    the match's α), or None."""
+    margin = ctx.settings.matching.direction_margin
+    assert margin is not None
+    other = Direction.LEFT if match.direction == Direction.RIGHT else Direction.RIGHT
+    alpha = np.array([match.alpha])
+    rival = run_search(
+        ctx.sig, ctx.prep, seg, alpha, bz, ctx.settings.replace(refine_alpha=False), (other,), track
+    )
+    if rival is None or rival.f1 > margin * match.f1:
+        return None
+    return (
+        f"direction doubtful: walking {other.value} fits almost as well "
+        f"(f1 {rival.f1:.2e} vs {match.f1:.2e}, margin {margin:g})"
+    )
+
+
 def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Placement:
     """Section 5 for one segment: '?' if too short; else the initialisation (14) before the first fix, or
     the direction test (19)–(20) and the search (21) after it (back to (14) when undetermined); then γ4."""
@@ -194,4 +214,6 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
             )
     elif match.g > ms.gamma4:
         reason = f"g = {match.g:.3f} > gamma4 = {ms.gamma4}"
+    elif ms.direction_margin is not None:
+        reason = _doubtful_direction(ctx, seg, bz, track, match)
     return Placement(match, method, reason, n_points)

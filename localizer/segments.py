@@ -22,7 +22,7 @@ class Cut(StrEnum):
     TURN = "turn (gyro)"
     """The gyroscope's heading changed by more than ``turn_threshold_deg``."""
     PAUSE = "pause"
-    """A pause between two walking bouts (without gyro turn detection)."""
+    """A pause between two walking bouts (without gyro turn detection, or longer than ``pause_cut_s``)."""
     END = "end"
     """The walk's last step."""
 
@@ -107,6 +107,7 @@ def cut_segments(
     use_gyro = settings.segmentation.turn_detection != TurnDetection.MAGNETOMETER and gyr_body is not None
     y_m = step_mean_field(time_s, mag, steps)
     gamma2 = settings.segmentation.gamma2
+    pause_cut_s = settings.segmentation.pause_cut_s
     gamma3 = np.inf if settings.segmentation.balance_length else settings.resolved_gamma3()
     heading = None
     if use_gyro:
@@ -125,8 +126,12 @@ def cut_segments(
 
     for j in range(1, steps.count):
         reason: Cut | None = None
-        if steps.bout[j] != steps.bout[j - 1] and not use_gyro:  # the gyro tells if a pause hides a turn
-            reason = Cut.PAUSE
+        pause = (
+            steps.start_time_s[j] - steps.peak_time_s[j - 1] if steps.bout[j] != steps.bout[j - 1] else 0.0
+        )
+        long_pause = pause_cut_s is not None and pause > pause_cut_s
+        if steps.bout[j] != steps.bout[j - 1] and (not use_gyro or long_pause):
+            reason = Cut.PAUSE  # the gyro tells if a short pause hides a turn; a long one cuts anyway
         elif use_mag and np.max(np.linalg.norm(y_m[first:j] - y_m[j], axis=1)) >= gamma2:  # eq. (12)
             reason = Cut.DIRECTION
         elif heading is not None and abs(heading[j] - heading[first]) > turn:

@@ -201,6 +201,11 @@ class SegmentationSettings:
     turn_threshold_deg: float = knob(
         45.0, "Heading change within a segment that ends it (gyro / both), degrees."
     )
+    pause_cut_s: float | None = knob(
+        None,
+        "With gyro turn detection, a standstill longer than this (s) between two walking bouts also ends a "
+        "segment (where walkers stop, they often turn round on the spot). None = only the gyro's turns.",
+    )
     balance_length: bool = knob(
         False,
         "Rule (13) for a replay: cut each straight run into the fewest pieces no longer than γ3, of equal "
@@ -209,7 +214,7 @@ class SegmentationSettings:
 
     def __post_init__(self) -> None:
         _modes(self)
-        _positive(self, "gamma2", "gamma3", "segment_length_m", "turn_threshold_deg")
+        _positive(self, "gamma2", "gamma3", "segment_length_m", "turn_threshold_deg", "pause_cut_s")
 
 
 @dataclass(frozen=True)
@@ -266,6 +271,12 @@ class MatchSettings:
         3.0,
         "f̄2 of eq. (8) is the best candidate more than this far (m) from the best one (same α, direction).",
     )
+    direction_margin: float | None = knob(
+        None,
+        "A fix whose walking direction the field does not tell clearly — the best candidate walking the "
+        "other way has f̄ within this factor of f̄₁ — is left '?' rather than risk a wrong direction. "
+        "None = the paper (off).",
+    )
     direction_reference: DirectionReference = knob(
         DirectionReference.LAST,
         "Which Ĉ, ĥ the direction test (19)–(20) uses: first (Ĉ1, ĥ1, as printed) or last (Ĉ_{k−1}, "
@@ -274,7 +285,7 @@ class MatchSettings:
 
     def __post_init__(self) -> None:
         _modes(self)
-        _positive(self, "gamma4", "gamma5", "a1", "a2", "b1", "b2")
+        _positive(self, "gamma4", "gamma5", "a1", "a2", "b1", "b2", "direction_margin")
         _non_negative(self, "edge_cells", "exclusion_m")
         if not -1.0 <= self.gamma1 <= 1.0:
             raise LocalizerError(f"gamma1 is a cosine: need -1 <= gamma1 <= 1, got {self.gamma1}")
@@ -541,6 +552,11 @@ class LocalizerSettings:
             run_alpha=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,
+            # chosen by `magloc experiment realdata` (KAIST + IPIN 2023 routes; the same in every
+            # leave-one-dataset-out fold), docs/algorithm.md "How settings were chosen"
+            gamma4=1.3,
+            direction_margin=2.0,
+            pause_cut_s=5.0,
         )
         return base.replace(**overrides)
 

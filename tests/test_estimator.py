@@ -186,6 +186,21 @@ def test_belt_round_trip_directions(world, walk_factory) -> None:
     assert all((d == "right") == before for before, d in dirs)
 
 
+def test_a_direction_the_field_does_not_tell_leaves_the_segment_unlocated(world, walk_factory) -> None:
+    """direction_margin: a fix is kept only if walking the other way fits clearly worse (f̄ above margin ×
+    f̄₁).  An absurd margin doubts every fix and each says why; a plain one keeps the clear fixes."""
+    walk = walk_factory(1, ROUND_TRIP)
+    plain = localize(world.survey, walk, LocalizerSettings.belt())
+    kept = localize(world.survey, walk, LocalizerSettings.belt(direction_margin=1.05))
+    doubted = localize(world.survey, walk, LocalizerSettings.belt(direction_margin=1e9))
+    located = [r.index for r in plain.segments if r.located]
+    assert located and [r.index for r in kept.segments if r.located] == located
+    for r in doubted.segments:
+        if r.index in located:
+            assert not r.located and r.rejected_because is not None
+            assert r.rejected_because.startswith("direction doubtful: walking ")
+
+
 # ----------------------------------------------------------------------------------------- bad input
 
 

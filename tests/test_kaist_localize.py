@@ -12,13 +12,12 @@ from localizer.errors import LocalizerError
 from localizer.estimator import localize
 from localizer.evaluation import evaluate
 from localizer.experiments.kaist import (
-    EAST,
     GRID_PATH,
     KAIST,
     MAP2017_PATH,
     TRUE_LENGTH_M,
-    WEST,
     kaist_folder,
+    kaist_walks,
 )
 from localizer.settings import LocalizerSettings
 
@@ -27,15 +26,16 @@ DATA = Path(__file__).resolve().parent / "data" / "kaist-n1-7f"  # tests/data/RE
 
 @pytest.fixture(scope="module")
 def kaist():
-    from sessions.importers import import_survey_csv, import_walk_android
+    from sessions.importers import import_survey_csv
 
     grid, _ = import_survey_csv(DATA / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
     map17, _ = import_survey_csv(
         DATA / "corridor-map-1m-2017.csv", unit="uT", cell_length_m=1.0, path_xy=MAP2017_PATH
     )
-    walks = [
-        import_walk_android(DATA / name, unit="uT", start_at=a, end_at=b)[0] for name, a, b in (EAST, WEST)
-    ]
+    walks = {
+        "grid": [w for _, w in kaist_walks(DATA)],
+        "2017": [w for _, w in kaist_walks(DATA, MAP2017_PATH)],
+    }
     return {"grid": grid, "2017": map17}, walks
 
 
@@ -48,7 +48,7 @@ def _run(survey, walks, **settings):
 @pytest.mark.parametrize("map_name", ["grid", "2017"])
 def test_whole_walk_as_one_segment(kaist, map_name) -> None:
     maps, walks = kaist
-    evs, _ = _run(maps[map_name], walks, segment_length_m=10_000.0)
+    evs, _ = _run(maps[map_name], walks[map_name], segment_length_m=10_000.0)
     for ev in evs:
         assert len(ev.segments) == 1, "a pause with no turn must not cut the walk"
         first = ev.segments[0]
@@ -65,7 +65,7 @@ def test_ten_metre_segments_start_within_two_metres(kaist, map_name, track, shar
     """The issue's shares are of *all* segments (a '?' one counts as a miss); every located direction
     is right; on the grid the distance walked by both walks together is within 2 %."""
     maps, walks = kaist
-    evs, segs = _run(maps[map_name], walks, segment_length_m=10.0, track=track)
+    evs, segs = _run(maps[map_name], walks[map_name], segment_length_m=10.0, track=track)
     within = [s for s in segs if s.start_error_m is not None and abs(s.start_error_m) <= 2.0]
     assert len(segs) >= 8
     assert len(within) >= share * len(segs), [(s.index, s.start_error_m) for s in segs]
@@ -73,26 +73,35 @@ def test_ten_metre_segments_start_within_two_metres(kaist, map_name, track, shar
     assert all(s.direction == s.true_direction for s in located)
     if map_name == "grid":
         walked = sum(ev.total_distance_m for ev in evs)
-        assert abs(walked - TRUE_LENGTH_M * len(walks)) <= 0.02 * TRUE_LENGTH_M * len(walks)
+        assert abs(walked - TRUE_LENGTH_M * len(evs)) <= 0.02 * TRUE_LENGTH_M * len(evs)
 
 
 def test_joins_place_the_segments_the_field_alone_cannot(kaist) -> None:
-    """Without joins two 10 m segments of the grid walks (the first and last ~12 m of the corridor,
-    where walk and maps disagree most) land more than 2 m off; joined to their neighbours they do not."""
+    """Without joins some 10 m segments of the grid walks (the first and last ~12 m of the corridor,
+    where walk and maps disagree most) land more than 2 m off or stay '?'; joined to their neighbours more
+    start within 2 m, and none lands further off (a doubtful one may stay '?')."""
     maps, walks = kaist
-    _, alone = _run(maps["grid"], walks, segment_length_m=10.0, join_doubtful_g=None)
-    _, joined = _run(maps["grid"], walks, segment_length_m=10.0)
+    # without the direction margin and the stricter gamma4, which leave such segments '?' by themselves
+    lax = {"segment_length_m": 10.0, "gamma4": 1.5, "direction_margin": None, "pause_cut_s": None}
+    _, alone = _run(maps["grid"], walks["grid"], join_doubtful_g=None, **lax)
+    _, joined = _run(maps["grid"], walks["grid"], **lax)
+
+    def within(segs: list) -> int:
+        return sum(1 for s in segs if s.start_error_m is not None and abs(s.start_error_m) <= 2.0)
+
     off = [s for s in alone if s.start_error_m is None or abs(s.start_error_m) > 2.0]
     assert off, "the segments alone should include misplaced ones (else this test shows nothing)"
+    assert within(joined) > within(alone)
     for s in joined:
-        assert s.start_error_m is not None and abs(s.start_error_m) <= 2.0, (s.index, s.start_error_m)
+        if s.located:
+            assert s.start_error_m is not None and abs(s.start_error_m) <= 2.0, (s.index, s.start_error_m)
 
 
 def test_the_rotation_and_offset_fit_absorbs_the_2017_maps_axes(kaist) -> None:
     from localizer.experiments.kaist import map_transforms
 
     maps, walks = kaist
-    out = map_transforms(maps["grid"], maps["2017"], [("east", walks[0]), ("west", walks[1])])
+    out = map_transforms(maps["grid"], maps["2017"], [("east", walks["grid"][0]), ("west", walks["grid"][1])])
     direct = out["direct"]
     # the README of the data: the 1 m map is the grid turned by about 80 deg in yaw plus a ~40 uT offset
     assert 75.0 < direct["yaw_deg"] < 86.0

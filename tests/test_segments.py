@@ -309,6 +309,19 @@ def test_a_pause_on_the_spot_seen_by_the_gyro_does_not_cut() -> None:
     ]
 
 
+def test_a_long_standstill_cuts_even_when_the_gyro_watches() -> None:
+    """pause_cut_s: a standstill longer than it ends the segment although no turn is seen (walkers who
+    stop often turn round on the spot); a shorter one does not."""
+    times = np.concatenate([1.0 + 0.5 * np.arange(5), 6.0 + 0.5 * np.arange(5)])  # standing 3.0 -> 5.5 s
+    steps = _steps(times, np.full(10, 14.0), bout=np.array([0] * 5 + [1] * 5))
+    t = _time(steps)
+    mag = np.tile([0.3, -0.2, 0.5], (t.size, 1))
+    still, bz = np.zeros((t.size, 3)), np.array([0.0, 0.0, 1.0])
+    for cut_s, want in ((2.0, [(0, 5, "pause"), (5, 10, "end")]), (3.0, [(0, 10, "end")])):
+        s = LocalizerSettings.paper(gamma3=1e9, turn_detection="gyro", pause_cut_s=cut_s)
+        assert _bounds(cut_segments(t, mag, steps, s, gyr_body=still, bz=bz)) == want, cut_s
+
+
 def test_the_walker_stands_still_through_a_pause() -> None:
     """Distance knots across a pause: the distance holds from the last strike before it to the start
     of the first step after it, so no resampled point falls inside the pause."""

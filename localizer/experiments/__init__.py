@@ -8,7 +8,7 @@ from ..errors import LocalizerError
 from ..settings import LocalizerSettings
 from .common import ExperimentResult
 
-EXPERIMENTS = ("table3", "table4", "table6", "kaist", "missing", "realdata")
+EXPERIMENTS = ("table3", "table4", "table6", "kaist", "missing", "realdata", "steps")
 """What ``magloc experiment`` runs."""
 
 OWN_SETTINGS = ("table6",)
@@ -52,6 +52,10 @@ def run(
         from .missing import missing_cells
 
         return missing_cells(settings, seed)
+    if name == "steps":
+        from .steps import steps_experiment
+
+        return steps_experiment(settings if settings_given else None, seed, runs=min(runs, 8))
     raise LocalizerError(f"unknown experiment {name!r}; expected one of {', '.join(EXPERIMENTS)}")
 
 

@@ -48,12 +48,24 @@ def kaist_folder(data: str | None = None) -> Path:
     )
 
 
+def kaist_walks(root: Path, path: tuple[float, ...] = GRID_PATH) -> list[tuple[str, Any]]:
+    """Both walks with their ends measured along ``path`` (EAST/WEST give them along the grid's path,
+    from x = 8.4; the 2017 map's path starts at x = 8.05, so there they are 0.95 and 62.65 m)."""
+    from sessions.importers import import_walk_android
+
+    shift = GRID_PATH[0] - path[0]
+    return [
+        (name, import_walk_android(root / name, unit="uT", start_at=a + shift, end_at=b + shift)[0])
+        for name, a, b in (EAST, WEST)
+    ]
+
+
 def kaist_experiment(data: str | None, settings: LocalizerSettings | None = None) -> Any:
     """Both walks on both maps, with several segment lengths, with and without tracking and joins.
 
     ``settings`` (given when the command line set any): each run starts from them instead of the
     hand-held profile, its segment length, tracking and joins set on top."""
-    from sessions.importers import import_survey_csv, import_walk_android
+    from sessions.importers import import_survey_csv
 
     from .common import ExperimentResult
 
@@ -62,16 +74,15 @@ def kaist_experiment(data: str | None, settings: LocalizerSettings | None = None
     map17, _ = import_survey_csv(
         root / "corridor-map-1m-2017.csv", unit="uT", cell_length_m=1.0, path_xy=MAP2017_PATH
     )
-    walks = []
-    for name, start, end in (EAST, WEST):
-        walk, _ = import_walk_android(root / name, unit="uT", start_at=start, end_at=end)
-        walks.append((name, walk))
+    walks = kaist_walks(root)
+    walks_by_map = {"grid 0.5 m": walks, "map 1 m 2017": kaist_walks(root, MAP2017_PATH)}
 
     base = settings or LocalizerSettings.handheld()
     lines = [
         f"KAIST N1 7F corridor, hand-held phone (profile {base.profile.value}"
         + (", settings as given" if settings is not None else "")
-        + "), G = 1 m; truth: the walks' known ends, interpolated linearly in step count"
+        + "), G = 1 m; truth: the walks' known ends (measured along each map's path), interpolated "
+        "linearly in step count"
     ]
     transforms = map_transforms(grid, map17, walks)
     lines.extend(transforms.pop("lines"))
@@ -84,7 +95,7 @@ def kaist_experiment(data: str | None, settings: LocalizerSettings | None = None
         for seg_len, label, track, join in runs:
             joins = base.refinement.join_doubtful_g if join else None
             run = base.replace(segment_length_m=seg_len, track=track, join_doubtful_g=joins)
-            row = _run(survey, walks, run, map_name, label, lines)
+            row = _run(survey, walks_by_map[map_name], run, map_name, label, lines)
             mode = ("tracking" if track else "independent") + ("" if join else ", no joins")
             pct, pct_loc = row["within_2_m_pct"], 100.0 * row["within_2_m"] / max(row["locatable"], 1)
             lines.append(

@@ -38,15 +38,25 @@ from .common import ExperimentResult, quiet
 SEGMENT_LENGTH_M = 10.0
 """The issue's ~10 m segments."""
 
-CANDIDATES: dict[str, dict[str, Any]] = {
-    "handheld": {},
-    "no joins": {"join_doubtful_g": None},
-    "joins 1.2": {"join_doubtful_g": 1.2},
-    "gamma4 1.3": {"gamma4": 1.3},
-    "lost margin 0.3": {"track_lost_margin": 0.3},
-}
-"""The small set of settings the leave-one-dataset-out run chooses among (overrides of the hand-held
-profile with ~10 m segments).  Not tuned: each is one knob moved one step from the profile."""
+
+def _candidates() -> dict[str, dict[str, Any]]:
+    """Every combination of three one-knob changes to the hand-held profile, each motivated by a failure
+    seen on the development data: a stricter γ4 (doubtful fixes), a direction margin (fixes whose
+    direction the field does not tell), a cut at long standstills (segments spanning a turn-round on the
+    spot)."""
+    out: dict[str, dict[str, Any]] = {}
+    for gamma4 in (1.5, 1.3):
+        for margin in (None, 2.0):
+            for pause in (None, 5.0):
+                kw = {"gamma4": gamma4, "direction_margin": margin, "pause_cut_s": pause}
+                name = f"g4 {gamma4:g}, margin {margin or '-'}, pause cut {pause or '-'}"
+                out[name] = kw
+    return out
+
+
+CANDIDATES = _candidates()
+"""The settings the leave-one-dataset-out run chooses among (overrides of the hand-held profile with
+~10 m segments): 2 × 2 × 2 values of γ4, ``direction_margin`` and ``pause_cut_s``."""
 
 IPIN_PHONES = {21: ("SM-G930F", (1, 2), (3, 4))}
 """Which repetitions each phone walked (README of the data): trial → (phone of the first pair, first pair,
@@ -70,9 +80,9 @@ class Case:
 
 
 def _kaist_cases(data: str | None) -> list[Case]:
-    from sessions.importers import import_survey_csv, import_walk_android
+    from sessions.importers import import_survey_csv
 
-    from .kaist import EAST, GRID_PATH, MAP2017_PATH, WEST, kaist_folder
+    from .kaist import GRID_PATH, MAP2017_PATH, kaist_folder, kaist_walks
 
     root = kaist_folder(data)
     cases = []
@@ -81,9 +91,7 @@ def _kaist_cases(data: str | None) -> list[Case]:
         ("map 1 m 2017", "corridor-map-1m-2017.csv", MAP2017_PATH),
     ):
         survey, _ = import_survey_csv(root / csv, unit="uT", cell_length_m=1.0, path_xy=path)
-        shift = GRID_PATH[0] - path[0]  # the walks' ends are measured from x = 8.4 (the grid's path)
-        for name, start, end in (EAST, WEST):
-            walk, _ = import_walk_android(root / name, unit="uT", start_at=start + shift, end_at=end + shift)
+        for name, walk in kaist_walks(root, path):  # each map with the walks' own ends along its path
             cases.append(Case("kaist", map_name, name, survey, walk))
     return cases
 
