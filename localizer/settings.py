@@ -144,8 +144,52 @@ def _modes(stage: object) -> None:
 class StepSettings:
     """Steps (eq. (10)) and the walk's preparation: b_z (eqs. (4)–(5)), smoothing, tilt compensation."""
 
-    step_min_peak: float = knob(11.0, "Minimum peak of ‖acc‖ for a step, m/s².")
-    step_min_prominence: float = knob(1.5, "Minimum prominence of a step peak above its valleys, m/s².")
+    step_min_peak: float = knob(
+        10.0,
+        "Absolute floor of a step's peak of ‖acc‖, m/s² (a sanity bound just above gravity; the adaptive "
+        "rules below decide). Chosen below the lowest simulated slow walker's heel strikes (10.1 m/s²).",
+    )
+    step_min_prominence: float = knob(
+        0.2,
+        "Floor of a step peak's prominence in the smoothed norm, m/s² (the noise rule usually sets a "
+        "higher one). Chosen on the simulated walkers (slow ones rise 0.3-1 m/s²).",
+    )
+    step_noise_k: float = knob(
+        3.0,
+        "A step peak rises above the walk's gravity (median ‖acc‖) and has a prominence of at least this "
+        "many sd of the smoothed norm's own noise (from its sample-to-sample differences). Chosen on the "
+        "simulated walkers and standing periods; checked on the KAIST and IPIN walks.",
+    )
+    step_smooth_s: float = knob(
+        0.05,
+        "Moving average of ‖acc‖ before peaks are sought, s (the peak itself is read unsmoothed). Chosen "
+        "on the simulated walkers: shorter than a heel-strike shock's 30-52 ms FWHM plus its rise.",
+    )
+    step_rel_height: float = knob(
+        0.1,
+        "A step's rise above gravity must reach this fraction of the median rise of the steps within "
+        "step_context_s of it (drops small bumps between steps). Chosen on the simulated walkers (turning "
+        "steps rise 0.3-0.5 of a walking step) and the IPIN walks (toe-off bumps of a hand-held phone).",
+    )
+    step_min_periodicity: float = knob(
+        0.35,
+        "Minimum autocorrelation of the smoothed, gravity-removed norm within step_context_s of a peak, at a "
+        "lag between step_min_interval_s and step_max_period_s: walking repeats itself, standing and "
+        "handling a phone do not. Chosen on the simulated walkers and standing periods (noise reaches "
+        "about 0.25) and the IPIN walks' first minute (the phone handled while standing).",
+    )
+    step_max_period_s: float = knob(
+        1.25, "Longest step period the periodicity test looks for, s (48 steps/min; the slowest walkers 60)."
+    )
+    step_context_s: float = knob(
+        2.0, "Half-width of the window for the periodicity and relative-height rules, s (2-4 steps)."
+    )
+    step_min_steadiness: float = knob(
+        0.85,
+        "Minimum |mean acc| / mean ‖acc‖ over ±1 s around a peak: a sensor worn or carried while walking "
+        "keeps gravity's direction, a phone waved about (a compass calibration) does not. Chosen on the "
+        "IPIN walks' first minute (below 0.6 while waved) and the simulated walkers (above 0.97).",
+    )
     step_min_interval_s: float = knob(0.3, "Minimum time between two steps, s.")
     step_max_interval_s: float = knob(
         2.0, "A longer pause between peaks ends the walking bout (the next step starts a new segment), s."
@@ -168,8 +212,28 @@ class StepSettings:
 
     def __post_init__(self) -> None:
         _modes(self)
-        _positive(self, "step_min_interval_s", "step_max_interval_s", "turn_step_deg")
-        _non_negative(self, "standstill_s", "step_min_prominence", "smooth_steps")
+        _positive(
+            self,
+            "step_min_interval_s",
+            "step_max_interval_s",
+            "turn_step_deg",
+            "step_max_period_s",
+            "step_context_s",
+        )
+        _non_negative(
+            self,
+            "standstill_s",
+            "step_min_prominence",
+            "smooth_steps",
+            "step_noise_k",
+            "step_smooth_s",
+            "step_rel_height",
+        )
+        if self.step_max_period_s <= self.step_min_interval_s:
+            raise LocalizerError(
+                f"need step_min_interval_s < step_max_period_s, got {self.step_min_interval_s}, "
+                f"{self.step_max_period_s}"
+            )
         if self.step_max_interval_s <= self.step_min_interval_s:
             raise LocalizerError(
                 f"need step_min_interval_s < step_max_interval_s, got {self.step_min_interval_s}, "
@@ -545,8 +609,6 @@ class LocalizerSettings:
             alpha_min=0.03,
             alpha_max=0.09,
             alpha_step=0.002,
-            step_min_peak=10.5,
-            step_min_prominence=1.0,
             distance_alpha=DistanceAlpha.FINAL,
             baseline_alpha=False,
             run_alpha=True,

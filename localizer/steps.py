@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 from scipy.signal import find_peaks
 
 from .settings import LocalizerSettings
@@ -54,36 +55,110 @@ def acc_norm(acc_body: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ni,ni->n", acc_body, acc_body))
 
 
+def _window_sum(x: np.ndarray, half: int) -> np.ndarray:
+    """Σ x over [i − half, i + half] (clipped at the ends), for every i; x is (N,) or (N, k)."""
+    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
+    n = x.shape[0]
+    i = np.arange(n)
+    return c[np.minimum(i + half + 1, n)] - c[np.maximum(i - half, 0)]
+
+
+def _periodicity(x: np.ndarray, half: int, lags: range) -> np.ndarray:
+    """For every sample, the largest normalised autocorrelation of ``x`` over the window of ±``half``
+    samples around it, at any lag in ``lags`` (x is zero-mean locally)."""
+    n = x.shape[0]
+    best = np.full(n, -1.0)
+    for lag in lags:
+        if lag >= n:
+            break
+        a, b = x[:-lag], x[lag:]
+        sxy = _window_sum(a * b, half)
+        sxx = _window_sum(a * a, half)
+        syy = _window_sum(b * b, half)
+        r = sxy / np.sqrt(np.maximum(sxx * syy, 1e-300))
+        # the pair (i, i + lag) is centred at i + lag / 2
+        shift = lag // 2
+        r_full = np.full(n, -1.0)
+        r_full[shift : shift + r.shape[0]] = r
+        best = np.maximum(best, r_full)
+    return best
+
+
 def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSettings) -> Steps:
     """Find one peak of ‖acc‖ per step (heel strike) and take its value as y_a,max,j.
 
-    A step is a local maximum of the norm above ``step_min_peak`` with at least
-    ``step_min_prominence`` of prominence, at least ``step_min_interval_s`` after the previous one.
+    No fixed height: the rules adapt to the walk itself (``docs/algorithm.md``, "Steps").  ‖acc‖ is
+    smoothed over ``step_smooth_s`` and gravity (its median over the walk) removed.  A candidate is a
+    local maximum at least ``step_min_interval_s`` from a higher one whose rise and prominence exceed
+    ``step_noise_k`` sd of the smoothed norm's noise (and the floors ``step_min_peak``,
+    ``step_min_prominence``).  It is a step if, within ``step_context_s`` of it, the signal repeats itself
+    (autocorrelation ≥ ``step_min_periodicity`` at a step-like lag), the sensor keeps gravity's direction
+    (``step_min_steadiness``), and it rises at least ``step_rel_height`` of the median rise of the
+    steps around it.  The step's index and y_a,max,j are the unsmoothed maximum near the smoothed peak.
     NaN samples are ignored (treated as gravity).
     """
-    norm = acc_norm(np.asarray(acc_body, dtype=np.float64))
-    norm = np.where(np.isfinite(norm), norm, 9.81)
+    cfg = settings.steps
+    acc = np.asarray(acc_body, dtype=np.float64)
+    norm = acc_norm(acc)
+    finite = np.isfinite(norm)
+    gravity = float(np.median(norm[finite])) if finite.any() else 9.81
+    norm = np.where(finite, norm, gravity)
     n = norm.shape[0]
+    empty = np.zeros(0)
+    none = Steps(np.zeros(0, dtype=np.int64), empty, empty, empty, np.zeros(0, dtype=np.int64))
     if n < 3:
-        empty = np.zeros(0)
-        return Steps(np.zeros(0, dtype=np.int64), empty, empty, empty, np.zeros(0, dtype=np.int64))
-    dt = float(np.median(np.diff(time_s))) if n > 1 else 0.01
-    distance = max(1, int(round(settings.steps.step_min_interval_s / dt)))
-    peaks, _ = find_peaks(
-        norm,
-        height=settings.steps.step_min_peak,
+        return none
+    dt = float(np.median(np.diff(time_s)))
+    width = max(1, int(round(cfg.step_smooth_s / dt)))
+    smooth = uniform_filter1d(norm, width, mode="nearest")
+    # the smoothed norm's noise: robust sd of its sample-to-sample differences, corrected for the
+    # correlation the moving average makes between neighbours
+    raw_sd = 1.4826 * float(np.median(np.abs(np.diff(norm)))) / np.sqrt(2.0)
+    noise = raw_sd / np.sqrt(width)
+    threshold = max(cfg.step_noise_k * noise, cfg.step_min_prominence)
+    distance = max(1, int(round(cfg.step_min_interval_s / dt)))
+    cand, _ = find_peaks(
+        smooth,
+        height=max(gravity + threshold, cfg.step_min_peak),
         distance=distance,
-        prominence=settings.steps.step_min_prominence,
+        prominence=threshold,
     )
+    if cand.size == 0:
+        return none
+    # periodicity of the gravity-removed norm, locally zero-mean
+    half = max(1, int(round(cfg.step_context_s / dt)))
+    x = smooth - uniform_filter1d(smooth, 2 * half + 1, mode="nearest")
+    lags = range(max(1, distance), max(distance + 1, int(round(cfg.step_max_period_s / dt)) + 1))
+    periodic = _periodicity(x, half, lags)[cand] >= cfg.step_min_periodicity
+    # steadiness: gravity keeps its direction in the sensor frame
+    acc_f = np.where(finite[:, None], acc, 0.0)
+    one_s = max(1, int(round(1.0 / dt)))
+    mean_vec = _window_sum(acc_f, one_s)
+    mean_norm = _window_sum(np.where(finite, acc_norm(acc_f), gravity), one_s)
+    steady = (np.linalg.norm(mean_vec, axis=1) / np.maximum(mean_norm, 1e-9))[cand] >= cfg.step_min_steadiness
+    keep = periodic & steady
+    # relative height among the kept steps nearby
+    rise = smooth[cand] - gravity
+    t_c = time_s[cand]
+    rel_ok = np.zeros(cand.size, dtype=bool)
+    kept = np.flatnonzero(keep)
+    for i in kept:
+        near = kept[np.abs(t_c[kept] - t_c[i]) <= cfg.step_context_s]
+        rel_ok[i] = rise[i] >= cfg.step_rel_height * float(np.median(rise[near]))
+    cand = cand[keep & rel_ok]
+    # the heel strike: the unsmoothed maximum within the smoothing window around the smoothed peak
+    reach = width // 2 + 1
+    peaks = np.empty_like(cand)
+    for q, k in enumerate(cand):
+        lo, hi = max(0, k - reach), min(n, k + reach + 1)
+        peaks[q] = lo + int(np.argmax(norm[lo:hi]))
+    if peaks.size > 1:
+        peaks = np.unique(peaks)
     peak_time = time_s[peaks]
     intervals = np.diff(peak_time)
-    new_bout = np.concatenate([[True], intervals > settings.steps.step_max_interval_s])
+    new_bout = np.concatenate([[True], intervals > cfg.step_max_interval_s])
     bout = np.cumsum(new_bout) - 1
-    typical = (
-        float(np.median(intervals[intervals <= settings.steps.step_max_interval_s]))
-        if intervals.size
-        else 0.55
-    )
+    typical = float(np.median(intervals[intervals <= cfg.step_max_interval_s])) if intervals.size else 0.55
     if not np.isfinite(typical):
         typical = 0.55
     start = np.empty_like(peak_time)

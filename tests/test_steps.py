@@ -1,133 +1,137 @@
 """Step detection (eq. (10)) and the gravity reference b_z (eqs. (4)–(5)).
 
-Oracles: a plain Python scan of ‖acc‖ with the detector's rules (local maximum, height, minimum
-interval keeping the higher peak, prominence), and the simulator's truth (heel-strike times, y_a,max).
+Oracle: the simulator's truth (heel-strike times, y_a,max) for normal, brisk, slow and gait-impaired
+walkers over a fixed range of seeds.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
-from conftest import ONE_WAY, ROUND_TRIP
+from conftest import ONE_WAY, ROUND_TRIP, G
 
 from localizer.settings import LocalizerSettings
-from localizer.steps import Steps, acc_norm, detect_steps, gravity_direction, standstill_bz
+from localizer.steps import Steps, detect_steps, gravity_direction, standstill_bz
 from sessions.model import Walk
+from sessions.sim.person import GAITS
+from sessions.synthetic import make_corridor, parse_route, random_person, simulate_walk
 
 ACC_NOISE = 0.15  # m/s² per axis, the simulator's default (conftest)
 
 
-def _slow_peaks(x: list[float], height: float, distance: int, prominence: float) -> list[int]:
-    """Local maxima of x with the detector's rules, one sample at a time.
+def _match(found: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """|time to the nearest detected step| for every true strike, s."""
+    if found.size == 0:
+        return np.full(truth.shape, np.inf)
+    return np.min(np.abs(found[:, None] - truth[None, :]), axis=0)
 
-    1. a local maximum rises strictly and falls strictly (the middle of a flat top);
-    2. its value is at least ``height``;
-    3. of two maxima closer than ``distance`` samples the higher is kept (highest first);
-    4. its prominence — height above the higher of the lowest points between it and the nearest
-       higher sample on each side (or the signal's end) — is at least ``prominence``.
-    """
-    n = len(x)
-    peaks = []
-    i = 1
-    while i < n - 1:
-        if x[i - 1] < x[i]:
-            ahead = i + 1
-            while ahead < n - 1 and x[ahead] == x[i]:
-                ahead += 1
-            if x[ahead] < x[i]:
-                peaks.append((i + ahead - 1) // 2)
-                i = ahead
-                continue
-        i += 1
-    peaks = [p for p in peaks if x[p] >= height]
-    keep = [True] * len(peaks)
-    for j in sorted(range(len(peaks)), key=lambda q: x[peaks[q]], reverse=True):
-        if not keep[j]:
-            continue
-        for k in range(len(peaks)):
-            if k != j and abs(peaks[k] - peaks[j]) < distance:
-                keep[k] = False
-    peaks = [p for p, k in zip(peaks, keep, strict=True) if k]
-    out = []
-    for p in peaks:
-        left_min = x[p]
-        i = p
-        while i >= 0 and x[i] <= x[p]:
-            left_min = min(left_min, x[i])
-            i -= 1
-        right_min = x[p]
-        i = p
-        while i < n and x[i] <= x[p]:
-            right_min = min(right_min, x[i])
-            i += 1
-        if x[p] - max(left_min, right_min) >= prominence:
-            out.append(p)
+
+SEEDS = range(10)
+"""The fixed seed range of the walker experiments (no hand-picked seeds)."""
+
+
+@functools.cache
+def _walker(gait: str, seed: int, acc_noise: float) -> Walk:
+    field = make_corridor(30 * G, seed=500 + seed)
+    return simulate_walk(
+        field,
+        random_person(seed, gait, gait=gait),
+        route=parse_route("1-10,11-20,20-1"),
+        cell_length_m=G,
+        seed=seed,
+        acc_noise=acc_noise,
+        stand_s=4.0,
+        end_stand_s=4.0,
+    )
+
+
+# Measured with the default settings on seeds 0..9 (magloc experiment steps prints the same figures on
+# its own walks): |count error| at most 2.5 % on the belt (normal, brisk, slow, impaired) and a median
+# timing error of at most 0.01 s; at the hand-held noise (0.25 m/s²) up to half of the impaired walkers
+# (5 of 10) lose more than 5 % of their softest steps.  Asserted: the issue's targets (5 %, 0.15 s, no
+# standing steps) in at least 9 of 10 seeds per gait on the belt, 5 of 10 hand-held (not met there).
+@pytest.mark.parametrize("gait", GAITS)
+@pytest.mark.parametrize(("profile", "acc_noise", "need"), [("belt", 0.15, 9), ("handheld", 0.25, 5)])
+def test_steps_of_every_walker_over_a_seed_range(
+    gait: str, profile: str, acc_noise: float, need: int
+) -> None:
+    s = LocalizerSettings.for_profile(profile)
+    ok = 0
+    for seed in SEEDS:
+        w = _walker(gait, seed, acc_noise)
+        steps = detect_steps(w.time_s, w.acc_body, s)
+        assert w.truth is not None and w.truth.step_times_s is not None
+        truth = w.truth.step_times_s
+        count_ok = abs(steps.count - truth.size) <= 0.05 * truth.size
+        timing_ok = float(np.median(_match(steps.peak_time_s, truth))) <= 0.15
+        standing = _match(truth, steps.peak_time_s) > 1.0 if steps.count else np.zeros(0, dtype=bool)
+        ok += int(count_ok and timing_ok and not standing.any())
+    assert ok >= need, (gait, profile, ok)
+
+
+def test_a_waved_phone_makes_no_steps() -> None:
+    """A phone turned about at 1.5 Hz (a compass calibration): ‖acc‖ peaks like steps, but gravity's
+    direction in the sensor frame goes round, so steadiness rejects them."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 20, 0.02)
+    angle = 2.0 * np.pi * 0.4 * t + 1.2 * np.sin(2 * np.pi * 1.5 * t)
+    g = 9.81 * np.stack([np.cos(angle), np.sin(angle), 0.3 * np.ones_like(t)], axis=1) / np.hypot(1, 0.3)
+    shake = 6.0 * np.maximum(np.sin(2 * np.pi * 1.5 * t), 0)[:, None] ** 4 * np.array([0.0, 0.0, 1.0])
+    acc = g + shake + rng.normal(0.0, 0.05, (t.size, 3))
+    assert detect_steps(t, acc, LocalizerSettings.handheld()).count == 0
+
+
+def _cruising(truth) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Walking strikes that are neither a leg's first nor its last (those start from or end at rest)."""
+    walking = ~truth.step_is_turn
+    out = walking.copy()
+    for i in np.unique(truth.step_leg):
+        idx = np.flatnonzero(walking & (truth.step_leg == i))
+        out[[idx[0], idx[-1]]] = False
     return out
 
 
-def _oracle(walk: Walk, s: LocalizerSettings) -> list[int]:
-    norm = [float(v) if np.isfinite(v) else 9.81 for v in acc_norm(walk.acc_body)]
-    distance = max(1, int(round(s.steps.step_min_interval_s / float(np.median(np.diff(walk.time_s))))))
-    return _slow_peaks(norm, s.steps.step_min_peak, distance, s.steps.step_min_prominence)
-
-
-SETTINGS = {
-    "default": LocalizerSettings(),
-    "low thresholds": LocalizerSettings.paper(
-        step_min_peak=10.0, step_min_prominence=0.3, step_min_interval_s=0.1
-    ),
-    "long interval": LocalizerSettings.paper(step_min_interval_s=0.8),
-    "high prominence": LocalizerSettings.paper(step_min_prominence=4.0),
-}
-
-
-@pytest.mark.parametrize("name", list(SETTINGS))
-@pytest.mark.parametrize("route", [ONE_WAY, ROUND_TRIP])
-def test_detector_matches_slow_scan(walk_factory, name: str, route: str) -> None:
-    walk = walk_factory(1, route)
-    s = SETTINGS[name]
-    steps = detect_steps(walk.time_s, walk.acc_body, s)
-    want = _oracle(walk, s)
-    assert len(want) > 10
-    np.testing.assert_array_equal(steps.peak_index, want)
-    np.testing.assert_array_equal(steps.peak_time_s, walk.time_s[want])
-    np.testing.assert_allclose(steps.peak_norm, acc_norm(walk.acc_body)[want], rtol=0, atol=1e-12)
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(6))
 def test_steps_match_the_simulated_truth_without_noise(walk_factory, seed: int) -> None:
-    """acc_noise = 0: every heel strike (turns included) found at its sample, y_a,max exact."""
+    """acc_noise = 0: every cruising heel strike found at its sample with y_a,max exact; the count (turns
+    and the soft first and last steps of each leg included) within 5 %."""
     walk = walk_factory(seed, ROUND_TRIP, acc_noise=0.0)
     steps = detect_steps(walk.time_s, walk.acc_body, LocalizerSettings())
     truth = walk.truth
-    assert steps.count == truth.step_times_s.size
-    np.testing.assert_allclose(steps.peak_time_s, truth.step_times_s, atol=1e-9)
-    np.testing.assert_allclose(steps.peak_norm, truth.step_peak_acc, rtol=1e-12)
+    assert abs(steps.count - truth.step_times_s.size) <= 0.05 * truth.step_times_s.size
+    cruise = _cruising(truth)
+    hit = np.isin(np.round(truth.step_times_s[cruise], 9), np.round(steps.peak_time_s, 9))
+    assert hit.all()
+    where = np.searchsorted(steps.peak_time_s, truth.step_times_s[cruise] - 1e-9)
+    np.testing.assert_allclose(steps.peak_norm[where], truth.step_peak_acc[cruise], rtol=1e-12)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(6))
 def test_steps_match_the_simulated_truth_with_noise(walk_factory, seed: int) -> None:
-    """σ = 0.15 m/s² per axis: the strike sample or a neighbour wins (shock σ ≥ 13 ms at 10 ms
-    sampling); the peak norm is off by the noise of a few samples, within 5σ."""
+    """σ = 0.15 m/s² per axis: each cruising strike found within 2 samples (shock σ ≥ 13 ms at 10 ms
+    sampling); its peak norm off by the noise of a few samples, within 5σ; the count within 5 %."""
     walk = walk_factory(seed, ONE_WAY)
     steps = detect_steps(walk.time_s, walk.acc_body, LocalizerSettings())
     truth = walk.truth
     dt = 1.0 / walk.sample_rate_hz
-    assert steps.count == truth.step_times_s.size
-    assert np.max(np.abs(steps.peak_time_s - truth.step_times_s)) <= 2 * dt + 1e-9
-    err = steps.peak_norm - truth.step_peak_acc
+    assert abs(steps.count - truth.step_times_s.size) <= 0.05 * truth.step_times_s.size
+    t_true = truth.step_times_s[_cruising(truth)]
+    j = np.argmin(np.abs(steps.peak_time_s[:, None] - t_true[None, :]), axis=0)
+    assert np.max(np.abs(steps.peak_time_s[j] - t_true)) <= 2 * dt + 1e-9
+    err = steps.peak_norm[j] - truth.step_peak_acc[_cruising(truth)]
     assert np.max(np.abs(err)) < 5 * ACC_NOISE
     assert abs(np.mean(err)) < ACC_NOISE  # no gross bias
     assert steps.bout.tolist() == [0] * steps.count
 
 
-def test_every_walking_strike_of_a_round_trip_is_found(walk_factory) -> None:
+def test_every_cruising_strike_of_a_round_trip_is_found(walk_factory) -> None:
     walk = walk_factory(0, ROUND_TRIP)
     steps = detect_steps(walk.time_s, walk.acc_body, LocalizerSettings())
     truth = walk.truth
-    walking = truth.step_times_s[~truth.step_is_turn]
+    walking = truth.step_times_s[_cruising(truth)]
     nearest = np.min(np.abs(steps.peak_time_s[None, :] - walking[:, None]), axis=1)
     assert np.max(nearest) <= 0.02 + 1e-9
 
@@ -180,9 +184,8 @@ def test_nan_block_over_a_strike_loses_only_that_step(walk_factory) -> None:
     rows = np.arange(k - 15, k + 16)  # ±0.15 s: the strike and the crest of the trunk oscillation
     noisy = _with_nan(walk, rows)
     got = detect_steps(walk.time_s, noisy.acc_body, s)
-    assert got.count == clean.count - 1
-    assert set(got.peak_index) == set(clean.peak_index) - {k}
-    np.testing.assert_array_equal(got.peak_index, _oracle(noisy, s))
+    assert k not in set(got.peak_index)
+    assert clean.count - 3 <= got.count <= clean.count - 1  # the rules look ±2 s around: neighbours may go
 
 
 def test_a_pause_starts_a_new_bout(walk_factory) -> None:

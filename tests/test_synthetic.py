@@ -341,21 +341,25 @@ def test_peak_of_the_acceleration_norm_is_the_step_model(round_trip, person):
     k, mids = _strike_windows(round_trip)
     window_max = np.array([norm[mids[j] : mids[j + 1]].max() for j in range(k.size)])
     peaks = tr.step_peak_acc
-    np.testing.assert_allclose(window_max, peaks, rtol=0, atol=1e-9)
+    # the shock makes ‖f‖ reach y_a,max,j at the strike; a leg's soft first step may be topped, by at
+    # most 0.1 m/s², by the trunk's oscillation rising into the next step
+    assert np.all(window_max >= peaks - 1e-9) and np.all(window_max - peaks < 0.1)
+    assert np.mean(np.abs(window_max - peaks) < 1e-9) > 0.95
     residual = tr.step_residual_m
     walking = ~tr.step_is_turn
-    np.testing.assert_allclose(
-        peaks[walking], (tr.step_lengths_m[walking] - residual[walking]) / person.alpha
-    )
-    # Cruising steps (not a leg's first or last): the residual is the person's zero-mean scatter.
+    # the walk's α is measured from its gait: Σ L / Σ y_a,max, and r_j = L_j − α y_a,max,j
+    assert tr.alpha == pytest.approx(tr.step_lengths_m[walking].sum() / peaks[walking].sum(), rel=1e-12)
+    np.testing.assert_allclose(residual[walking], tr.step_lengths_m[walking] - tr.alpha * peaks[walking])
+    assert abs(tr.alpha / person.alpha - 1.0) < 0.03  # the nominal α sets the heel gain
+    # Cruising steps (not a leg's first or last): eq. (10) is an approximation with a 4-10 % error
     leg = tr.step_leg
     first_or_last = np.zeros_like(walking)
     for i in np.unique(leg):
         idx = np.flatnonzero(walking & (leg == i))
         first_or_last[[idx[0], idx[-1]]] = True
-    cruise = residual[walking & ~first_or_last]
-    assert abs(cruise.std() / person.step_residual_m - 1.0) < 0.2
-    assert abs(cruise.mean()) < 4 * person.step_residual_m / np.sqrt(cruise.size)
+    cruise = walking & ~first_or_last
+    rel = residual[cruise] / tr.step_lengths_m[cruise]
+    assert 0.03 < rel.std() < 0.12
     assert 13.0 < np.median(peaks[walking]) < 22.0
 
 
@@ -482,7 +486,7 @@ def test_cli_survey_and_walk_round_trip(tmp_path, magloc, capsys):
     line = capsys.readouterr().out
     assert "person Q alpha 0.0400" in line and "59.80 m" in line
     walk = load_walk(w)
-    assert walk.truth is not None and walk.truth.alpha == 0.04
+    assert walk.truth is not None and walk.truth.alpha == pytest.approx(0.04, rel=0.03)  # measured
     np.testing.assert_array_equal(walk.truth.hard_iron_body, [0.1, 0.2, -0.3])
     assert walk.labels["route"] == "1-20,20-1"
     np.testing.assert_allclose(walk.truth.position_m.max(), 20 * 1.495)

@@ -1,5 +1,6 @@
 """Walk phase 5, the specific force in the navigation frame: forward ẍ, sway, gravity with the vertical
-oscillation, and a heel-strike shock per step that makes ‖f‖ peak at exactly y_a,max,j."""
+oscillation, and a heel-strike shock per step that makes ‖f‖ peak at exactly y_a,max,j (the gait
+model's peak)."""
 
 from __future__ import annotations
 
@@ -19,9 +20,7 @@ def specific_force_nav(
     strikes: Strikes,
     *,
     vertical_acc: float,
-    alpha: float,
     rate_hz: float,
-    rng: np.random.Generator,
 ) -> np.ndarray:
     """f(t), navigation frame, m/s², shape (N, 3).
 
@@ -30,13 +29,9 @@ def specific_force_nav(
     motion, pose, env, strikes
         The earlier phases: x(t) and φ(t), the attitude, the envelope E(t), the strikes and their peaks.
     vertical_acc : float
-        a_v, m/s².
-    alpha : float
-        The person's α (named in the error message).
+        a_v, the mean step's vertical oscillation amplitude, m/s² (E(t) is relative to it).
     rate_hz : float
         Sample rate.
-    rng : numpy.random.Generator
-        Draws the shock widths σ_j.
 
     Raises
     ------
@@ -62,11 +57,11 @@ def specific_force_nav(
     if bad.size:
         jb = int(bad[0])
         raise ValueError(
-            f"step {jb + 1}: alpha {alpha} and step length {strikes.length_m[jb]:.3f} m imply a peak "
-            f"acceleration norm of {peaks[jb]:.2f} m/s^2, below the {np.linalg.norm(base[jb]):.2f} "
-            "m/s^2 of gravity and body motion; use a smaller alpha or longer steps"
+            f"step {jb + 1} (length {strikes.length_m[jb]:.3f} m): its heel strike peaks at "
+            f"{peaks[jb]:.2f} m/s^2, below the {np.linalg.norm(base[jb]):.2f} m/s^2 of gravity and body "
+            "motion; use a smaller alpha or longer steps"
         )
-    sigma = np.asarray(rng.uniform(SHOCK_SIGMA_S[0], SHOCK_SIGMA_S[1], size=strike_k.shape[0]))
+    sigma = strikes.sigma_s
     half = int(np.ceil(5.0 * SHOCK_SIGMA_S[1] * rate_hz))
     offs = np.arange(-half, half + 1)
     idx = strike_k[:, None] + offs[None, :]

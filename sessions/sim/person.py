@@ -53,11 +53,27 @@ class Person:
     cadence_hz : float
         Steps per second.
     step_residual_m : float
-        Sd of the zero-mean length the α-model misses per step, m: y_a,max,j = (L_j − r_j) / α.
+        Unused since the gait model (kept so older callers still construct a Person): the per-step
+        error of eq. (10) now comes from the gait (``sessions.sim.steps``) and is stored in the truth.
     sway_deg : float
         Trunk roll amplitude at stride frequency, degrees (pitch and yaw sway are 0.7 of it).
     mounting : str
         Free-form description (stored in the walk's truth).
+    leg_length_m : float or None
+        The inverted pendulum's length (hip height), m; None = 1.28 · ``step_length_m`` (0.53 of the
+        height for a step of 0.415 of it, Table 1).
+    heel_sd : float
+        Per-step log-normal sd of the heel-strike impact (how hard each foot lands).
+    cadence_sd : float
+        Relative sd of the step period.
+    stop_s : tuple of float
+        Range of the stop between two legs in the same direction, s (uniform).
+    gait : str
+        "normal", "brisk", "slow" or "impaired" (what :func:`random_person` drew; informative).
+
+    ``alpha`` is the person's *nominal* α: it sets the heel-strike gain so that a mean step (length
+    ``step_length_m`` at ``cadence_hz``) peaks at ``step_length_m / alpha``.  Each step's peak then
+    follows the gait model, not eq. (10); the walk's true α is measured from it (``WalkTruth.alpha``).
     """
 
     label: str
@@ -70,6 +86,11 @@ class Person:
     step_residual_m: float = 0.03
     sway_deg: float = 3.0
     mounting: str = "belt, sensor x axis up"
+    leg_length_m: float | None = None
+    heel_sd: float = 0.2
+    cadence_sd: float = 0.03
+    stop_s: tuple[float, float] = (0.3, 0.6)
+    gait: str = "normal"
 
     def __post_init__(self) -> None:
         h = np.asarray(self.hard_iron_body, dtype=np.float64)
@@ -90,9 +111,17 @@ class Person:
             "step_length_sd_m": self.step_length_sd_m,
             "step_residual_m": self.step_residual_m,
             "sway_deg": self.sway_deg,
+            "heel_sd": self.heel_sd,
+            "cadence_sd": self.cadence_sd,
+            "stop_s[0]": self.stop_s[0],
         }.items():
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"`{name}` must be >= 0, got {value}")
+
+    @property
+    def leg_m(self) -> float:
+        """The pendulum length, m (``leg_length_m`` or 1.28 · ``step_length_m``)."""
+        return float(self.leg_length_m) if self.leg_length_m is not None else 1.28 * self.step_length_m
 
     @property
     def b_z_body(self) -> np.ndarray:
@@ -100,25 +129,73 @@ class Person:
         return self.R_mount[:, 2].copy()
 
 
-def random_person(rng: np.random.Generator | int, label: str = "P") -> Person:
-    """A plausible belt-wearing walker (parameter ranges in docs/simulator.md)."""
+GAITS = ("normal", "brisk", "slow", "impaired")
+"""The walkers :func:`random_person` draws (ranges in docs/simulator.md)."""
+
+
+def random_person(rng: np.random.Generator | int, label: str = "P", *, gait: str = "normal") -> Person:
+    """A plausible belt-wearing walker (parameter ranges in docs/simulator.md).
+
+    ``gait``: "normal" (0.035–0.047 nominal α, 1.7–2.1 steps/s), "brisk" (up to 1.8 m/s, 130 steps/min),
+    "slow" (0.25–0.6 m/s, 60–90 steps/min, heel-strike peaks down to about 10.3 m/s²) or "impaired"
+    (short shuffling steps, an irregular cadence, soft and variable heel strikes, long stops).
+    """
+    if gait not in GAITS:
+        raise ValueError(f"gait must be one of {', '.join(GAITS)}, got {gait!r}")
     rng = rng_for(rng, TAG_PERSON)
-    alpha = rng.uniform(0.035, 0.047)
-    step = float(np.clip(alpha * rng.uniform(15.0, 19.0), 0.58, 0.82))
-    direction = rng.normal(size=3)
-    h = direction / np.linalg.norm(direction) * rng.uniform(0.1, 0.8)
-    yaw, tilt, tilt_az = rng.uniform(-180.0, 180.0), rng.uniform(1.0, 5.0), rng.uniform(0.0, 360.0)
+
+    def mount() -> tuple[np.ndarray, float, float, float]:
+        direction = rng.normal(size=3)
+        h = direction / np.linalg.norm(direction) * rng.uniform(0.1, 0.8)
+        return h, rng.uniform(-180.0, 180.0), rng.uniform(1.0, 5.0), rng.uniform(0.0, 360.0)
+
+    if gait == "normal":  # the draws in the order they always had
+        alpha = rng.uniform(0.035, 0.047)
+        step = float(np.clip(alpha * rng.uniform(15.0, 19.0), 0.58, 0.82))
+        h, yaw, tilt, tilt_az = mount()
+        mounting = f"belt, sensor x axis up, yaw offset {yaw:.1f} deg, tilt {tilt:.1f} deg"
+        return Person(
+            label=label,
+            alpha=float(alpha),
+            hard_iron_body=h,
+            R_mount=mount_rotation(yaw, tilt, tilt_az),
+            step_length_m=step,
+            step_length_sd_m=float(rng.uniform(0.03, 0.05)),
+            cadence_hz=float(rng.uniform(1.7, 2.1)),
+            step_residual_m=float(rng.uniform(0.02, 0.04)),
+            sway_deg=float(rng.uniform(2.0, 4.0)),
+            mounting=mounting,
+        )
+    from .steps import heel_gain_alpha  # the gait model (steps.py imports this module)
+
+    h, yaw, tilt, tilt_az = mount()
+    mounting = f"belt, sensor x axis up, yaw offset {yaw:.1f} deg, tilt {tilt:.1f} deg"
+    leg = float(rng.uniform(0.82, 0.95))
+    if gait == "brisk":
+        cadence, step = rng.uniform(1.9, 130.0 / 60.0), rng.uniform(0.72, 0.83)
+        gain, heel_sd, cadence_sd, stop = rng.uniform(0.28, 0.4), 0.2, 0.03, (0.3, 0.6)
+    elif gait == "slow":
+        cadence, step = rng.uniform(1.0, 1.5), rng.uniform(0.27, 0.42)
+        gain, heel_sd, cadence_sd, stop = rng.uniform(0.45, 0.6), 0.2, 0.04, (1.0, 3.0)
+    else:
+        cadence, step = rng.uniform(1.05, 1.6), rng.uniform(0.25, 0.36)
+        gain, heel_sd, cadence_sd, stop = rng.uniform(0.5, 0.65), 0.3, 0.08, (2.0, 5.0)
+    alpha = heel_gain_alpha(float(step), float(cadence), leg, float(gain))
     return Person(
         label=label,
-        alpha=float(alpha),
+        alpha=alpha,
         hard_iron_body=h,
         R_mount=mount_rotation(yaw, tilt, tilt_az),
-        step_length_m=step,
-        step_length_sd_m=float(rng.uniform(0.03, 0.05)),
-        cadence_hz=float(rng.uniform(1.7, 2.1)),
-        step_residual_m=float(rng.uniform(0.02, 0.04)),
-        sway_deg=float(rng.uniform(2.0, 4.0)),
-        mounting=f"belt, sensor x axis up, yaw offset {yaw:.1f} deg, tilt {tilt:.1f} deg",
+        step_length_m=float(step),
+        step_length_sd_m=float(rng.uniform(0.03, 0.05)) * float(step) / 0.7,
+        cadence_hz=float(cadence),
+        sway_deg=float(rng.uniform(1.0, 3.0)),
+        mounting=mounting,
+        leg_length_m=leg,
+        heel_sd=heel_sd,
+        cadence_sd=cadence_sd,
+        stop_s=stop,
+        gait=gait,
     )
 
 
@@ -167,4 +244,4 @@ def paper_persons(seed: int) -> list[Person]:
     return persons
 
 
-__all__ = ["Person", "mount_rotation", "paper_persons", "random_person"]
+__all__ = ["GAITS", "Person", "mount_rotation", "paper_persons", "random_person"]

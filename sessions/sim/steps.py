@@ -1,4 +1,19 @@
-"""Walk phase 3, the steps' truth: true lengths, peaks y_a,max,j of eq. (10), and the envelope they set."""
+"""Walk phase 3, the steps' truth: true lengths, and the heel-strike peaks y_a,max,j from a gait model
+that does not assume eq. (10); the envelope they set.
+
+The gait model (``docs/simulator.md``, "The gait model"): the trunk vaults over the stance leg as an
+inverted pendulum of length ℓ; a step of length L_j and period T_j swings the leg through ±θ_j,
+sin θ_j = L_j / (2ℓ), lifting the centre of mass by d_j = ``COM_FACTOR`` · ℓ (1 − cos θ_j) (the
+determinants of gait flatten the arc); that is a vertical oscillation of amplitude a_j = ½ d_j (2π/T_j)².
+At heel strike the centre of mass comes down at w_j = (L_j / T_j) sin θ_j; the collision takes the
+fraction κ (the person's heel gain) of it at the belt within the shock's width σ_j, an impulse of
+amplitude A_j = κ w_j s_j / (σ_j √(2π)), s_j log-normal (``heel_sd``).  So
+
+    y_a,max,j = g + a_j + A_j          (≈; the shock is solved to make ‖f‖ reach it exactly)
+
+which is neither linear in L_j nor independent of the cadence: α · y_a,max,j is only an approximation of
+L_j, and the walk's α is measured (:func:`measured_alpha`).
+"""
 
 from __future__ import annotations
 
@@ -6,10 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gait import PEAK_HEADROOM, SHORT_STEP_PEAK, TURN_ENVELOPE, TURN_PEAK_RANGE
+from .gait import COM_FACTOR, MIN_SHOCK, SHOCK_SIGMA_S, TURN_ENVELOPE, TURN_PEAK_FRACTION
 from .person import Person
 from .physics import GRAVITY
 from .timeline import Timeline
+
+SIGMA_MEAN_S = 0.5 * (SHOCK_SIGMA_S[0] + SHOCK_SIGMA_S[1])
+"""The mean shock width, s: the heel gain is calibrated at it."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,9 +45,15 @@ class Strikes:
     length_m : ndarray, shape (J,)
         True step length, m: the distance x moved since the previous strike (or the leg's start).
     residual_m : ndarray, shape (J,)
-        r_j = L_j − α · y_a,max,j, m: what eq. (10) misses.
+        r_j = L_j − α · y_a,max,j, m, with α the walk's measured α: what eq. (10) misses.
     peak_acc : ndarray, shape (J,)
         y_a,max,j, the peak of ‖acc‖ around the strike without noise, m/s².
+    vertical_acc : ndarray, shape (J,)
+        a_j, the amplitude of the smooth vertical oscillation of step j, m/s².
+    sigma_s : ndarray, shape (J,)
+        The shock's width σ_j, s.
+    alpha : float
+        The walk's α: Σ L_j / Σ y_a,max,j over its walking steps (:func:`measured_alpha`).
     """
 
     sample: np.ndarray
@@ -38,32 +62,85 @@ class Strikes:
     length_m: np.ndarray
     residual_m: np.ndarray
     peak_acc: np.ndarray
+    vertical_acc: np.ndarray
+    sigma_s: np.ndarray
+    alpha: float
+
+
+def pendulum(length_m: np.ndarray | float, period_s: np.ndarray | float, leg_m: float) -> tuple:
+    """(a, w): the vertical oscillation amplitude a (m/s²) and the downward speed w at heel strike (m/s)
+    of steps of ``length_m`` taken in ``period_s`` on a pendulum of ``leg_m``."""
+    length = np.asarray(length_m, dtype=np.float64)
+    period = np.asarray(period_s, dtype=np.float64)
+    sin_t = np.clip(length / (2.0 * leg_m), 0.0, 0.95)
+    lift = COM_FACTOR * leg_m * (1.0 - np.sqrt(1.0 - sin_t**2))
+    a = 0.5 * lift * (2.0 * np.pi / period) ** 2
+    w = length / period * sin_t
+    return a, w
+
+
+def shock_amplitude(w: np.ndarray | float, gain: float, sigma_s: np.ndarray | float) -> np.ndarray:
+    """A = κ w / (σ √(2π)), m/s²: the peak of a Gaussian impulse that takes κ·w of speed in width σ."""
+    return np.asarray(gain * np.asarray(w) / (np.asarray(sigma_s) * np.sqrt(2.0 * np.pi)))
+
+
+def mean_peak(step_m: float, cadence_hz: float, leg_m: float, gain: float) -> float:
+    """y_a,max of a mean step (s_j = 1, mean σ), m/s²."""
+    a, w = pendulum(step_m, 1.0 / cadence_hz, leg_m)
+    return float(GRAVITY + a + shock_amplitude(w, gain, SIGMA_MEAN_S))
+
+
+def heel_gain(person: Person) -> float:
+    """κ that makes the person's mean step peak at ``step_length_m / alpha`` (their nominal α); ≤ 0 when
+    that peak is below gravity plus the step's own vertical oscillation (no heel strike can reach it)."""
+    a, w = pendulum(person.step_length_m, 1.0 / person.cadence_hz, person.leg_m)
+    need = person.step_length_m / person.alpha - GRAVITY - float(a)
+    return float(need * SIGMA_MEAN_S * np.sqrt(2.0 * np.pi) / float(w))
+
+
+def heel_gain_alpha(step_m: float, cadence_hz: float, leg_m: float, gain: float) -> float:
+    """The nominal α of a person whose heel gain is ``gain`` (the inverse of :func:`heel_gain`)."""
+    return step_m / mean_peak(step_m, cadence_hz, leg_m, gain)
+
+
+def measured_alpha(lengths_m: np.ndarray, peaks: np.ndarray) -> float:
+    """The α that makes Σ α · y_a,max,j the distance walked: Σ L_j / Σ y_a,max,j (the least-squares α of
+    L ≈ α · y_a,max weighted by 1 / y_a,max)."""
+    return float(np.sum(lengths_m) / np.sum(peaks))
 
 
 def strike_truth(tl: Timeline, position_m: np.ndarray, person: Person, rng: np.random.Generator) -> Strikes:
-    """True lengths from the trajectory and the peaks y_a,max,j = (L_j − r_j) / α (eq. (10)).
+    """True lengths from the trajectory; peaks from the gait model (module docstring).
 
-    Draws from ``rng``: the residuals r_j, the turning steps' peaks, the floors of short steps' peaks.
+    Draws from ``rng``: the shock widths σ_j, the heel-strike factors s_j, the turning steps' peaks.
     """
     strike_k = np.asarray(tl.strike_k, dtype=np.int64)
     is_turn = np.asarray(tl.strike_turn, dtype=bool)
     step_leg = np.asarray(tl.strike_leg, dtype=np.int64)
-    lengths = np.zeros(strike_k.shape[0])
-    for j in np.flatnonzero(~is_turn):
+    n = strike_k.shape[0]
+    lengths = np.zeros(n)
+    periods = np.zeros(n)
+    for j in range(n):
         first = j == 0 or is_turn[j - 1] or step_leg[j - 1] != step_leg[j]
-        start_k = tl.leg_k[step_leg[j]][0] if first else strike_k[j - 1]
-        lengths[j] = abs(position_m[strike_k[j]] - position_m[start_k])
-    residual = np.where(is_turn, 0.0, rng.normal(0.0, person.step_residual_m, strike_k.shape[0]))
-    turn_peaks = rng.uniform(TURN_PEAK_RANGE[0], TURN_PEAK_RANGE[1], size=strike_k.shape[0])
-    peaks = np.where(is_turn, turn_peaks, (lengths - residual) / person.alpha)  # eq. (10)
-    # A step too short for eq. (10) (from or to rest) cannot peak below gravity: floor it, and record
-    # the residual the α-model then really makes.  Cruising steps are floored (rarely) closer to gravity.
-    ramp = np.asarray(tl.strike_ramp, dtype=bool)
-    lift = rng.uniform(SHORT_STEP_PEAK[0], SHORT_STEP_PEAK[1], size=strike_k.shape[0])
-    floor = GRAVITY + np.where(ramp, lift, lift - 0.5 * SHORT_STEP_PEAK[1])
-    short = ~is_turn & (peaks < floor)
-    peaks = np.where(short, floor, peaks)
-    residual = np.where(short, lengths - person.alpha * peaks, residual)
+        start_k = tl.leg_k[step_leg[j]][0] if first and not is_turn[j] else strike_k[j - 1]
+        periods[j] = max(strike_k[j] - start_k, 1) / tl.rate_hz
+        if not is_turn[j]:
+            lengths[j] = abs(position_m[strike_k[j]] - position_m[start_k])
+    sigma = np.asarray(rng.uniform(SHOCK_SIGMA_S[0], SHOCK_SIGMA_S[1], size=n))
+    heel = np.exp(person.heel_sd * rng.normal(size=n) - 0.5 * person.heel_sd**2)
+    turn_fraction = rng.uniform(TURN_PEAK_FRACTION[0], TURN_PEAK_FRACTION[1], size=n)
+    gain = heel_gain(person)
+    a, w = pendulum(lengths, np.maximum(periods, 0.2), person.leg_m)
+    shock = np.maximum(shock_amplitude(w, gain, sigma) * heel, MIN_SHOCK)
+    peaks = GRAVITY + a + shock
+    # In-place turning steps: a fraction of a mean step's rise above gravity, the trunk barely moving.
+    rise = mean_peak(person.step_length_m, person.cadence_hz, person.leg_m, gain) - GRAVITY
+    turn_peaks = GRAVITY + np.maximum(turn_fraction * rise, MIN_SHOCK)
+    peaks = np.where(is_turn, turn_peaks, peaks)
+    a = np.where(is_turn, 0.0, a)
+    walking = ~is_turn
+    alpha = measured_alpha(lengths[walking], peaks[walking]) if walking.any() else float(person.alpha)
+    residual = np.where(is_turn, 0.0, lengths - alpha * peaks)
     return Strikes(
         sample=strike_k,
         is_turn=is_turn,
@@ -71,19 +148,30 @@ def strike_truth(tl: Timeline, position_m: np.ndarray, person: Person, rng: np.r
         length_m=lengths,
         residual_m=residual,
         peak_acc=peaks,
+        vertical_acc=a,
+        sigma_s=sigma,
+        alpha=alpha,
     )
 
 
 def envelope(tl: Timeline, strikes: Strikes, vertical_acc: float, time_s: np.ndarray) -> np.ndarray:
-    """The vertical-oscillation envelope E(t) at ``time_s``, (N,): at each strike the value that keeps the
-    smooth part of ‖acc‖ ``PEAK_HEADROOM`` below its peak (0.5 m/s² and at most ``TURN_ENVELOPE`` turning).
+    """The vertical-oscillation envelope E(t) at ``time_s``, (N,): at each strike a_j / ``vertical_acc``
+    (the step's own oscillation relative to the person's mean one), ``TURN_ENVELOPE`` times the mean turning.
 
-    ``vertical_acc`` is a_v, m/s² (:func:`sessions.sim.gait.vertical_acc_amplitude`).
+    ``vertical_acc`` is the mean step's a, m/s² (:func:`pendulum`).
     """
-    cap = np.where(strikes.is_turn, TURN_ENVELOPE, 1.0)
-    headroom = np.where(strikes.is_turn, 0.5, PEAK_HEADROOM)
-    env_strike = np.clip((strikes.peak_acc - GRAVITY - headroom) / vertical_acc, 0.0, cap)
-    return tl.env.with_values(tl.strike_env_knot, env_strike)(time_s)
+    env_strike = np.where(strikes.is_turn, TURN_ENVELOPE, strikes.vertical_acc / vertical_acc)
+    return tl.env.with_values(tl.strike_env_knot, np.clip(env_strike, 0.0, 2.0))(time_s)
 
 
-__all__ = ["Strikes", "envelope", "strike_truth"]
+__all__ = [
+    "Strikes",
+    "envelope",
+    "heel_gain",
+    "heel_gain_alpha",
+    "mean_peak",
+    "measured_alpha",
+    "pendulum",
+    "shock_amplitude",
+    "strike_truth",
+]

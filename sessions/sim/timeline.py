@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .gait import CADENCE_JITTER, GAIT_RAMP, LEG_HEADING_SD_DEG, RAMP_LOST_STEPS, TURN_ENVELOPE
+from .gait import GAIT_RAMP, LEG_HEADING_SD_DEG, RAMP_LOST_STEPS, TURN_ENVELOPE
 from .person import Person
 from .route import leg_endpoints_m
 
@@ -60,6 +60,7 @@ class Timeline:
     turns: list[tuple[float, float, float]] = field(default_factory=list)  # (start s, end s, Δheading)
     heading0: float = 0.0
     t_end: float = 0.0
+    rate_hz: float = 100.0
 
 
 def build_timeline(
@@ -78,7 +79,7 @@ def build_timeline(
     The envelope's strike knots hold placeholders (1 walking, ``TURN_ENVELOPE`` turning) until the
     step peaks are known (:func:`sessions.sim.steps.strike_truth`).
     """
-    tl = Timeline()
+    tl = Timeline(rate_hz=float(rate_hz))
 
     def snap(time_s: float) -> int:
         return int(round(time_s * rate_hz))
@@ -104,7 +105,7 @@ def build_timeline(
             1.5 * person.step_length_m,
         )
         lengths *= dist / lengths.sum() * m / (m - RAMP_LOST_STEPS)
-        periods = np.clip(1.0 + CADENCE_JITTER * rng.normal(size=m), 0.8, 1.2) / person.cadence_hz
+        periods = np.clip(1.0 + person.cadence_sd * rng.normal(size=m), 0.7, 1.3) / person.cadence_hz
         sign = 1.0 if xb > xa else -1.0
         ka = snap(t)
         tl.speed.add(ka / rate_hz, 0.0)
@@ -134,7 +135,7 @@ def build_timeline(
         nxt = route[i + 1]
         next_dir = 1.0 if nxt[1] > nxt[0] else -1.0
         if next_dir == sign:
-            t += rng.uniform(0.3, 0.6)
+            t += rng.uniform(person.stop_s[0], person.stop_s[1])
             continue
         # Turn in place: 3–5 short steps while the heading turns ~180° with a smooth profile.
         t_turn0 = t + rng.uniform(0.25, 0.45)

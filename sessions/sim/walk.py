@@ -2,7 +2,7 @@
 
 1. :mod:`~sessions.sim.timeline` — the schedule (strikes, legs, turns);
 2. :mod:`~sessions.sim.trajectory` — x(t), φ(t), ẍ;
-3. :mod:`~sessions.sim.steps` — true step lengths, peaks y_a,max,j (eq. (10)), the envelope E(t);
+3. :mod:`~sessions.sim.steps` — true step lengths, peaks y_a,max,j (the gait model), the envelope E(t);
 4. :mod:`~sessions.sim.attitude` — heading and C(t);
 5. :mod:`~sessions.sim.forces` — the specific force with the heel-strike shocks;
 6. :mod:`~sessions.sim.sensors` — accelerometer, magnetometer, gyroscope.
@@ -18,12 +18,13 @@ from ..model import Walk, WalkTruth
 from .attitude import attitude
 from .corridor import CorridorField
 from .forces import specific_force_nav
-from .gait import MIN_TYPICAL_PEAK, vertical_acc_amplitude
+from .gait import MIN_SHOCK
 from .person import Person
+from .physics import GRAVITY
 from .route import check_route, format_route
 from .seeds import TAG_WALK, rng_for
 from .sensors import sensor_readings
-from .steps import envelope, strike_truth
+from .steps import envelope, heel_gain, pendulum, strike_truth
 from .timeline import build_timeline
 from .trajectory import trajectory
 
@@ -68,22 +69,21 @@ def simulate_walk(
     Returns
     -------
     Walk
-        Samples in body frame at exactly k / rate_hz; ``truth`` holds the trajectory, α, h, R_mount,
+        Samples in body frame at exactly k / rate_hz; ``truth`` holds the trajectory, α (measured from
+        the simulated gait: Σ L_j / Σ y_a,max,j over the walking steps), h, R_mount,
         and per heel strike (walking and turning) its time, true length, ``step_peak_acc`` (y_a,max,j,
         m/s²), ``step_residual_m``, ``step_is_turn``, ``step_leg`` (0-based), and per sample
         ``heading_rad`` and ``attitude_quat_xyzw`` (C(t), nav → body, scipy order).
     """
     _check_walk_options(field, person, route, cell_length_m, rate_hz, stand_s, end_stand_s)
     rng = rng_for(seed, TAG_WALK)
-    a_v = vertical_acc_amplitude(person.cadence_hz)
+    a_v = float(pendulum(person.step_length_m, 1.0 / person.cadence_hz, person.leg_m)[0])
     tl = build_timeline(person, route, cell_length_m, rate_hz, stand_s, end_stand_s, rng)
     motion = trajectory(tl, rate_hz)
     strikes = strike_truth(tl, motion.position_m, person, rng)
     env = envelope(tl, strikes, a_v, motion.time_s)
     pose = attitude(tl, motion.time_s, motion.phase, env, person)
-    f_nav = specific_force_nav(
-        motion, pose, env, strikes, vertical_acc=a_v, alpha=person.alpha, rate_hz=rate_hz, rng=rng
-    )
+    f_nav = specific_force_nav(motion, pose, env, strikes, vertical_acc=a_v, rate_hz=rate_hz)
     acc_body, mag_body, gyr_body = sensor_readings(
         field,
         motion.position_m,
@@ -100,7 +100,7 @@ def simulate_walk(
         time_s=motion.time_s.copy(),
         position_m=motion.position_m,
         kind="trajectory",
-        alpha=float(person.alpha),
+        alpha=strikes.alpha,
         hard_iron_body=person.hard_iron_body.copy(),
         R_body_nav=person.R_mount.copy(),
         mounting=person.mounting,
@@ -148,13 +148,14 @@ def _check_walk_options(
         raise ValueError(f"standing times must be >= 0, got {stand_s} and {end_stand_s}")
     n_cells = int(np.floor(field.length_m / cell_length_m + 1e-9))
     check_route(route, n_cells, cell_length_m)
+    a_mean = float(pendulum(person.step_length_m, 1.0 / person.cadence_hz, person.leg_m)[0])
+    need = GRAVITY + a_mean + MIN_SHOCK
     typical_peak = person.step_length_m / person.alpha
-    if typical_peak < MIN_TYPICAL_PEAK:
+    if heel_gain(person) <= 0 or typical_peak < need:
         raise ValueError(
             f"alpha {person.alpha:.4g} with a mean step of {person.step_length_m:.3f} m implies "
             f"acceleration peaks of {typical_peak:.1f} m/s^2, too close to gravity (need >= "
-            f"{MIN_TYPICAL_PEAK:.1f}); use alpha <= {person.step_length_m / MIN_TYPICAL_PEAK:.4f} "
-            "or longer steps"
+            f"{need:.1f}); use alpha <= {person.step_length_m / need:.4f} or longer steps"
         )
 
 
