@@ -208,7 +208,7 @@ def test_standing_walk_is_refused(world, standing_walk) -> None:
     with pytest.raises(LocalizerError, match="no walking steps detected") as info:
         localize(world.survey, standing_walk)
     assert isinstance(info.value, MaglocError)
-    assert "step threshold 11.0" in str(info.value)
+    assert "step threshold 10.0" in str(info.value)
 
 
 def test_walk_shorter_than_one_cell(world, walk_factory) -> None:
