@@ -44,9 +44,10 @@ def backward_pass(
     scale: float,
 ) -> list[SegmentResult]:
     """Tracking, backwards: a segment followed by a fix, with no turn between them, that was rejected for
-    its confidence — or located where it does not end near that fix's start (more than 3 σ away: a wrong
-    fix) — is searched again in the fix's direction with a prior placing its end at the fix's start (the
-    filter run backwards over the cells).  The new placement replaces the old one if its g passes γ4."""
+    its confidence — or located where it does not end near that fix's start (more than 3 σ away), or in
+    the other direction (with no turn between them: a wrong fix) — is searched again in the fix's
+    direction with a prior placing its end at the fix's start (the filter run backwards over the cells).
+    The new placement replaces the old one if its g passes γ4."""
     out = list(results)
     for i in range(len(out) - 2, -1, -1):
         r = out[i]
@@ -56,10 +57,13 @@ def backward_pass(
         if r.direction_change:
             continue
         if r.located:
-            if r.end_m is None or r.direction != nxt.direction:
+            if r.end_m is None:
                 continue
-            if abs(r.end_m - nxt.start_m) <= 3.0 * s.tracking.track_sigma_m:
+            same_way = r.direction == nxt.direction
+            if same_way and abs(r.end_m - nxt.start_m) <= 3.0 * s.tracking.track_sigma_m:
                 continue  # consistent with the next fix
+            # else: it ends far from the next fix, or walks the other way with no turn between them —
+            # either contradicts the walk's continuity, so it is searched again in the fix's direction
         seg = prep.segments[i]
         bz = r.bz if r.bz is not None else np.array([0.0, 0.0, 1.0])
         # its length is known too: α within ±5 % of α̂ (a free α lets a wrong stretch of field fit)
