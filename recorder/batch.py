@@ -23,6 +23,7 @@ from .protocol import (
     MAX_PAYLOAD,
     MID,
     PREAMBLE,
+    DataType,
     Precision,
     ValueKind,
     precision_of,
@@ -171,6 +172,8 @@ def _fast_frames(
             sums = np.add.reduceat(arr, bounds, dtype=np.uint8)[0::2]  # uint8 arithmetic: sum mod 256
             bad = np.flatnonzero((sums != 0) | ~np.isin(arr[f + 1], BIDS_ACCEPTED))
             good = len(f) if bad.size == 0 else int(bad[0])
+            if good == len(f) and stop < n and buf[stop] != PREAMBLE:
+                good -= 1  # no preamble follows the last frame: the scanner judges it (a false frame?)
             if good:
                 fs.append(f[:good])
                 ps.append(p[:good])
@@ -194,25 +197,38 @@ def _fast_frames(
     return np.concatenate(fs), np.concatenate(ps), np.concatenate(ls)
 
 
+_MAX_TRIES = 8
+"""Candidate layouts tried per payload length before the rest go to the packet walk (``_walk_packets``)."""
+
+
 def _group_layouts(
     arr: np.ndarray, buf: bytes, payload_starts: np.ndarray, lengths: np.ndarray
-) -> tuple[list[tuple[_Layout, np.ndarray]], int]:
+) -> tuple[list[tuple[_Layout, np.ndarray]], np.ndarray]:
     """Group MTData2 payloads by layout, vectorized: per payload length, verify a candidate layout's
-    header bytes on all remaining payloads at once. Returns the groups and the number of malformed
-    payloads (packets not tiling the payload), which are left out."""
+    header bytes on all remaining payloads at once, for at most ``_MAX_TRIES`` candidates (a capture has
+    a handful of layouts). Returns the groups and the payloads left over (more layouts of that length,
+    or malformed), for ``_walk_packets``: the work stays linear in the number of distinct layouts."""
     import numpy as np
 
     groups: list[tuple[_Layout, np.ndarray]] = []
-    malformed = 0
+    left: list[np.ndarray] = []
     cache = _LayoutCache()
-    for length in np.unique(lengths):
-        remaining = np.flatnonzero(lengths == length)
+    order = np.argsort(lengths, kind="stable")
+    sorted_lengths = lengths[order]
+    cuts = np.flatnonzero(np.diff(sorted_lengths)) + 1
+    for remaining in np.split(order, cuts) if order.size else []:
+        length = int(lengths[remaining[0]])
+        tries = 0
         while remaining.size:
+            if tries == _MAX_TRIES:
+                left.append(remaining)
+                break
+            tries += 1
             first = int(payload_starts[remaining[0]])
             try:
-                layout = cache.get(buf[first : first + int(length)])
+                layout = cache.get(buf[first : first + length])
             except FrameError:
-                malformed += 1
+                left.append(remaining[:1])
                 remaining = remaining[1:]
                 continue
             if not layout.key:
@@ -224,7 +240,122 @@ def _group_layouts(
                 match = (hdr == want[None, :]).all(axis=1)
             groups.append((layout, remaining[match]))
             remaining = remaining[~match]
-    return groups, malformed
+    rest = np.sort(np.concatenate(left)) if left else np.zeros(0, dtype=np.int64)
+    return groups, rest
+
+
+def _walk_packets(
+    arr: np.ndarray, payload_starts: np.ndarray, lengths: np.ndarray, rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The packets of the payloads ``rows``, walked for all of them at once, one packet per step.
+
+    Returns ``(row, data_start, data_id, size, malformed)``: per packet of a well-formed payload, in
+    packet order within each row; ``malformed`` marks the rows whose packets do not tile the payload."""
+    import numpy as np
+
+    starts = payload_starts[rows]
+    ends = starts + lengths[rows]
+    pos = starts.copy()
+    malformed = np.zeros(rows.size, dtype=bool)
+    active = np.flatnonzero(pos < ends)
+    got: list[tuple[np.ndarray, ...]] = []
+    while active.size:
+        p = pos[active]
+        cut = p + 3 > ends[active]
+        if cut.any():
+            malformed[active[cut]] = True
+            active, p = active[~cut], p[~cut]
+        ids = (arr[p].astype(np.int64) << 8) | arr[p + 1]
+        sizes = arr[p + 2].astype(np.int64)
+        nxt = p + 3 + sizes
+        over = nxt > ends[active]
+        if over.any():
+            malformed[active[over]] = True
+        got.append((active, p + 3, ids, sizes))
+        pos[active] = nxt
+        active = active[~over & (nxt < ends[active])]
+    if not got:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty, empty, malformed
+    row, data, ids, sizes = (np.concatenate([g[k] for g in got]) for k in range(4))
+    keep = ~malformed[row]
+    return row[keep], data[keep], ids[keep], sizes[keep], malformed
+
+
+def _new_field(
+    fields: dict[str, np.ndarray], present: dict[str, np.ndarray], dtype: DataType, n: int
+) -> None:
+    import numpy as np
+
+    if dtype.name in fields:
+        return
+    if dtype.kind is ValueKind.INTEGER:
+        fields[dtype.name] = np.full(n, -1, dtype=np.int64)
+    else:
+        fields[dtype.name] = np.full((n,) if dtype.count == 1 else (n, dtype.count), np.nan)
+    present[dtype.name] = np.zeros(n, dtype=bool)
+
+
+def _values(arr: np.ndarray, dtype: DataType, data_id: int, starts: np.ndarray, size: int) -> np.ndarray:
+    """One field's values from the packets whose data start at ``starts`` (``size`` bytes each)."""
+    import numpy as np
+
+    raw = arr[starts[:, None] + np.arange(size)]
+    if dtype.kind is ValueKind.INTEGER:
+        return raw.view(_NUMPY_INT[dtype.fmt])[:, 0].astype(np.int64)
+    values = _reals(precision_of(data_id), raw)
+    return values[:, 0] if dtype.count == 1 else values
+
+
+def _decode_walked(
+    arr: np.ndarray,
+    payload_starts: np.ndarray,
+    lengths: np.ndarray,
+    rows: np.ndarray,
+    fields: dict[str, np.ndarray],
+    present: dict[str, np.ndarray],
+    unknown: dict[str, int],
+) -> int:
+    """Decode the payloads ``rows`` packet by packet, vectorized per (data id, size) whatever their
+    layouts, with the rules of the layout path; returns the number of malformed payloads."""
+    import numpy as np
+
+    n = len(payload_starts)
+    row, data, ids, sizes, malformed = _walk_packets(arr, payload_starts, lengths, rows)
+    if not ids.size:
+        return int(malformed.sum())
+    kinds = np.unique(ids * 256 + sizes)
+    names: list[str] = []
+    name_of = np.full(kinds.size, -1, dtype=np.int64)  # index into names; -1: kept raw
+    for j, combo in enumerate(kinds.tolist()):
+        data_id, size = combo >> 8, combo & 0xFF
+        dtype = DATA_IDS.get(data_id & DATA_ID_FULL_TYPE_MASK)
+        if dtype is not None and dtype.kind is not ValueKind.RECORD and _data_size(dtype, data_id) == size:
+            if dtype.name not in names:
+                names.append(dtype.name)
+            name_of[j] = names.index(dtype.name)
+    combo_of = np.searchsorted(kinds, ids * 256 + sizes)
+    name = name_of[combo_of]
+    decoded = name >= 0
+    # a second packet of a name already decoded in the frame is kept raw (packets are in step order)
+    cand = np.flatnonzero(decoded)
+    key = row[cand] * (len(names) + 1) + name[cand]
+    order = np.argsort(key, kind="stable")
+    repeat = np.zeros(cand.size, dtype=bool)
+    repeat[order[1:]] = key[order[1:]] == key[order[:-1]]
+    decoded[cand[repeat]] = False
+    raw_ids, raw_counts = np.unique(ids[~decoded], return_counts=True)
+    for data_id, count in zip(raw_ids.tolist(), raw_counts.tolist(), strict=True):
+        unknown[hex_key(data_id)] = unknown.get(hex_key(data_id), 0) + count
+    for j in np.unique(combo_of[decoded]).tolist():
+        data_id, size = int(kinds[j]) >> 8, int(kinds[j]) & 0xFF
+        dtype = DATA_IDS[data_id & DATA_ID_FULL_TYPE_MASK]
+        sel = np.flatnonzero(decoded & (combo_of == j))
+        members = rows[row[sel]]
+        _new_field(fields, present, dtype, n)
+        fields[dtype.name][members] = _values(arr, dtype, data_id, data[sel], size)
+        present[dtype.name][members] = True
+    return int(malformed.sum())
 
 
 def _batch_from_frames(buf: bytes, payload_starts: np.ndarray, lengths: np.ndarray) -> MTData2Batch:
@@ -235,9 +366,7 @@ def _batch_from_frames(buf: bytes, payload_starts: np.ndarray, lengths: np.ndarr
     fields: dict[str, np.ndarray] = {}
     present: dict[str, np.ndarray] = {}
     unknown: dict[str, int] = {}
-    groups, malformed = _group_layouts(arr, buf, payload_starts, lengths)
-    if malformed:
-        unknown["malformed"] = malformed
+    groups, rest = _group_layouts(arr, buf, payload_starts, lengths)
     for layout, members in groups:
         rows = payload_starts[members]
         off = 0
@@ -255,23 +384,14 @@ def _batch_from_frames(buf: bytes, payload_starts: np.ndarray, lengths: np.ndarr
                 unknown[hex_key(data_id)] = unknown.get(hex_key(data_id), 0) + len(members)
                 continue
             names_here.add(dtype.name)
-            raw = arr[rows[:, None] + np.arange(data_off, data_off + size)]
-            values: np.ndarray
-            if dtype.kind is ValueKind.INTEGER:
-                values = raw.view(_NUMPY_INT[dtype.fmt])[:, 0].astype(np.int64)
-                if dtype.name not in fields:
-                    fields[dtype.name] = np.full(n, -1, dtype=np.int64)
-                    present[dtype.name] = np.zeros(n, dtype=bool)
-            else:
-                values = _reals(precision_of(data_id), raw)
-                if dtype.count == 1:
-                    values = values[:, 0]
-                if dtype.name not in fields:
-                    shape = (n,) if dtype.count == 1 else (n, dtype.count)
-                    fields[dtype.name] = np.full(shape, np.nan)
-                    present[dtype.name] = np.zeros(n, dtype=bool)
-            fields[dtype.name][members] = values
+            _new_field(fields, present, dtype, n)
+            fields[dtype.name][members] = _values(arr, dtype, data_id, rows + data_off, size)
             present[dtype.name][members] = True
+    malformed = (
+        _decode_walked(arr, payload_starts, lengths, rest, fields, present, unknown) if rest.size else 0
+    )
+    if malformed:
+        unknown["malformed"] = malformed
     return MTData2Batch(n, fields, present, unknown)
 
 

@@ -14,7 +14,15 @@ from dataclasses import dataclass
 from enum import Enum
 
 from .errors import ChecksumError, FrameError, XbusError
-from .protocol import BID_MASTER, BIDS_ACCEPTED, EXTENDED_LENGTH, MAX_PAYLOAD, MAX_SHORT_PAYLOAD, PREAMBLE
+from .protocol import (
+    BID_MASTER,
+    BIDS_ACCEPTED,
+    EXTENDED_LENGTH,
+    MAX_FRAME,
+    MAX_PAYLOAD,
+    MAX_SHORT_PAYLOAD,
+    PREAMBLE,
+)
 
 
 def checksum(body: bytes | bytearray | memoryview) -> int:
@@ -124,11 +132,18 @@ class StreamStats:
     bytes_skipped : int
         Bytes discarded (junk, false preambles, bad frames' first bytes, a truncated tail at close).
     checksum_errors : int
-        Candidate frames whose checksum failed.
+        Candidate frames whose checksum failed and which end where a preamble (or the end of the stream)
+        follows: frames the device sent, damaged.
+    false_preambles : int
+        Candidate frames (accepted BID, length in range) whose checksum failed and which are not followed
+        by a preamble: an 0xFA in line noise or inside a frame, or a frame whose length byte was damaged.
     bid_errors : int
         Preambles followed by a BID a stand-alone MT never sends (not 0xFF or 0x01).
     length_errors : int
         Candidate frames whose extended length exceeded 2048 bytes.
+    false_frames : int
+        Candidate frames that passed the checksum but that the stream contradicts: not followed by a
+        preamble while a valid frame starts inside them (the real frame they would swallow).
     resyncs : int
         Runs of discarded bytes (each ends where a valid frame starts again, or at the end).
     truncated : int
@@ -143,6 +158,65 @@ class StreamStats:
     length_errors: int = 0
     resyncs: int = 0
     truncated: int = 0
+    false_preambles: int = 0
+    false_frames: int = 0
+
+
+_PAIR_FF = bytes((PREAMBLE, BIDS_ACCEPTED[0]))
+_PAIR_01 = bytes((PREAMBLE, BIDS_ACCEPTED[1]))
+
+
+def _frame_end(buf: bytes | bytearray, k: int, limit: int, final: bool) -> int | None:
+    """End of a valid frame (accepted BID, length in range, checksum) at ``k`` ending by ``limit``; -1 if
+    there is none, None if that depends on bytes not yet in ``buf`` (and not ``final``)."""
+    n = len(buf)
+    if k + 5 > limit:
+        return -1
+    if k + 4 > n:
+        return -1 if final else None
+    if buf[k] != PREAMBLE or buf[k + 1] not in BIDS_ACCEPTED:
+        return -1
+    length = buf[k + 3]
+    head = 4
+    if length == EXTENDED_LENGTH:
+        if k + 7 > limit:
+            return -1
+        if k + 6 > n:
+            return -1 if final else None
+        length = (buf[k + 4] << 8) | buf[k + 5]
+        head = 6
+        if length > MAX_PAYLOAD:
+            return -1
+    end = k + head + length + 1
+    if end > limit:
+        return -1
+    if end > n:
+        return -1 if final else None
+    return -1 if sum(buf[k + 1 : end]) & 0xFF else end
+
+
+def _contradicted(buf: bytes | bytearray, i: int, end: int, final: bool) -> bool | None:
+    """Whether the frame ``buf[i:end]`` (checksum good, a preamble inside it or as its last byte) is a
+    false frame: no preamble follows it, and a valid frame starts inside it (after its first byte, its
+    last byte included) and ends within ``MAX_FRAME`` bytes of ``i``. None while that depends on bytes
+    not yet in ``buf`` (and not ``final``)."""
+    n = len(buf)
+    if end < n:
+        if buf[end] == PREAMBLE:
+            return False
+    else:
+        return None if not final else False
+    limit = i + MAX_FRAME
+    k = buf.find(PREAMBLE, i + 1, end)
+    undecided = False
+    while k >= 0:
+        inner = _frame_end(buf, k, limit, final)
+        if inner is None:
+            undecided = True
+        elif inner > 0:
+            return True
+        k = buf.find(PREAMBLE, k + 1, end)
+    return None if undecided else False
 
 
 class _Scanner:
@@ -230,12 +304,33 @@ class _Scanner:
                 i += 1
                 continue
             if sum(buf[i + 1 : end]) & 0xFF:
-                stats.checksum_errors += 1
                 if raising:
+                    stats.checksum_errors += 1
                     raise ChecksumError(checksum(buf[i + 1 : end - 1]), buf[end - 1], buf[i + 2])
+                if end < n:
+                    damaged = buf[end] == PREAMBLE
+                elif final:
+                    damaged = True
+                else:
+                    break  # the byte after it tells a damaged frame from a false preamble
+                if damaged:
+                    stats.checksum_errors += 1
+                else:
+                    stats.false_preambles += 1
                 self._skip(1)
                 i += 1
                 continue
+            if not raising and (
+                buf[end - 1] == PREAMBLE or find(_PAIR_FF, i + 1, end) >= 0 or find(_PAIR_01, i + 1, end) >= 0
+            ):
+                verdict = _contradicted(buf, i, end, final)
+                if verdict is None:
+                    break  # the bytes that decide are still to come
+                if verdict:
+                    stats.false_frames += 1
+                    self._skip(1)
+                    i += 1
+                    continue
             emit(i, i + head, length)
             stats.frames += 1
             self.in_resync = False
@@ -252,7 +347,8 @@ class FrameSplitter:
     ``feed(chunk)`` returns the frames completed by ``chunk``. Junk is skipped up to the next
     preamble; a preamble followed by a BID other than 0xFF / 0x01, an extended length above 2048 or
     a bad checksum is a false preamble: the splitter skips that one byte and rescans from the next.
-    At most one incomplete frame (< 2055 bytes) stays buffered between calls.
+    At most one frame's worth (<= 2055 bytes) stays buffered between calls: an incomplete frame, or a
+    complete one waiting for the byte after it (see ``StreamStats``).
 
     Parameters
     ----------
@@ -293,7 +389,7 @@ class FrameSplitter:
 
     @property
     def pending(self) -> int:
-        """Bytes buffered: the start of a frame not yet complete (always < 2055)."""
+        """Bytes buffered: a frame not yet complete or not yet judged (always <= 2055)."""
         return len(self._buf)
 
     def feed(self, chunk: bytes | bytearray | memoryview) -> list[Frame]:

@@ -181,7 +181,7 @@ def test_splitter_is_chunking_invariant(seed: int, cuts: list[int]) -> None:
         i = 0
         for c in cuts * (len(stream) // sum(cuts) + 1):
             got += splitter.feed(stream[i : i + c])
-            assert splitter.pending < MAX_FRAME
+            assert splitter.pending <= MAX_FRAME
             i += c
             if i >= len(stream):
                 break
@@ -198,7 +198,7 @@ def test_random_bytes_bounded_and_only_documented_errors(junk: bytes) -> None:
     splitter = FrameSplitter()
     for k in range(0, len(junk), 500):
         splitter.feed(junk[k : k + 500])
-        assert splitter.pending < MAX_FRAME
+        assert splitter.pending <= MAX_FRAME
     splitter.close()
     s = splitter.stats
     assert s.bytes_skipped + sum(len(f.to_bytes()) for f in split_stream(junk)[0]) == len(junk)
@@ -217,9 +217,9 @@ def test_pathological_preamble_runs_stay_bounded() -> None:
         splitter = FrameSplitter()
         for k in range(0, len(junk), 64):
             splitter.feed(junk[k : k + 64])
-            assert splitter.pending < MAX_FRAME
+            assert splitter.pending <= MAX_FRAME
         got = splitter.feed(codec.goto_config() * 3)
-        assert splitter.pending < MAX_FRAME
+        assert splitter.pending <= MAX_FRAME
         got += splitter.close()
         assert got == [Frame(0xFF, 0x30, b"")] * 3
         assert splitter.bytes_skipped == len(junk)

@@ -227,7 +227,7 @@ def _both(data: bytes) -> tuple[list[codec.Frame], codec.StreamStats]:
     fed = []
     for k in range(0, len(data), 97):
         fed += splitter.feed(data[k : k + 97])
-        assert splitter.pending < MAX_FRAME
+        assert splitter.pending <= MAX_FRAME
     fed += splitter.close()
     assert fed == frames and splitter.stats == stats
     batch, fast_stats = codec.decode_mtdata2_stream(data)

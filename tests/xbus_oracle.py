@@ -32,13 +32,18 @@ def oracle_frames(
     At each position: a byte other than the preamble is skipped; so is a preamble whose BID is not one of
     ``bids`` (``None``: any BID), whose extended length exceeds 2048, whose frame runs past the end or
     whose checksum fails (the sum of every byte after the preamble is not 0 mod 256). A valid frame is
-    taken whole and the scan goes on after it.
+    taken whole and the scan goes on after it, unless the stream contradicts it (``docs/xbus.md``,
+    "Error policy"; only with a BID test): it is neither at the end of ``data`` nor followed by a
+    preamble, and at one of its bytes after the first (its last byte included), a valid frame starts
+    which ends at most 2055 bytes after the contradicted frame's start.
     """
     frames: list[tuple[int, int, bytes]] = []
     skipped = 0
     i = 0
     while i < len(data):
         frame = _frame_at(data, i, bids)
+        if frame is not None and bids is not None and _contradicted(data, i, frame[3], bids):
+            frame = None
         if frame is None:
             skipped += 1
             i += 1
@@ -67,6 +72,17 @@ def _frame_at(data: bytes, i: int, bids: tuple[int, ...] | None) -> tuple[int, i
     if end > len(data) or sum(data[i + 1 : end]) % 256 != 0:
         return None
     return bid, mid, bytes(data[start : end - 1]), end
+
+
+def _contradicted(data: bytes, i: int, end: int, bids: tuple[int, ...]) -> bool:
+    if end == len(data) or data[end] == PREAMBLE:
+        return False
+    for k in range(i + 1, end):
+        if data[k] == PREAMBLE and data[k + 1] in bids:
+            inner = _frame_at(data, k, bids)
+            if inner is not None and inner[3] <= i + MAX_PAYLOAD + 7:
+                return True
+    return False
 
 
 def oracle_real(data: bytes, precision: int, count: int) -> tuple[float, ...] | None:
