@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from .pendulum import heel_gain_alpha
 from .seeds import TAG_PERSON, rng_for
 
 
@@ -166,7 +167,6 @@ def random_person(rng: np.random.Generator | int, label: str = "P", *, gait: str
             sway_deg=float(rng.uniform(2.0, 4.0)),
             mounting=mounting,
         )
-    from .steps import heel_gain_alpha  # the gait model (steps.py imports this module)
 
     h, yaw, tilt, tilt_az = mount()
     mounting = f"belt, sensor x axis up, yaw offset {yaw:.1f} deg, tilt {tilt:.1f} deg"
