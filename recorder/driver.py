@@ -159,8 +159,8 @@ class StreamStatistics:
         Valid frames of any kind.
     samples : int
         Data messages decoded into samples.
-    checksum_errors, bytes_skipped, resyncs, length_errors : int
-        From the codec's splitter (ErrorPolicy.COUNT).
+    checksum_errors, bytes_skipped, resyncs, length_errors, false_preambles, false_frames : int
+        From the codec's splitter (ErrorPolicy.COUNT); ``recorder.frames.StreamStats`` says what each is.
     packet_gaps, packets_missing, duplicates : int
         PacketCounter gaps (16-bit wrap), packets lost in them, repeated counters.
     bytes_read : int
@@ -179,6 +179,8 @@ class StreamStatistics:
     bytes_skipped: int = 0
     resyncs: int = 0
     length_errors: int = 0
+    false_preambles: int = 0
+    false_frames: int = 0
     packet_gaps: int = 0
     packets_missing: int = 0
     duplicates: int = 0
@@ -255,7 +257,7 @@ class MtiDriver:
         self._clock = SampleTimeUnwrapper()
         self._gaps = PacketGapTracker()
         self._counter_clock = SampleTimeUnwrapper()
-        self._baseline = (0, 0, 0, 0)
+        self._baseline = (0, 0, 0, 0, 0, 0)
 
     # --- port
 
@@ -268,7 +270,7 @@ class MtiDriver:
         except (*PORT_ERRORS, ValueError) as exc:
             raise _port_error(self.port, exc) from None
         self._splitter = codec.FrameSplitter(codec.ErrorPolicy.COUNT)
-        self._baseline = (0, 0, 0, 0)
+        self._baseline = (0, 0, 0, 0, 0, 0)
         self._pending = []
         return self
 
@@ -328,7 +330,7 @@ class MtiDriver:
             reason = exc.args[-1] if isinstance(exc, _TermiosError) and exc.args else exc
             raise PortError(f"{self.port}: the device vanished ({reason})") from None
         self._splitter = codec.FrameSplitter(codec.ErrorPolicy.COUNT)
-        self._baseline = (0, 0, 0, 0)
+        self._baseline = (0, 0, 0, 0, 0, 0)
         self._pending = []
 
     # --- request / reply
@@ -494,7 +496,14 @@ class MtiDriver:
         """GoToMeasurement; the statistics start afresh (the handshake's noise is not counted)."""
         self.request(codec.goto_measurement(), MID.GOTO_MEASUREMENT_ACK)
         s = self._splitter
-        self._baseline = (s.checksum_errors, s.bytes_skipped, s.resyncs, s.length_errors)
+        self._baseline = (
+            s.checksum_errors,
+            s.bytes_skipped,
+            s.resyncs,
+            s.length_errors,
+            s.false_preambles,
+            s.false_frames,
+        )
         self.stats = StreamStatistics()
         self._clock = SampleTimeUnwrapper()
         self._counter_clock = SampleTimeUnwrapper()
@@ -572,6 +581,8 @@ class MtiDriver:
         self.stats.bytes_skipped = s.bytes_skipped - base[1]
         self.stats.resyncs = s.resyncs - base[2]
         self.stats.length_errors = s.length_errors - base[3]
+        self.stats.false_preambles = s.false_preambles - base[4]
+        self.stats.false_frames = s.false_frames - base[5]
 
     def _decode(self, frame: codec.Frame, rows: list[tuple]) -> None:
         self.stats.frames += 1

@@ -378,6 +378,16 @@ class FrameSplitter:
         return self.stats.checksum_errors
 
     @property
+    def false_preambles(self) -> int:
+        """Candidate frames rejected for their checksum that no preamble follows (not sent as frames)."""
+        return self.stats.false_preambles
+
+    @property
+    def false_frames(self) -> int:
+        """Candidate frames with a good checksum rejected because the stream contradicts them."""
+        return self.stats.false_frames
+
+    @property
     def length_errors(self) -> int:
         """Candidate frames rejected for an extended length above 2048."""
         return self.stats.length_errors

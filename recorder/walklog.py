@@ -52,6 +52,9 @@ class WalkSummary:
         PacketCounter gaps and the packets lost in them.
     checksum_errors, resyncs, bytes_skipped : int
         Splitter diagnostics.
+    false_preambles, false_frames : int
+        Splitter diagnostics: candidate frames with a bad checksum that no preamble follows (line noise,
+        not frames the device sent), and frames with a good checksum that the stream contradicted.
     stalls : int
         Silences longer than :data:`STALL_S`; ``longest_silence_s`` the longest.
     device_errors : int
@@ -73,6 +76,8 @@ class WalkSummary:
     longest_silence_s: float
     device_errors: int
     ended_by: str
+    false_preambles: int = 0
+    false_frames: int = 0
 
     def lines(self) -> list[str]:
         return [
@@ -84,6 +89,7 @@ class WalkSummary:
             f"checksum errors {self.checksum_errors}",
             f"resyncs  {self.resyncs}",
             f"bytes skipped {self.bytes_skipped}",
+            f"false preambles {self.false_preambles} ({self.false_frames} false frames)",
             f"stalls   {self.stalls} (longest silence {self.longest_silence_s:.2f} s)",
             f"device errors {self.device_errors}",
             f"ended by {self.ended_by}",
@@ -192,6 +198,8 @@ def record_walk(
         longest_silence_s=float(np.round(stats.longest_silence_s, 3)),
         device_errors=len(stats.device_errors),
         ended_by=ended_by,
+        false_preambles=stats.false_preambles,
+        false_frames=stats.false_frames,
     )
     if vanished is not None:
         vanished.summary = summary  # type: ignore[attr-defined]

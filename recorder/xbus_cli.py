@@ -125,7 +125,7 @@ def _dump(args: argparse.Namespace) -> int:
     if stats.frames == 0 and data:
         raise XbusError(
             f"{path}: no Xbus frame in {len(data)} bytes ({stats.checksum_errors} bad checksums, "
-            f"{stats.length_errors} bad lengths)"
+            f"{stats.length_errors} bad lengths, {stats.false_preambles} false preambles)"
         )
     out = sys.stdout
     for index, frame in enumerate(frames if args.limit is None else frames[: args.limit]):
@@ -136,7 +136,8 @@ def _dump(args: argparse.Namespace) -> int:
             out.write(_text_line(index, frame.mid, contents) + "\n")
     print(
         f"{path}: {len(data)} bytes, {stats.frames} frames, {stats.checksum_errors} bad checksums, "
-        f"{stats.length_errors} bad lengths, {stats.bytes_skipped} bytes skipped, {stats.resyncs} resyncs",
+        f"{stats.length_errors} bad lengths, {stats.bytes_skipped} bytes skipped, {stats.resyncs} resyncs, "
+        f"{stats.false_preambles} false preambles, {stats.false_frames} false frames",
         file=sys.stderr,
     )
     return 0

@@ -83,6 +83,7 @@ def test_dump_counts_corruption_and_decodes_other_messages(run, tmp_path: Path) 
     assert got[3]["data"]["entries"][1] == {"id": "0xC020", "name": "MagneticField(Float32)", "freq": 100}
     assert got[4]["data"] == {"PacketCounter": 7, "0x7F10": "0102"}
     assert "5 frames, 1 bad checksums" in err and "9 bytes skipped" in err and "2 resyncs" in err
+    assert "0 false preambles, 0 false frames" in err
 
 
 def test_missing_file_is_one_line_exit_2(run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
