@@ -4,7 +4,9 @@
 as ``recorder.frames.split_stream``: runs of well-formed frames are followed by their lengths and their
 checksums verified at once with ``np.add.reduceat`` (uint8 arithmetic), falling back to the exact scanner
 at the first anomaly until it has resynced; MTData2 payloads are grouped by layout with a vectorized
-header check, and each field is gathered as a big-endian numpy view converted by its ``Precision``.
+header check (past ``_MAX_TRIES`` layouts of one length, the rest are walked packet by packet for all
+frames at once, so the work stays linear in the number of layouts), and each field is gathered as a
+big-endian numpy view converted by its ``Precision``.
 """
 
 from __future__ import annotations
