@@ -20,6 +20,7 @@ from sessions.model import Survey, Walk
 
 from . import refits, tracking
 from .errors import LocalizerError
+from .hard_iron import survey_field_shape
 from .joins import with_joins
 from .placement import Context, Placement
 from .prepare import PreparedWalk, prepare_walk, resample_signature, segment_bz
@@ -66,7 +67,7 @@ def localize(
         z = resample_signature(z, survey.cell_length_m, G)
     sig = prepare_signature(z, G, s.matching.subcell, s.matching.edge_cells)
     z_mean = np.nanmean(z, axis=0)
-    prep = prepare_walk(walk, scale, s)
+    prep = prepare_walk(walk, scale, s, survey_field_shape(z))
     shortest = s.resolved_gamma3() * s.matching.alpha_min  # a full-length segment walked at α_min, metres
     if math.floor(shortest / G + 1e-9) + 1 < s.matching.min_points:
         log.warning(
@@ -148,6 +149,7 @@ def localize(
         alpha_final=alpha_final,
         alpha_baseline_m=alpha_baseline_m,
         h_final=h_final,
+        hard_iron_body=None if prep.hard_iron_body is None else prep.hard_iron_body * scale,
     )
 
 

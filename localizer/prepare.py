@@ -46,8 +46,8 @@ def resample_signature(survey_z: np.ndarray, survey_G: float, G: float) -> np.nd
     return np.stack([np.interp(x_new, x_old, survey_z[:, i]) for i in range(3)], axis=1)
 
 
-def level_field(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: float) -> np.ndarray:
-    """Tilt-compensate each magnetometer sample: rotate it so the low-passed gravity is e_z."""
+def levelling_rotations(time_s: np.ndarray, acc: np.ndarray, window_s: float) -> np.ndarray:
+    """(N, 3, 3): for each sample the rotation that takes the low-passed gravity to e_z (the smallest)."""
     dt = float(np.median(np.diff(time_s)))
     width = max(1, int(round(window_s / dt)))
     g = uniform_filter1d(acc, width, axis=0, mode="nearest")
@@ -58,8 +58,12 @@ def level_field(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: 
     vx = np.zeros((len(g), 3, 3))
     vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
     vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    R = np.eye(3) + vx + (vx @ vx) / (1.0 + c)[:, None, None]
-    return np.einsum("nij,nj->ni", R, mag)
+    return np.eye(3) + vx + (vx @ vx) / (1.0 + c)[:, None, None]
+
+
+def level_field(time_s: np.ndarray, acc: np.ndarray, mag: np.ndarray, window_s: float) -> np.ndarray:
+    """Tilt-compensate each magnetometer sample: rotate it so the low-passed gravity is e_z."""
+    return np.einsum("nij,nj->ni", levelling_rotations(time_s, acc, window_s), mag)
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,10 +77,20 @@ class PreparedWalk:
     segments: list[Segment]
     bz_standstill: np.ndarray | None
     levelled: bool
+    hard_iron_body: np.ndarray | None = None
+    """The body-frame offset removed before levelling (a.u.; ``estimate_hard_iron``), or None."""
 
 
-def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> PreparedWalk:
-    """Steps (10), b_z (4)–(5), the magnetometer in a.u. and the segments (12)–(13)."""
+def prepare_walk(
+    walk: Walk,
+    scale: float,
+    settings: LocalizerSettings,
+    field_shape: tuple[float, float] | None = None,
+) -> PreparedWalk:
+    """Steps (10), b_z (4)–(5), the magnetometer in a.u. and the segments (12)–(13).
+
+    ``field_shape``: the survey's (vertical, horizontal) field in a.u. (:func:`localizer.hard_iron.
+    survey_field_shape`), for ``estimate_hard_iron``."""
     t = walk.time_s
     if walk.n_samples < 3:
         raise LocalizerError(f"the walk has only {walk.n_samples} samples")
@@ -99,12 +113,20 @@ def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> Prepa
             f"{peak:.1f} m/s², the step threshold {settings.steps.step_min_peak} m/s²)"
         )
     bz0 = standstill_bz(t, acc, steps, settings)
+    levelled = settings.steps.level_magnetometer
+    hard_iron = None
+    if levelled and settings.steps.estimate_hard_iron and field_shape is not None:
+        from .hard_iron import estimate_hard_iron
+
+        fit = estimate_hard_iron(mag, levelling_rotations(t, acc, 1.0), *field_shape)
+        if fit.used:
+            hard_iron = fit.offset
+            mag = mag - hard_iron
     if settings.steps.smooth_steps > 0 and steps.count > 1:
         interval = float(np.median(np.diff(steps.peak_time_s)))
         dt = float(np.median(np.diff(t)))
         width = max(1, int(round(settings.steps.smooth_steps * interval / dt)))
         mag = uniform_filter1d(mag, width, axis=0, mode="nearest")
-    levelled = settings.steps.level_magnetometer
     if levelled:
         mag = level_field(t, acc, mag, window_s=1.0)
     bz_cut = np.array([0.0, 0.0, 1.0]) if levelled else (bz0 if bz0 is not None else gravity_direction(acc))
@@ -121,7 +143,7 @@ def prepare_walk(walk: Walk, scale: float, settings: LocalizerSettings) -> Prepa
             raw_peak_norm=steps.peak_norm,
         )
     segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
-    return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled)
+    return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled, hard_iron)
 
 
 def segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) -> np.ndarray:

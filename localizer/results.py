@@ -105,6 +105,9 @@ class Localization:
     """Total length of the baselines or runs behind ``alpha_final`` (0 = not used)."""
     h_final: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     """ĥ reported at the end, a.u.: ĥ of (22), or the joint fit over all located segments when enabled."""
+    hard_iron_body: np.ndarray | None = None
+    """The body-frame offset removed before levelling (``estimate_hard_iron``), in the walk's unit; the
+    total offset is this plus ĥ (which is then in the levelled frame)."""
 
     @property
     def total_distance_m(self) -> float:
@@ -121,6 +124,7 @@ class Localization:
             "segments": [_segment_json(s) for s in self.segments],
             "alpha_final": _num(self.alpha_final),
             "h_final": _vec(self.h_final * self.scale),
+            "hard_iron_body": _vec(self.hard_iron_body),
             "profile_settings": self.settings.to_json(),
         }
 

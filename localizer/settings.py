@@ -206,6 +206,11 @@ class StepSettings:
     level_magnetometer: bool = knob(
         False, "Tilt-compensate each magnetometer sample with the low-passed accelerometer (phones)."
     )
+    estimate_hard_iron: bool = knob(
+        False,
+        "Before levelling (level_magnetometer), estimate the sensor's body-frame hard-iron offset from the "
+        "walk and the survey's field (localizer.hard_iron) and remove it: for uncalibrated phones.",
+    )
     smooth_steps: float = knob(
         0.0, "Moving-average window of the magnetometer before resampling, in step periods (0 = none)."
     )
@@ -616,6 +621,7 @@ class LocalizerSettings:
             join_doubtful_g=1.1,
             # chosen by `magloc experiment realdata` (KAIST + IPIN 2023 routes; the same in every
             # leave-one-dataset-out fold), docs/algorithm.md "How settings were chosen"
+            estimate_hard_iron=True,
             gamma4=1.3,
             direction_margin=2.0,
             pause_cut_s=5.0,

@@ -254,6 +254,17 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
         + (f" (worse on {', '.join(worse)})" if worse else " (holds)")
         + "; every direction right; each walk's distance within 2 %"
     )
+    # uncalibrated magnetometers: every walk again with a hard-iron offset of 50-300 µT (seeded), localized
+    # with the in-sample choice; the same within-2 m rates are the target
+    uncalibrated: dict[str, dict[str, Any]] = {}
+    with quiet("localizer.estimator"):
+        offset_cases = _uncalibrated(cases)
+        for mode in modes:
+            s = candidates[in_sample].replace(track=mode == "tracking")
+            calibrated = totals(in_sample, mode, everything)
+            t = _totals([_run_case(c, s) for c in offset_cases])
+            uncalibrated[mode] = {"calibrated": calibrated, "uncalibrated": t}
+            lines.append(_line(f"all {mode}, uncalibrated (+50-300 µT)", t))
     lines.append(
         "per walk (out of sample, tracking): "
         + "; ".join(_walk_text(r) for d in datasets for r in out_rows[d]["tracking"])
@@ -266,8 +277,30 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
             "in_sample_choice": in_sample,
             "runs": {f"{c} / {m}": r for (c, m), r in rows.items()},
             "ipin": str(folder) if folder is not None else None,
+            "uncalibrated": uncalibrated,
         },
     )
+
+
+HARD_IRON_UT = (50.0, 300.0)
+"""The offsets added for the uncalibrated runs, µT (Android's uncalibrated magnetometers report 50-300)."""
+
+
+def _uncalibrated(cases: list[Case], seed: int = 2023) -> list[Case]:
+    """Each case's walk with a body-frame offset of random direction and a magnitude in HARD_IRON_UT (the
+    walk's unit is µT), the same offset for a walk on every map."""
+    import dataclasses
+
+    rng = np.random.default_rng(seed)
+    offsets: dict[str, np.ndarray] = {}
+    out = []
+    for c in cases:
+        if c.walk_name not in offsets:
+            d = rng.normal(size=3)
+            offsets[c.walk_name] = d / np.linalg.norm(d) * rng.uniform(*HARD_IRON_UT)
+        walk = dataclasses.replace(c.walk, mag_body=c.walk.mag_body + offsets[c.walk_name])
+        out.append(dataclasses.replace(c, walk=walk))
+    return out
 
 
 def _walk_text(r: dict[str, Any]) -> str:
