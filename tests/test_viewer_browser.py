@@ -185,14 +185,14 @@ def test_clicking_a_segment_in_the_3d_view_selects_it(browser: Any, sessions: Pa
         loc = state.localization()
         assert loc is not None
         by_index = {s.index: s for s in loc.segments}
-        chosen = [t for t in state.pick_targets if by_index[t.segment].located][-1]
+        chosen = [t for t in state.segments.pick_targets if by_index[t.segment].located][-1]
         assert state.selected_segment is None
         box = page.locator("canvas").first.bounding_box()
         middle = 0.5 * (np.asarray(chosen.start) + np.asarray(chosen.end))
         page.mouse.click(*_screen_position(client.camera, middle, box))
         page.get_by_text(f"segment {chosen.segment}", exact=False).first.wait_for(timeout=15000)
         assert state.selected_segment == chosen.segment
-        assert state.highlight_box.visible
+        assert state.selection.box.visible
         seg = by_index[chosen.segment]
         combobox = page.get_by_role("combobox", name="Segment")
         assert combobox.input_value().startswith(f"{seg.index}: cells {seg.start_cell}")
@@ -298,22 +298,23 @@ def test_play_keeps_the_timeline_plots_drawn(browser: Any, sessions: Path) -> No
 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     state = ViewerState(server, sessions / "survey.h5", [sessions / "walk.h5"], folder=sessions)
+    page = None
     try:
         page = _open(browser, server.get_port(), "segments located")
         page.wait_for_function("Object.keys(window.__viserTestpoints?.uplots || {}).length >= 10")
         _assert_traces_shown(page, "before Play")
-        state.speed_dropdown.value = "2x"  # type: ignore[misc]
+        state.timeline.speed_dropdown.value = "2x"  # type: ignore[misc]
         assert state.toggle_play()
         seen: set[float] = set()
         deadline = time.monotonic() + 60
-        while len(seen) < 4 and state.playing and time.monotonic() < deadline:
+        while len(seen) < 4 and state.timeline.playing and time.monotonic() < deadline:
             time.sleep(0.3)
             seen.add(round(state.time_s, 1))
             _assert_traces_shown(page, f"playing, t = {state.time_s:.1f} s")
         assert len(seen) >= 4, seen  # the samples were taken while the time moved
         assert not state.toggle_play()
-        assert state._player is not None
-        state._player.join(timeout=5)
+        assert state.timeline.player is not None
+        state.timeline.player.join(timeout=5)
         page.wait_for_timeout(800)
         _assert_traces_shown(page, "paused")
         state.set_time(51.0)
@@ -325,6 +326,8 @@ def test_play_keeps_the_timeline_plots_drawn(browser: Any, sessions: Path) -> No
         page.wait_for_timeout(500)
         _assert_traces_shown(page, "after a jump to 51 s")
     finally:
+        if page is not None:
+            page.close()  # a page left open keeps SwiftShader drawing its scene: the next tests wait on it
         state.close()
         server.stop()
 
@@ -339,13 +342,17 @@ def test_label_widths_hold_the_browsers_text(browser: Any, sessions: Path) -> No
 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     state = ViewerState(server, sessions / "survey.h5", [sessions / "walk.h5"], folder=sessions)
+    page = None
     try:
         loc = state.localization()
         assert loc is not None
         state.select_segment(loc.segments[0].index)
-        texts = [h.text for h in state._segment_labels + state._row_labels + state._cell_labels]
+        texts = [
+            h.text
+            for h in state.segments.segment_labels + state.segments.row_labels + state.signature.cell_labels
+        ]
         texts += [
-            state.selection_label.text,
+            state.selection.label.text,
             "▶ 12: ? · g 1.59 vs γ4 1.5 → rejected: g = 1.587 > gamma4 = 1.5",
         ]
         page = _open(browser, server.get_port(), "segments located")
@@ -362,6 +369,8 @@ def test_label_widths_hold_the_browsers_text(browser: Any, sessions: Path) -> No
         for text, width in zip(texts, measured["widths"], strict=True):
             assert layout.text_width_em(text) >= width, (text, width)
     finally:
+        if page is not None:
+            page.close()
         state.close()
         server.stop()
 

@@ -17,7 +17,10 @@ from sessions import Survey, load_walk, save_survey, save_walk, synthetic
 from viewer import camera, layout, model
 from viewer.errors import ViewerError
 from viewer.follow import Follower
-from viewer.scene import LEFT_RGB, PLAY_TICK_S, RIGHT_RGB, UNKNOWN_RGB, ViewerState
+from viewer.scene import ViewerState
+from viewer.segments import LEFT_RGB, RIGHT_RGB, UNKNOWN_RGB
+from viewer.timeline import PLAY_TICK_S
+from viewer.walk_panel import segment_option
 
 CELLS = 32
 G = 1.495
@@ -66,16 +69,16 @@ def state(sessions: tuple[Path, Path, Path]) -> Iterator[ViewerState]:
 
 def test_corridor_cells_and_one_arrow_per_surveyed_cell(state: ViewerState) -> None:
     assert state.n_grid_cells == CELLS
-    assert state.cell_lines.points.shape == (CELLS + 1, 2, 3)  # boundaries of CELLS cells
-    assert state.signature_arrows.points.shape == (CELLS - 1, 2, 3)  # the missing cell has no arrow
-    assert MISSING_CELL not in set(state.arrow_cells.tolist())
-    assert 1 in state.cell_label_numbers and len(state.cell_label_numbers) < CELLS
+    assert state.signature.cell_lines.points.shape == (CELLS + 1, 2, 3)  # boundaries of CELLS cells
+    assert state.signature.arrows.points.shape == (CELLS - 1, 2, 3)  # the missing cell has no arrow
+    assert MISSING_CELL not in set(state.signature.arrow_cells.tolist())
+    assert 1 in state.signature.cell_label_numbers and len(state.signature.cell_label_numbers) < CELLS
 
 
 def test_missing_cell_is_flagged(state: ViewerState) -> None:
-    assert [f.cell for f in state.flags if f.reason == "missing"] == [MISSING_CELL]
-    assert state.flag_points.visible
-    assert f"cell {MISSING_CELL}: missing" in state.signature_md.content
+    assert [f.cell for f in state.signature.flags if f.reason == "missing"] == [MISSING_CELL]
+    assert state.signature.flag_points.visible
+    assert f"cell {MISSING_CELL}: missing" in state.signature_panel.md.content
 
 
 def test_segments_coloured_by_direction_and_unknown_apart(state: ViewerState) -> None:
@@ -84,46 +87,48 @@ def test_segments_coloured_by_direction_and_unknown_apart(state: ViewerState) ->
     located = [s for s in loc.segments if s.located]
     unknown = [s for s in loc.segments if not s.located]
     assert located, "the simulated walk should have located segments"
-    assert state.segment_lines.points.shape[0] == len(located)
-    colors = state.segment_lines.colors.reshape(len(located), 2, 3)
+    assert state.segments.lines.points.shape[0] == len(located)
+    colors = state.segments.lines.colors.reshape(len(located), 2, 3)
     for s, c in zip(located, colors, strict=True):
         want = RIGHT_RGB if s.direction == "right" else LEFT_RGB
         assert tuple(c[0]) == want
     assert RIGHT_RGB != LEFT_RGB
-    pts = state.segment_lines.points
-    lanes = [state.rows.place(0, s.index) for s in located]  # the first (only) walk's lanes
+    pts = state.segments.lines.points
+    lanes = [state.segments.rows.place(0, s.index) for s in located]  # the first (only) walk's lanes
     u = np.array([p.u for p in lanes if p is not None])
     assert u.size == len(located)
-    np.testing.assert_allclose(pts[:, 0, 1], state.rows_y0 + u, atol=1e-4)  # on its lane: y and z climb
-    np.testing.assert_allclose(pts[:, 0, 2], state.rows_z0 + u, atol=1e-4)
+    plane = state.segments.plane
+    np.testing.assert_allclose(pts[:, 0, 1], plane.y0 + u, atol=1e-4)  # on its lane: y and z climb alike
+    np.testing.assert_allclose(pts[:, 0, 2], plane.z0 + u, atol=1e-4)
     assert np.all(pts[:, 0, 2] == pts[:, 1, 2])
     np.testing.assert_allclose(
         np.asarray(pts[:, 0, 0], float), np.array([s.start_m for s in located], float), atol=1e-5
     )
     if unknown:
-        assert state.unknown_lines.visible
-        assert state.unknown_lines.points.shape[0] == len(unknown)
-        assert np.all(state.unknown_lines.points[:, :, 2] < pts[:, :, 2].min())  # a row of its own, below
-        assert tuple(state.unknown_lines.colors.reshape(-1, 3)[0]) == UNKNOWN_RGB
+        assert state.segments.unknown_lines.visible
+        assert state.segments.unknown_lines.points.shape[0] == len(unknown)
+        unknown_z = state.segments.unknown_lines.points[:, :, 2]
+        assert np.all(unknown_z < pts[:, :, 2].min())  # a lane of its own, below
+        assert tuple(state.segments.unknown_lines.colors.reshape(-1, 3)[0]) == UNKNOWN_RGB
 
 
 def test_selecting_a_segment_highlights_its_cells_and_shows_the_fit(state: ViewerState) -> None:
     loc = state.localization()
     assert loc is not None
     located = [s for s in loc.segments if s.located]
-    assert not state.highlight_box.visible
+    assert not state.selection.box.visible
     first = located[0]
     state.select_segment(first.index)
-    assert state.highlight_box.visible and state.fit_measured.visible
+    assert state.selection.box.visible and state.selection.fit_measured.visible
     lo, hi = sorted((first.start_cell or 0, first.end_cell or 0))
-    assert state.highlight_box.position[0] == pytest.approx(0.5 * (lo - 1 + hi) * G, abs=1e-5)
-    assert state.fit_measured.points.shape[0] == first.match.n_points if first.match else 0
-    assert "accepted" in state.segment_md.content and "γ4" in state.segment_md.content
-    before = tuple(state.highlight_box.position)
+    assert state.selection.box.position[0] == pytest.approx(0.5 * (lo - 1 + hi) * G, abs=1e-5)
+    assert state.selection.fit_measured.points.shape[0] == first.match.n_points if first.match else 0
+    assert "accepted" in state.walk_panel.segment_md.content and "γ4" in state.walk_panel.segment_md.content
+    before = tuple(state.selection.box.position)
     state.select_segment(located[-1].index)
-    assert tuple(state.highlight_box.position) != before or located[-1].start_cell == first.start_cell
+    assert tuple(state.selection.box.position) != before or located[-1].start_cell == first.start_cell
     state.select_segment(None)
-    assert not state.highlight_box.visible and not state.fit_measured.visible
+    assert not state.selection.box.visible and not state.selection.fit_measured.visible
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,8 +140,8 @@ class _Click:
 
 def _click(state: ViewerState, instance: int | None) -> None:
     """Fire the pick node's click callbacks as viser does when the browser reports a click."""
-    assert state.pick_node is not None
-    callbacks = [entry.callback for entry in state.pick_node._impl.click_cb]
+    assert state.segments.pick_node is not None
+    callbacks = [entry.callback for entry in state.segments.pick_node._impl.click_cb]
     assert callbacks, "the segment bars have no click callback"
     for cb in callbacks:
         cb(_Click(instance))
@@ -144,12 +149,12 @@ def _click(state: ViewerState, instance: int | None) -> None:
 
 def test_every_segment_has_a_clickable_bar_on_its_line(state: ViewerState) -> None:
     loc = state.localization()
-    assert loc is not None and state.pick_node is not None
-    assert len(state.pick_targets) == len(loc.segments)
-    positions = np.asarray(state.pick_node.batched_positions)
+    assert loc is not None and state.segments.pick_node is not None
+    assert len(state.segments.pick_targets) == len(loc.segments)
+    positions = np.asarray(state.segments.pick_node.batched_positions)
     assert positions.shape == (len(loc.segments), 3)
-    lines = np.concatenate([state.segment_lines.points, state.unknown_lines.points]).reshape(-1, 6)
-    ends = np.array([[*t.start, *t.end] for t in state.pick_targets])
+    lines = np.concatenate([state.segments.lines.points, state.segments.unknown_lines.points]).reshape(-1, 6)
+    ends = np.array([[*t.start, *t.end] for t in state.segments.pick_targets])
     np.testing.assert_allclose(np.sort(ends, axis=0), np.sort(lines, axis=0), atol=1e-4)  # one bar per line
     np.testing.assert_allclose(positions, 0.5 * (ends[:, :3] + ends[:, 3:]), atol=1e-4)  # centred on it
 
@@ -158,35 +163,34 @@ def test_clicking_a_segment_selects_it_like_the_dropdown(state: ViewerState) -> 
     loc = state.localization()
     assert loc is not None
     by_index = {s.index: s for s in loc.segments}
-    i = next(i for i, t in enumerate(state.pick_targets) if by_index[t.segment].located)
-    target = state.pick_targets[i]
+    i = next(i for i, t in enumerate(state.segments.pick_targets) if by_index[t.segment].located)
+    target = state.segments.pick_targets[i]
     seg = by_index[target.segment]
     _click(state, i)
     assert state.selected_segment == seg.index
-    assert str(state.segment_dropdown.value).startswith(f"{seg.index}: cells {seg.start_cell}")
-    assert state.highlight_box.visible and state.fit_measured.visible
-    assert f"**segment {seg.index}**" in state.segment_md.content
-    assert state.selection_label.visible and "accepted" in state.selection_label.text
-    np.testing.assert_allclose(state.highlight_line.points[0], [target.start, target.end], atol=1e-5)
+    assert str(state.walk_panel.segment_dropdown.value).startswith(f"{seg.index}: cells {seg.start_cell}")
+    assert state.selection.box.visible and state.selection.fit_measured.visible
+    assert f"**segment {seg.index}**" in state.walk_panel.segment_md.content
+    assert state.selection.label.visible and "accepted" in state.selection.label.text
+    np.testing.assert_allclose(state.selection.bar.points[0], [target.start, target.end], atol=1e-5)
     # the same segment chosen in the dropdown gives the same highlight
-    box = tuple(state.highlight_box.position)
+    box = tuple(state.selection.box.position)
     state.select_segment(None)
-    state.segment_dropdown.value = state._segment_option(loc, seg.index)  # type: ignore[misc]
-    state._on_segment_chosen()
-    assert state.selected_segment == seg.index and tuple(state.highlight_box.position) == box
+    state.walk_panel.segment_dropdown.value = segment_option(loc, seg.index)  # type: ignore[misc]  # its callback runs
+    assert state.selected_segment == seg.index and tuple(state.selection.box.position) == box
 
 
 def test_clicking_a_question_mark_segment_shows_why_it_was_rejected(state: ViewerState) -> None:
     loc = state.localization()
     assert loc is not None
     by_index = {s.index: s for s in loc.segments}
-    unknown = [i for i, t in enumerate(state.pick_targets) if not by_index[t.segment].located]
+    unknown = [i for i, t in enumerate(state.segments.pick_targets) if not by_index[t.segment].located]
     if not unknown:
         pytest.skip("this simulated walk has no '?' segment")
     _click(state, unknown[0])
-    assert state.selected_segment == state.pick_targets[unknown[0]].segment
-    assert not state.highlight_box.visible and state.highlight_line.visible
-    assert "rejected" in state.selection_label.text and "rejected" in state.segment_md.content
+    assert state.selected_segment == state.segments.pick_targets[unknown[0]].segment
+    assert not state.selection.box.visible and state.selection.bar.visible
+    assert "rejected" in state.selection.label.text and "rejected" in state.walk_panel.segment_md.content
 
 
 def test_click_on_another_walks_segment_switches_walk_and_a_stale_click_is_ignored(
@@ -197,12 +201,12 @@ def test_click_on_another_walks_segment_switches_walk_and_a_stale_click_is_ignor
     second.write_bytes(walk_path.read_bytes())
     state.add_walk_path(second)
     assert state.selected_walk == 0
-    i = next(i for i, t in enumerate(state.pick_targets) if t.walk == 1)
+    i = next(i for i, t in enumerate(state.segments.pick_targets) if t.walk == 1)
     _click(state, i)
-    assert state.selected_walk == 1 and state.walk_dropdown.value == "second.h5"
-    assert state.selected_segment == state.pick_targets[i].segment
+    assert state.selected_walk == 1 and state.walk_panel.walk_dropdown.value == "second.h5"
+    assert state.selected_segment == state.segments.pick_targets[i].segment
     before = state.selected_segment
-    _click(state, len(state.pick_targets) + 5)  # a click that raced a redraw
+    _click(state, len(state.segments.pick_targets) + 5)  # a click that raced a redraw
     _click(state, None)
     assert state.selected_segment == before
 
@@ -225,32 +229,32 @@ def test_timeline_moves_the_walker_marker(state: ViewerState) -> None:
     t1 = first.t_start_s + 0.2 * (first.t_end_s - first.t_start_s)
     t2 = first.t_start_s + 0.8 * (first.t_end_s - first.t_start_s)
     state.set_time(t1)
-    x1 = float(state.walker.position[0])
+    x1 = float(state.walker.estimate.position[0])
     state.set_time(t2)
-    x2 = float(state.walker.position[0])
-    assert state.walker.visible and x2 != x1
+    x2 = float(state.walker.estimate.position[0])
+    assert state.walker.estimate.visible and x2 != x1
     assert (x2 > x1) == (first.direction == "right")
-    assert state.time_slider.value == pytest.approx(round(t2, 1))
+    assert state.timeline.slider.value == pytest.approx(round(t2, 1))
     truth = model.true_position_m(e.walk, np.array([t2]))
-    assert truth is not None and state.truth_marker.visible
-    assert float(state.truth_marker.position[0]) == pytest.approx(float(truth[0]), abs=1e-4)
+    assert truth is not None and state.walker.truth.visible
+    assert float(state.walker.truth.position[0]) == pytest.approx(float(truth[0]), abs=1e-4)
     # the estimate is within a few cells of the truth on a located segment
     assert abs(x2 - float(truth[0])) < 4 * G
 
 
 def test_play_animates_the_timeline_and_pause_stops_it(state: ViewerState) -> None:
-    state.speed_dropdown.value = "30x"  # type: ignore[misc]
+    state.timeline.speed_dropdown.value = "30x"  # type: ignore[misc]
     state.set_time(0.0)
-    assert state.toggle_play() and state.play_button.label == "Pause"
+    assert state.toggle_play() and state.timeline.play_button.label == "Pause"
     deadline = time.monotonic() + 20.0
     while state.time_s < 3.0 and time.monotonic() < deadline:
         time.sleep(0.05)
     assert state.time_s >= 3.0, "the player did not move the time"
     with state.lock:  # the player moves the time and then the slider, under the lock
-        assert state.time_slider.value == pytest.approx(round(state.time_s, 1), abs=0.051)
-    assert not state.toggle_play() and state.play_button.label == "Play"
-    assert state._player is not None
-    state._player.join(timeout=5.0)
+        assert state.timeline.slider.value == pytest.approx(round(state.time_s, 1), abs=0.051)
+    assert not state.toggle_play() and state.timeline.play_button.label == "Play"
+    assert state.timeline.player is not None
+    state.timeline.player.join(timeout=5.0)
     stopped = state.time_s
     time.sleep(3 * PLAY_TICK_S)
     assert state.time_s == stopped
@@ -260,18 +264,18 @@ def test_rerun_with_another_cell_length_changes_the_grid(state: ViewerState) -> 
     before = state.n_grid_cells
     state.rerun(LocalizerSettings.belt(cell_length_m=2 * G))
     assert state.n_grid_cells == CELLS // 2 != before
-    assert state.cell_lines.points.shape[0] == CELLS // 2 + 1
-    assert f"grid {CELLS // 2} cells" in state.walk_md.content
+    assert state.signature.cell_lines.points.shape[0] == CELLS // 2 + 1
+    assert f"grid {CELLS // 2} cells" in state.walk_panel.walk_md.content
 
 
 def test_rerun_form_builds_settings_and_rejects_bad_values(state: ViewerState) -> None:
-    state.g_number.value = 0.0  # type: ignore[misc]
-    state.gamma4_number.value = 0.5  # type: ignore[misc]
-    settings, profile = state.settings_from_gui()
+    state.rerun_form.g_number.value = 0.0  # type: ignore[misc]
+    state.rerun_form.gamma4_number.value = 0.5  # type: ignore[misc]
+    settings, profile = state.rerun_form.settings()
     assert settings.matching.gamma4 == 0.5 and settings.matching.cell_length_m is None and profile == "belt"
-    state.alpha_min_number.value = 0.06  # type: ignore[misc]
-    state.rerun_from_gui()
-    assert "invalid settings" in state.rerun_md.content and "0.06" in state.rerun_md.content
+    state.rerun_form.alpha_min_number.value = 0.06  # type: ignore[misc]
+    state.rerun_form.submit()
+    assert "invalid settings" in state.rerun_form.md.content and "0.06" in state.rerun_form.md.content
 
 
 def test_rerun_unchanged_keeps_the_pages_own_settings_and_another_profile_shows_its_defaults(
@@ -280,16 +284,18 @@ def test_rerun_unchanged_keeps_the_pages_own_settings_and_another_profile_shows_
     survey_path, walk_path, _ = sessions
     opened = LocalizerSettings.handheld(segment_length_m=10.0, gamma5=0.3)  # gamma5: not on the form
     with _open_state(survey_path, [walk_path], settings=opened, profile="handheld") as st:
-        assert st.profile_dropdown.value == "handheld" and st.segment_number.value == 10.0
-        settings, profile = st.settings_from_gui()
+        assert (
+            st.rerun_form.profile_dropdown.value == "handheld" and st.rerun_form.segment_number.value == 10.0
+        )
+        settings, profile = st.rerun_form.settings()
         assert profile == "handheld" and settings == opened  # re-running unchanged changes nothing
-        st.profile_dropdown.value = "belt"  # type: ignore[misc]
-        st._show_profile_defaults()  # what the dropdown's on_update does in the browser
-        assert st.alpha_max_number.value == LocalizerSettings.belt().matching.alpha_max
-        settings, profile = st.settings_from_gui()
+        st.rerun_form.profile_dropdown.value = "belt"  # type: ignore[misc]
+        st.rerun_form.show_profile()  # what the dropdown's on_update does in the browser
+        assert st.rerun_form.alpha_max_number.value == LocalizerSettings.belt().matching.alpha_max
+        settings, profile = st.rerun_form.settings()
         assert profile == "belt" and settings == LocalizerSettings.belt()
-        st.segment_number.value = 8.0  # type: ignore[misc]
-        assert st.settings_from_gui()[0].segmentation.segment_length_m == 8.0
+        st.rerun_form.segment_number.value = 8.0  # type: ignore[misc]
+        assert st.rerun_form.settings()[0].segmentation.segment_length_m == 8.0
 
 
 def test_bad_walk_file_is_reported_on_the_page(state: ViewerState, sessions: tuple[Path, Path, Path]) -> None:
@@ -304,12 +310,12 @@ def test_bad_walk_file_is_reported_on_the_page(state: ViewerState, sessions: tup
 def test_picker_lists_the_folder_only_and_refuses_other_names(
     state: ViewerState, sessions: tuple[Path, Path, Path]
 ) -> None:
-    names = state.refresh_file_list()
+    names = state.files.refresh()
     assert names == ["broken.h5", "survey.h5", "walk.h5"]
-    status = state.open_from_picker("../../etc/passwd")
+    status = state.files.open("../../etc/passwd")
     assert "not a session file" in status
     assert len(state.walks) == 1
-    status = state.open_from_picker("walk.h5")
+    status = state.files.open("walk.h5")
     assert "walk walk.h5 opened" in status
 
 
@@ -334,18 +340,18 @@ def test_fig9_vectors_join_the_origin_to_each_cells_vector() -> None:
 
 
 def test_fig9_plots_draw_one_vector_per_surveyed_cell(state: ViewerState) -> None:
-    for plot in state.fig9_plots:
+    for plot in state.signature_panel.fig9_plots:
         assert len(plot.data) == 1 + (CELLS - 1) == len(plot.series)  # x, then the cells but the missing one
         assert "Fig. 9" in (plot.title or "")
 
 
 def test_opening_a_survey_from_the_picker_rebuilds_the_page(state: ViewerState) -> None:
-    before = [p.order for p in state.fig9_plots]
-    status = state.open_from_picker("survey.h5")
+    before = [p.order for p in state.signature_panel.fig9_plots]
+    status = state.files.open("survey.h5")
     assert status == "survey survey.h5 opened"
-    assert [p.order for p in state.fig9_plots] == before
-    assert state.signature_arrows.points.shape == (CELLS - 1, 2, 3)
-    assert state.walks[0].loc is not None and state.pick_targets
+    assert [p.order for p in state.signature_panel.fig9_plots] == before
+    assert state.signature.arrows.points.shape == (CELLS - 1, 2, 3)
+    assert state.walks[0].loc is not None and state.segments.pick_targets
 
 
 def test_cell_flags_for_high_std_and_low_count() -> None:
@@ -521,10 +527,10 @@ def test_a_joined_or_track_lost_segment_says_how_it_was_placed(walk_factory, wor
         1.5,
     )
     assert "placed by the walk's continuity alone" in by_walk
-    from viewer.scene import _selection_caption
+    from viewer.selection import selection_caption
 
-    assert "placed by continuity" in _selection_caption(dataclasses.replace(seg, g=None), 1.5)
-    assert "accepted" in _selection_caption(seg, 1.5)
+    assert "placed by continuity" in selection_caption(dataclasses.replace(seg, g=None), 1.5)
+    assert "accepted" in selection_caption(seg, 1.5)
 
 
 def test_view_takes_the_localizer_settings_like_localize() -> None:
@@ -560,14 +566,16 @@ def _drawn_label_boxes(st: ViewerState) -> list[tuple[str, layout.Box]]:
     """The box each text of the rows covers, computed from the label nodes themselves (text, position,
     height, anchor): every label is a scene-sized billboard on the rows' layout plane."""
     handles = (
-        st._row_labels + st._segment_labels + ([st.selection_label] if st.selection_label.visible else [])
+        st.segments.row_labels
+        + st.segments.segment_labels
+        + ([st.selection.label] if st.selection.label.visible else [])
     )
     out = []
     for h in handles:
         assert h.font_size_mode == "scene"
         x, y, z = (float(v) for v in h.position)
-        u = z - st.rows_z0
-        assert y - st.rows_y0 == pytest.approx(u, abs=1e-4)  # on the layout plane
+        u = z - st.segments.plane.z0
+        assert y - st.segments.plane.y0 == pytest.approx(u, abs=1e-4)  # on the layout plane
         out.append((h.text, layout.label_box(h.text, h.font_scene_height, x, u, h.anchor)))
     return out
 
@@ -586,13 +594,14 @@ def test_no_two_texts_overlap_on_a_round_trip_whatever_is_selected(tmp_path: Pat
         loc = st.localization()
         assert loc is not None
         assert sum(not s.located for s in loc.segments) >= 2
-        assert max(b.lanes for b in st.rows.bands) >= 2  # the legs back and forth are on lanes of their own
+        lanes = max(b.lanes for b in st.segments.rows.bands)
+        assert lanes >= 2  # the legs back and forth are on lanes of their own
         boxes = _drawn_label_boxes(st)
         assert len(boxes) >= len(loc.segments) // 2 + 1  # most segments are labelled, the name is
         _assert_no_overlap(boxes)
         for s in loc.segments:
             st.select_segment(s.index)
-            assert st.selection_label.visible and f"{s.index}:" in st.selection_label.text
+            assert st.selection.label.visible and f"{s.index}:" in st.selection.label.text
             _assert_no_overlap(_drawn_label_boxes(st))
 
 
@@ -646,11 +655,11 @@ def test_a_long_walk_in_the_viewer_has_no_overlapping_text(tmp_path: Path) -> No
 
 def test_floor_numbers_do_not_touch(state: ViewerState) -> None:
     boxes = []
-    for h in state._cell_labels:
+    for h in state.signature.cell_labels:
         assert h.font_size_mode == "scene" and h.anchor == "top-center"
         x = float(h.position[0])
         boxes.append((h.text, layout.label_box(h.text, h.font_scene_height, x, 0.0, "top-center")))
-    assert [int(t) for t, _ in boxes] == state.cell_label_numbers
+    assert [int(t) for t, _ in boxes] == state.signature.cell_label_numbers
     _assert_no_overlap(boxes)
     for n, G_ in ((30, 1.495), (60, 1.495), (200, 0.5), (20_000, 1.5), (12, 1.0)):
         em = layout.em_for_length(n * G_) * 0.8
@@ -675,15 +684,17 @@ def _drawn_points(st: ViewerState) -> np.ndarray:
     front of and below the floor; the rows' texts lie on the rows' plane)."""
     L, W = st.corridor_length_m, 2.0
     pts = [np.array([[x, y, 0.0] for x in (0.0, L) for y in (-W / 2, W / 2)])]
-    for node in (st.cell_lines, st.signature_arrows, st.segment_lines, st.unknown_lines):
+    for node in (st.signature.cell_lines, st.signature.arrows, st.segments.lines, st.segments.unknown_lines):
         if node.visible:
             pts.append(np.asarray(node.points, float).reshape(-1, 3))
-    for h in st._cell_labels:
+    for h in st.signature.cell_labels:
         box = layout.label_box(h.text, h.font_scene_height, float(h.position[0]), 0.0, h.anchor)
         y, d = float(h.position[1]), box.u1 - box.u0
         pts.append(np.array([[x, y - d * a, -d * (1 - a)] for x in (box.x0, box.x1) for a in (0.0, 1.0)]))
     for _, box in _drawn_label_boxes(st):
-        pts.append(np.array([st.to_scene(x, u) for x in (box.x0, box.x1) for u in (box.u0, box.u1)]))
+        pts.append(
+            np.array([st.segments.plane.to_scene(x, u) for x in (box.x0, box.x1) for u in (box.u0, box.u1)])
+        )
     return np.concatenate(pts)
 
 
@@ -732,18 +743,18 @@ def test_the_top_view_keeps_the_walks_apart(
     second.write_bytes(walk_path.read_bytes())
     state.add_walk_path(second)
     pose = state.camera_pose("top")
-    names = [np.array(h.position, float) for h in state._row_labels]
+    names = [np.array(h.position, float) for h in state.segments.row_labels]
     (a, b), _ = camera.project(np.array(names), pose, camera.WINDOW_PX[0] / camera.WINDOW_PX[1])
-    band = state.rows.bands[0]
+    band = state.segments.rows.bands[0]
     assert abs(b[1] - a[1]) > 0.02  # apart on the screen
-    assert band.u1 < state.rows.bands[1].u0
+    assert band.u1 < state.segments.rows.bands[1].u0
 
 
 def test_fig12_range_holds_every_alpha_point_with_room(state: ViewerState) -> None:
     loc = state.localization()
     assert loc is not None
-    lo, hi = state.alpha_plot.scales["y"]["range"]
-    x, a_star, a_hat, a_true = (np.asarray(d, float) for d in state.alpha_plot.data)
+    lo, hi = state.convergence.alpha_plot.scales["y"]["range"]
+    x, a_star, a_hat, a_true = (np.asarray(d, float) for d in state.convergence.alpha_plot.data)
     values = np.concatenate([a_star, a_hat, a_true])
     values = values[np.isfinite(values)]
     assert values.size >= 3
@@ -753,7 +764,8 @@ def test_fig12_range_holds_every_alpha_point_with_room(state: ViewerState) -> No
     assert x[0] < k.min() and x[-1] > k.max()  # nor at the left or right edge
     assert np.isnan(a_star[0]) and np.isnan(a_star[-1])
     assert all(
-        p.padding is not None and p.padding[0] > 0 for p in (state.alpha_plot, state.h_plot, state.acc_plot)
+        p.padding is not None and p.padding[0] > 0
+        for p in (state.convergence.alpha_plot, state.convergence.h_plot, state.timeline.acc_plot)
     )
 
 
@@ -762,7 +774,7 @@ def test_play_sends_the_traces_data_only(state: ViewerState) -> None:
     (each a message that makes the browser's uPlot apply its options again, losing its x scale).  A tick
     now sends data alone; the options are set once per walk."""
     sent: list[tuple[str, str]] = []
-    for plot, name in ((state.acc_plot, "acc"), (state.mag_plot, "mag")):
+    for plot, name in ((state.timeline.acc_plot, "acc"), (state.timeline.mag_plot, "mag")):
         queue = plot._queue_update
 
         def record(prop: str, value: Any, queue: Any = queue, name: str = name) -> None:
@@ -773,7 +785,7 @@ def test_play_sends_the_traces_data_only(state: ViewerState) -> None:
     for t in (2.0, 2.3, 2.6, 9.0, 30.0):
         state.set_time(t)
     assert sent and {prop for _, prop in sent} == {"data"}, sent
-    lo, hi = state.acc_plot.scales["y"]["range"]
+    lo, hi = state.timeline.acc_plot.scales["y"]["range"]
     from localizer.steps import acc_norm
 
     e = state.entry()
@@ -786,7 +798,7 @@ def test_a_broken_walk_first_in_the_list_is_not_the_one_selected(sessions: tuple
     survey_path, walk_path, broken = sessions
     with _open_state(survey_path, [broken, walk_path]) as st:
         assert st.walks[0].error and st.selected_walk == 1
-        assert st.walk_dropdown.value == walk_path.name and st.localization() is not None
+        assert st.walk_panel.walk_dropdown.value == walk_path.name and st.localization() is not None
 
 
 def test_a_walk_the_localizer_cannot_take_is_named_once(
@@ -809,21 +821,21 @@ def test_a_walk_the_localizer_cannot_take_is_named_once(
         assert e.error.startswith("the localizer failed:"), e.error
         assert st.notice_md.content.count("still.h5") == 1
         st.select_walk(1)
-        assert st.walk_md.content.count("still.h5") == 1, st.walk_md.content
+        assert st.walk_panel.walk_md.content.count("still.h5") == 1, st.walk_panel.walk_md.content
 
 
 def test_the_rerun_line_says_what_the_form_did(state: ViewerState) -> None:
-    state.alpha_min_number.value = 0.06  # type: ignore[misc]
-    state.rerun_from_gui()
-    assert "invalid settings" in state.rerun_md.content
-    state.profile_dropdown.value = "paper"  # type: ignore[misc]  # picking a profile fills the form only
-    assert "paper" in state.rerun_md.content and "re-run" in state.rerun_md.content
-    assert "invalid" not in state.rerun_md.content and state.profile == "belt"
-    state.alpha_min_number.value = 0.06  # type: ignore[misc]
-    state.rerun_from_gui()
-    assert "invalid settings" in state.rerun_md.content
+    state.rerun_form.alpha_min_number.value = 0.06  # type: ignore[misc]
+    state.rerun_form.submit()
+    assert "invalid settings" in state.rerun_form.md.content
+    state.rerun_form.profile_dropdown.value = "paper"  # type: ignore[misc]  # picking a profile fills the form only
+    assert "paper" in state.rerun_form.md.content and "re-run" in state.rerun_form.md.content
+    assert "invalid" not in state.rerun_form.md.content and state.profile == "belt"
+    state.rerun_form.alpha_min_number.value = 0.06  # type: ignore[misc]
+    state.rerun_form.submit()
+    assert "invalid settings" in state.rerun_form.md.content
     state.rerun(LocalizerSettings.belt())  # a valid re-run, by any path, clears it
-    assert state.rerun_md.content.startswith("re-ran 1 walk(s) with profile belt")
+    assert state.rerun_form.md.content.startswith("re-ran 1 walk(s) with profile belt")
 
 
 def test_signature_plots_use_the_localizers_au_for_physical_units(sessions: tuple[Path, Path, Path]) -> None:

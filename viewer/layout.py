@@ -77,6 +77,22 @@ def text_width_em(text: str) -> float:
 
 
 @dataclass(frozen=True)
+class RowsPlane:
+    """Where the layout plane is in the scene: the point ``(x, u)`` is drawn at ``(x, y0 + u, z0 + u)``."""
+
+    y0: float
+    z0: float
+
+    def to_scene(self, x: float, u: float) -> tuple[float, float, float]:
+        """The scene point (nav frame, metres) of the layout point ``(x, u)``."""
+        return (float(x), self.y0 + float(u), self.z0 + float(u))
+
+    def to_layout(self, point: Sequence[float]) -> tuple[float, float]:
+        """``(x, u)`` of a scene point on the plane."""
+        return float(point[0]), float(point[2]) - self.z0
+
+
+@dataclass(frozen=True)
 class Box:
     """A rectangle of the layout plane: ``x0..x1`` along the corridor, ``u0..u1`` up the rows (metres)."""
 
