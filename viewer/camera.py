@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import viser
 
 View = Literal["overview", "top", "side"]
 
@@ -39,6 +42,13 @@ class CameraPose:
     near_m: float = 0.01
     far_m: float = 1000.0
     """Clipping distances: the scene lies well inside them (a long corridor's camera stands far back)."""
+
+
+def apply(pose: CameraPose, cam: viser.CameraHandle | viser.InitialCameraConfig) -> None:
+    """Put ``pose`` on a client's camera or on the server's first view."""
+    cam.fov, cam.near, cam.far = pose.fov_y_rad, pose.near_m, pose.far_m
+    cam.position = pose.position
+    cam.look_at = pose.look_at
 
 
 def forward(view: View) -> np.ndarray:

@@ -87,10 +87,6 @@ class RowsPlane:
         """The scene point (nav frame, metres) of the layout point ``(x, u)``."""
         return (float(x), self.y0 + float(u), self.z0 + float(u))
 
-    def to_layout(self, point: Sequence[float]) -> tuple[float, float]:
-        """``(x, u)`` of a scene point on the plane."""
-        return float(point[0]), float(point[2]) - self.z0
-
 
 @dataclass(frozen=True)
 class Box:

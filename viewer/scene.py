@@ -204,11 +204,7 @@ class ViewerState:
         return camera.frame(self.scene_points(), view, width_px=width_px or w, height_px=height_px or h)
 
     def _frame_initial_camera(self) -> None:
-        pose = self.camera_pose("overview")
-        cam = self.server.initial_camera
-        cam.fov, cam.near, cam.far = pose.fov_y_rad, pose.near_m, pose.far_m
-        cam.position = pose.position
-        cam.look_at = pose.look_at
+        camera.apply(self.camera_pose("overview"), self.server.initial_camera)
 
     def set_camera(self, client: viser.ClientHandle | None, view: camera.View) -> None:
         """Point ``client``'s camera along ``view``, framed on the scene for its window's size."""
@@ -217,9 +213,7 @@ class ViewerState:
         cam = client.camera
         pose = self.camera_pose(view, getattr(cam, "image_width", 0), getattr(cam, "image_height", 0))
         with self.server.atomic():
-            cam.fov, cam.near, cam.far = pose.fov_y_rad, pose.near_m, pose.far_m
-            cam.position = pose.position
-            cam.look_at = pose.look_at
+            camera.apply(pose, cam)
 
     # ------------------------------------------------------------------------------------------ texts
 
