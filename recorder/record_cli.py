@@ -401,23 +401,32 @@ def _walk(args: argparse.Namespace) -> int:
 
 
 def _recover(args: argparse.Namespace) -> int:
-    from sessions.mcap_walk import mcap_is_finished, recover_mcap
+    from sessions.mcap_walk import recover_mcap_report
     from sessions.outputs import check_output
+    from sessions.safe_open import regular_file
 
+    regular_file(args.file)  # a FIFO, a folder or a link loop is one line before anything else
     if args.out is not None:
         check_output(args.out, [args.file], args.overwrite, writes="MCAP")
     out = args.out or args.file
-    finished = mcap_is_finished(args.file)
-    kept = recover_mcap(args.file, out)
-    state = "was finished" if finished else "was unfinished"
-    print(f"recover: {args.file} {state}; {kept} messages written to {out}")
+    done = recover_mcap_report(args.file, out)
+    state = "was finished" if done.was_finished else f"was unfinished ({done.cut})"
+    dropped = []
+    if done.damage:
+        dropped.append(done.damage)
+    if done.invalid:
+        dropped.append(f"{done.invalid} invalid message(s) left out")
+    lost = f"; {'; '.join(dropped)}" if dropped else ""
+    print(f"recover: {args.file} {state}{lost}; {done.written} messages written to {out} (read back: ok)")
     return 0
 
 
 def _convert(args: argparse.Namespace) -> int:
     from sessions import load_walk, save_walk
     from sessions.outputs import check_output
+    from sessions.safe_open import regular_file
 
+    regular_file(args.file)
     check_output(args.out, [args.file], args.overwrite)
     walk = load_walk(args.file)
     save_walk(walk, args.out)

@@ -11,9 +11,13 @@ interrupted by a crash keeps every finished cell and can be resumed.
 from __future__ import annotations
 
 import datetime as _dt
+import json
+import logging
 import os
+import zlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import h5py
 import numpy as np
@@ -21,6 +25,10 @@ import numpy as np
 from .errors import SessionError
 from .magic import sniff
 from .model import Survey, Walk, WalkTruth, check_unit
+from .safe_open import regular_file, run_guarded, trust
+
+T = TypeVar("T")
+log = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
 CREATED_BY = "magloc"
@@ -32,12 +40,99 @@ def _attr_str(value: Any) -> str:
     return str(value)
 
 
-def _open_for_reading(path: str | os.PathLike[str], kind: str) -> h5py.File:
-    path = Path(path)
-    if not path.exists():
-        raise SessionError(path, "no such file")
-    if path.is_dir():
-        raise SessionError(path, "is a directory, not a session file")
+LIBVER = ("v110", "v110")
+"""The HDF5 file format of finished files: the 1.10 format (superblock version 3, version-2 object
+headers, fixed-array chunk indexes), whose metadata carries Jenkins checksums the library verifies on every
+read.  Readable by HDF5 1.10 and later (h5py, MATLAB R2021b and later, h5dump)."""
+
+WORKING_LIBVER = ("v108", "v108")
+"""The format of a survey while :class:`SurveyWriter` fills it: the 1.8 format (superblock version 2,
+checksummed object headers), which has no "file open for write" flag, so a survey cut by a crash still
+opens (and resumes) without ``h5clear``.  Its chunk index (a version-1 B-tree) is not checksummed; the
+writer rewrites the file in :data:`LIBVER` when it is closed."""
+
+STRINGS_CRC = "strings_crc32"
+"""Root attribute: CRC-32 of every text attribute in the file.  Variable-length strings live in the HDF5
+global heap, the one piece of metadata the library does not checksum."""
+
+
+def _new_file(path: str | os.PathLike[str], libver: tuple[str, str] = LIBVER) -> h5py.File:
+    """A new HDF5 file in magloc's checksummed format."""
+    return h5py.File(path, "w", libver=libver)
+
+
+def _strings_crc(f: h5py.File) -> int:
+    """CRC-32 of (object, attribute, text) for every text attribute but :data:`STRINGS_CRC` itself."""
+    items: list[tuple[str, str, str]] = []
+
+    def collect(name: str, obj: h5py.HLObject) -> None:
+        for key in obj.attrs:
+            value = obj.attrs[key]
+            if key != STRINGS_CRC and isinstance(value, (str, bytes)):
+                items.append((name, str(key), _attr_str(value)))
+
+    collect("/", f)
+    f.visititems(collect)
+    return zlib.crc32(json.dumps(sorted(items)).encode())
+
+
+def _seal(f: h5py.File) -> None:
+    """Write :data:`STRINGS_CRC` (after every other attribute)."""
+    f.attrs[STRINGS_CRC] = np.int64(_strings_crc(f))
+
+
+STRINGS_MISMATCH = (
+    f"its text attributes do not match their checksum ({STRINGS_CRC}): damaged, or edited by another "
+    "program; names, labels and units may be wrong"
+)
+
+
+def strings_intact(f: h5py.File) -> bool | None:
+    """Whether the text attributes match :data:`STRINGS_CRC` (``None``: the file has none, e.g. older)."""
+    if STRINGS_CRC not in f.attrs:
+        return None
+    return int(f.attrs[STRINGS_CRC]) == _strings_crc(f)
+
+
+def _check_strings(f: h5py.File, path: object) -> None:
+    """Warn (not refuse: a label edited with h5py is not damage) when the text attributes changed."""
+    if strings_intact(f) is False:
+        log.warning("%s: %s", path, STRINGS_MISMATCH)
+
+
+def _dataset(group: h5py.Group, name: str, data: Any, *, crc: bool = True) -> h5py.Dataset:
+    """A dataset with a Fletcher-32 checksum on every chunk (an empty one stays contiguous: it has no
+    data to protect, and zero-sized chunks do not exist)."""
+    array = np.ascontiguousarray(data)
+    if array.size == 0 or array.ndim == 0:
+        ds = group.create_dataset(name, data=array)
+    else:
+        ds = group.create_dataset(name, data=array, fletcher32=True)
+    if crc:
+        _stamp_crc(ds, array)
+    return ds
+
+
+DATA_CRC = "crc32"
+"""Dataset attribute: CRC-32 of the dataset's values (C order, as stored).  Fletcher-32 cannot see a
+chunk zeroed together with its checksum (its sum of zeros is zero); this can."""
+
+
+def _stamp_crc(ds: h5py.Dataset, array: np.ndarray) -> None:
+    ds.attrs[DATA_CRC] = np.int64(zlib.crc32(np.ascontiguousarray(array).tobytes()))
+
+
+def _verified(ds: h5py.Dataset, path: object, name: str) -> np.ndarray:
+    """The values of ``ds``, checked against its :data:`DATA_CRC` when it has one."""
+    array = np.asarray(ds[()])
+    if DATA_CRC in ds.attrs and int(ds.attrs[DATA_CRC]) != zlib.crc32(np.ascontiguousarray(array).tobytes()):
+        raise SessionError(path, f"dataset '{name}' does not match its checksum ({DATA_CRC}): damaged")
+    return array
+
+
+def _check_file(path: str | os.PathLike[str], kind: str) -> Path:
+    """What can be told without the HDF5 library (in this process): a regular file with the HDF5 magic."""
+    path = regular_file(path)
     what = sniff(path)
     if what == "mcap":
         raise SessionError(path, f"is an MCAP walk, expected an HDF5 magloc {kind}")
@@ -46,24 +141,50 @@ def _open_for_reading(path: str | os.PathLike[str], kind: str) -> h5py.File:
         raise SessionError(path, f"is a truncated MCAP file ({size} bytes), expected an HDF5 magloc {kind}")
     if what != "hdf5":
         raise SessionError(path, f"not an HDF5 file (expected a magloc {kind} session)")
+    return path
+
+
+def _open_for_reading(path: str | os.PathLike[str], kind: str) -> h5py.File:
+    path = Path(path)
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
-        raise SessionError(path, f"unreadable HDF5 (truncated or damaged?): {exc}") from None
-    found = _attr_str(f.attrs.get("magloc_format", ""))
-    if not found:
+        raise SessionError(path, f"unreadable HDF5 (truncated or damaged?): {_first_line(exc)}") from None
+    try:
+        found = _attr_str(f.attrs.get("magloc_format", ""))
+        if not found:
+            raise SessionError(path, "not a magloc session (no 'magloc_format' attribute)")
+        if found != kind:
+            raise SessionError(path, f"is a magloc {found}, expected a {kind}")
+        version = f.attrs.get("format_version")
+        if version is None or int(version) != FORMAT_VERSION:
+            raise SessionError(
+                path, f"format version {version} is not supported (this magloc reads {FORMAT_VERSION})"
+            )
+        _check_strings(f, path)
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
         f.close()
-        raise SessionError(path, "not a magloc session (no 'magloc_format' attribute)")
-    if found != kind:
+        raise SessionError(path, f"unreadable HDF5 (damaged?): {_first_line(exc)}") from None
+    except SessionError:
         f.close()
-        raise SessionError(path, f"is a magloc {found}, expected a {kind}")
-    version = f.attrs.get("format_version")
-    if version is None or int(version) != FORMAT_VERSION:
-        f.close()
-        raise SessionError(
-            path, f"format version {version} is not supported (this magloc reads {FORMAT_VERSION})"
-        )
+        raise
     return f
+
+
+def _catching(fn: Callable[[Path], T], path: Path) -> T:
+    """``fn(path)`` with whatever a damaged file makes h5py raise turned into one :class:`SessionError`
+    (h5py raises ``RuntimeError`` for a bad symbol table, ``KeyError`` or ``OSError`` for others)."""
+    try:
+        return fn(path)
+    except SessionError:
+        raise
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:
+        raise SessionError(path, f"unreadable HDF5 (damaged?): {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _read(f: h5py.File, path: object, name: str) -> np.ndarray:
@@ -78,9 +199,9 @@ def _read_optional(f: h5py.File, path: object, name: str) -> np.ndarray | None:
 
 def _read_dataset(f: h5py.File, path: object, name: str) -> np.ndarray:
     try:
-        return np.asarray(f[name][()])
-    except (OSError, KeyError) as exc:
-        raise SessionError(path, f"dataset '{name}' is unreadable (truncated file?): {exc}") from None
+        return _verified(f[name], path, name)
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
+        raise SessionError(path, f"dataset '{name}' is unreadable (damaged?): {_first_line(exc)}") from None
 
 
 def _require_attr(f: h5py.Group, path: object, name: str) -> Any:
@@ -109,9 +230,16 @@ def _read_str_attrs(group: h5py.Group) -> dict[str, str]:
 
 def save_survey(survey: Survey, path: str | os.PathLike[str]) -> None:
     """Write ``survey`` to ``path`` (replacing it), atomically through a temporary file."""
+    _save_survey(survey, path, LIBVER)
+
+
+def _save_survey(survey: Survey, path: str | os.PathLike[str], libver: tuple[str, str]) -> None:
+    """Write ``survey``; in :data:`WORKING_LIBVER` (a survey being recorded) without :data:`DATA_CRC`,
+    which a crash between a cell's values and its checksum would leave wrong."""
+    crc = libver == LIBVER
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
+    with _new_file(tmp, libver) as f:
         _write_survey_header(
             f,
             survey.corridor,
@@ -121,11 +249,15 @@ def save_survey(survey: Survey, path: str | os.PathLike[str]) -> None:
             survey.created,
             survey.metadata,
         )
-        f.create_dataset("signature_nav", data=survey.signature_nav)
-        f.create_dataset("std_nav", data=survey.std_nav)
-        f.create_dataset("count", data=survey.count)
+        _dataset(f, "signature_nav", survey.signature_nav, crc=crc)
+        _dataset(f, "std_nav", survey.std_nav, crc=crc)
+        _dataset(f, "count", survey.count, crc=crc)
         _annotate_survey(f, survey.unit)
+        _seal(f)
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
     os.replace(tmp, path)
+    trust(path)
 
 
 def _write_survey_header(
@@ -154,7 +286,15 @@ def _annotate_survey(f: h5py.File, unit: str) -> None:
 
 
 def load_survey(path: str | os.PathLike[str]) -> Survey:
-    """Read a survey; raises :class:`SessionError` naming the file and what is wrong."""
+    """Read a survey; raises :class:`SessionError` naming the file and what is wrong.
+
+    The HDF5 library reads it in a forked child with a time limit (``sessions.safe_open``), so a damaged
+    file that would crash or hang the library is one error, not a dead process."""
+    p = _check_file(path, "survey")
+    return run_guarded(p, _catching, _load_survey, p)
+
+
+def _load_survey(path: Path) -> Survey:
     with _open_for_reading(path, "survey") as f:
         signature = _read(f, path, "signature_nav")
         std = _read(f, path, "std_nav")
@@ -202,14 +342,16 @@ class SurveyWriter:
                     f"holds a survey of {existing.n_cells} cells of {existing.cell_length_m} m; "
                     f"cannot resume it as {n_cells} cells of {cell_length_m} m",
                 )
+            _save_survey(existing, self.path, WORKING_LIBVER)  # a finished file is in LIBVER
             self._file = h5py.File(self.path, "r+")
         else:
-            self._file = h5py.File(self.path, "w")
+            self._file = _new_file(self.path, WORKING_LIBVER)
             _write_survey_header(self._file, corridor, cell_length_m, unit, device, "", metadata or {})
-            self._file.create_dataset("signature_nav", data=np.full((n_cells, 3), np.nan))
-            self._file.create_dataset("std_nav", data=np.full((n_cells, 3), np.nan))
-            self._file.create_dataset("count", data=np.zeros(n_cells, dtype=np.int64))
+            _dataset(self._file, "signature_nav", np.full((n_cells, 3), np.nan), crc=False)
+            _dataset(self._file, "std_nav", np.full((n_cells, 3), np.nan), crc=False)
+            _dataset(self._file, "count", np.zeros(n_cells, dtype=np.int64), crc=False)
             _annotate_survey(self._file, unit)
+            _seal(self._file)
             self._file.flush()
         self.n_cells = n_cells
 
@@ -230,8 +372,11 @@ class SurveyWriter:
         os.fsync(self._file.id.get_vfd_handle())
 
     def close(self) -> None:
+        """Close the file and rewrite it in the finished format (:data:`LIBVER`: every chunk index
+        checksummed too).  Idempotent."""
         if self._file.id.valid:
             self._file.close()
+            _save_survey(_catching(_load_survey, self.path), self.path, LIBVER)
 
     def __enter__(self) -> SurveyWriter:
         return self
@@ -247,22 +392,26 @@ def save_walk(walk: Walk, path: str | os.PathLike[str]) -> None:
     """Write ``walk`` to ``path`` (replacing it), atomically through a temporary file."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
+    with _new_file(tmp) as f:
         _write_root(f, "walk")
         f.attrs["mag_unit"] = walk.mag_unit
         f.attrs["sample_rate_hz"] = float(walk.sample_rate_hz)
         f.attrs["device"] = walk.device
         f.attrs["start_time"] = walk.start_time
         _write_str_attrs(f.create_group("labels"), walk.labels)
-        f.create_dataset("time_s", data=walk.time_s).attrs["unit"] = "s from the first sample"
-        f.create_dataset("acc_body", data=walk.acc_body).attrs["unit"] = "m/s^2"
-        f.create_dataset("mag_body", data=walk.mag_body).attrs["unit"] = walk.mag_unit
+        _dataset(f, "time_s", walk.time_s).attrs["unit"] = "s from the first sample"
+        _dataset(f, "acc_body", walk.acc_body).attrs["unit"] = "m/s^2"
+        _dataset(f, "mag_body", walk.mag_body).attrs["unit"] = walk.mag_unit
         if walk.gyr_body is not None:
-            f.create_dataset("gyr_body", data=walk.gyr_body).attrs["unit"] = "rad/s"
-        f.create_dataset("gaps", data=walk.gaps.reshape(-1, 2).astype(np.int64))
+            _dataset(f, "gyr_body", walk.gyr_body).attrs["unit"] = "rad/s"
+        _dataset(f, "gaps", walk.gaps.reshape(-1, 2).astype(np.int64))
         if walk.truth is not None:
             _write_truth(f.create_group("truth"), walk.truth)
+        _seal(f)
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
     os.replace(tmp, path)
+    trust(path)
 
 
 _TRUTH_EXTRA: tuple[tuple[str, str, type], ...] = (
@@ -291,20 +440,26 @@ def _write_truth(g: h5py.Group, truth: WalkTruth) -> None:
     for name in ("time_s", "position_m", "hard_iron_body", "R_body_nav", "step_times_s", "step_lengths_m"):
         value = getattr(truth, name)
         if value is not None:
-            g.create_dataset(name, data=np.asarray(value, dtype=np.float64))
+            _dataset(g, name, np.asarray(value, dtype=np.float64))
     present = [(name, key, dtype) for name, key, dtype in _TRUTH_EXTRA if getattr(truth, name) is not None]
     if present:
         extra = g.create_group("extra")
         for name, key, dtype in present:
-            extra.create_dataset(key, data=np.asarray(getattr(truth, name), dtype=dtype))
+            _dataset(extra, key, np.asarray(getattr(truth, name), dtype=dtype))
 
 
 def _read_truth(g: h5py.Group) -> WalkTruth:
+    where = g.file.filename
+
     def opt(name: str) -> np.ndarray | None:
-        return np.asarray(g[name][()], dtype=np.float64) if name in g else None
+        return np.asarray(_verified(g[name], where, f"truth/{name}"), dtype=np.float64) if name in g else None
 
     stored = g["extra"] if "extra" in g else {}
-    extra = {name: np.asarray(stored[key][()]) for name, key, _ in _TRUTH_EXTRA if key in stored}
+    extra = {
+        name: _verified(stored[key], where, f"truth/extra/{key}")
+        for name, key, _ in _TRUTH_EXTRA
+        if key in stored
+    }
     return WalkTruth(
         time_s=opt("time_s"),
         position_m=opt("position_m"),
@@ -320,7 +475,13 @@ def _read_truth(g: h5py.Group) -> WalkTruth:
 
 
 def load_walk_hdf5(path: str | os.PathLike[str]) -> Walk:
-    """Read a walk stored as HDF5; raises :class:`SessionError` naming the file and what is wrong."""
+    """Read a walk stored as HDF5; raises :class:`SessionError` naming the file and what is wrong (read
+    through the same guard as :func:`load_survey`)."""
+    p = _check_file(path, "walk")
+    return run_guarded(p, _catching, _load_walk, p)
+
+
+def _load_walk(path: Path) -> Walk:
     with _open_for_reading(path, "walk") as f:
         time_s = _read(f, path, "time_s")
         acc = _read(f, path, "acc_body")

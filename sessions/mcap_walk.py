@@ -15,12 +15,13 @@ its last flush.
 from __future__ import annotations
 
 import datetime as _dt
+import io
 import json
 import logging
 import os
 import struct
 import time
-from collections.abc import Iterator
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -28,8 +29,9 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from .errors import SessionError
-from .magic import sniff
+from .magic import MCAP_MAGIC, sniff
 from .model import Walk, check_unit
+from .safe_open import regular_file
 
 log = logging.getLogger(__name__)
 
@@ -251,7 +253,10 @@ class McapWalkWriter:
         self.sample_rate_hz = float(sample_rate_hz)
         self.flush_interval_s = float(flush_interval_s)
         self._file: BinaryIO = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(self._file, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+        # CRCs: each chunk's (checked by every magloc reader), the data section's and the summary's.
+        self._writer = Writer(
+            self._file, compression=CompressionType.ZSTD, index_types=IndexType.ALL, enable_data_crcs=True
+        )
         self._writer.start(profile="", library="magloc")
         self._imu_schema = self._writer.register_schema(
             IMU_SCHEMA_NAME, "jsonschema", json.dumps(imu_schema(mag_unit)).encode()
@@ -416,7 +421,7 @@ def _as_batch(name: str, value: np.ndarray | None, n: int) -> np.ndarray:
 
 @dataclass
 class _Scan:
-    """Everything streamed out of one MCAP file."""
+    """Everything streamed out of one MCAP file, and what was found damaged on the way."""
 
     finished: bool = False
     problem: str = ""
@@ -424,60 +429,205 @@ class _Scan:
     schemas: dict[int, Any] = field(default_factory=dict)
     channels: dict[int, Any] = field(default_factory=dict)
     messages: list[Any] = field(default_factory=list)
+    chunks: int = 0
+    """Chunks read (intact or not)."""
+    damaged_chunks: list[str] = field(default_factory=list)
+    """One description per chunk skipped for a CRC mismatch or an undecodable body."""
+    unchecked_chunks: int = 0
+    """Chunks written without a CRC (``uncompressed_crc`` 0): their damage cannot be seen."""
+    data_crc: str = ""
+    """``"ok"``, ``"mismatch"``, ``"none"`` (written without one) or ``""`` (no DataEnd record reached)."""
+    footer_offset: int = -1
+    footer: Any = None
+    size: int = 0
+
+    @property
+    def damage(self) -> str:
+        """One line on what was damaged (empty if nothing)."""
+        parts = []
+        if self.damaged_chunks:
+            parts.append(
+                f"{len(self.damaged_chunks)} damaged chunk(s) skipped ({'; '.join(self.damaged_chunks[:3])}"
+                + ("; ..." if len(self.damaged_chunks) > 3 else "")
+                + ")"
+            )
+        if self.data_crc == "mismatch" and not self.damaged_chunks:
+            parts.append(
+                "its data section does not match its CRC (the header, metadata, schema or channel records "
+                "are damaged)"
+            )
+        return "; ".join(parts)
 
 
-def _stream_records(path: Path) -> Iterator[Any]:
-    from mcap.stream_reader import StreamReader
+_KNOWN_OPCODES = frozenset(range(0x01, 0x10))
 
-    with open(path, "rb") as fh:
-        yield from StreamReader(fh, record_size_limit=_RECORD_SIZE_LIMIT).records
+
+def _read_exact(fh: BinaryIO, n: int) -> bytes:
+    data = fh.read(n)
+    if len(data) < n:
+        raise EOFError
+    return data
 
 
 def _scan(path: Path) -> _Scan:
-    """Stream every record; stop at the first damaged or missing one (an unfinished file)."""
-    from mcap.exceptions import EndOfFile, McapError
-    from mcap.records import Channel, Footer, Message, Metadata, Schema
+    """Read every top-level record; verify each chunk's CRC and skip a damaged chunk; stop at the first
+    damaged or missing record header (an unfinished or cut file)."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
+    from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import breakup_chunk
 
-    if not path.exists():
-        raise SessionError(path, "no such file")
-    if path.is_dir():
-        raise SessionError(path, "is a directory, not a walk file")
+    path = regular_file(path)
     kind = sniff(path)
     if kind == "hdf5":
         raise SessionError(path, "is an HDF5 file (a magloc survey or walk), not an MCAP walk")
     if kind == "":
         raise SessionError(path, "not an MCAP file (it does not start with the MCAP magic)")
     scan = _Scan()
-    try:
-        for record in _stream_records(path):
-            if isinstance(record, Message):
-                scan.messages.append(record)
-            elif isinstance(record, Schema):
-                scan.schemas[record.id] = record
-            elif isinstance(record, Channel):
-                scan.channels[record.id] = record
-            elif isinstance(record, Metadata):
-                if record.name == METADATA_NAME:
-                    scan.metadata = dict(record.metadata)
-            elif isinstance(record, Footer):
-                scan.finished = True
-    except EndOfFile:
-        scan.problem = "ends before its footer"
-    except struct.error as exc:
-        scan.problem = f"is cut inside a record ({exc})"
-    except (McapError, ValueError, OSError, KeyError) as exc:
-        # InvalidMagic, record length limit, CRC, a damaged compressed chunk (zstd raises ZstdError,
-        # a ValueError subclass in recent zstandard versions; see the generic fallback below).
-        if not scan.messages and not scan.channels:
-            raise SessionError(path, f"not a readable MCAP file: {exc}") from None
-        scan.problem = f"is damaged after its last intact record ({type(exc).__name__}: {exc})"
-    except Exception as exc:  # noqa: BLE001 - zstandard.ZstdError and friends from a damaged chunk
-        if type(exc).__module__.split(".")[0] not in ("zstandard", "lz4", "mcap"):
-            raise
-        if not scan.messages and not scan.channels:
-            raise SessionError(path, f"not a readable MCAP file: {exc}") from None
-        scan.problem = f"is damaged after its last intact record ({type(exc).__name__}: {exc})"
+
+    def take(record: Any) -> None:
+        if isinstance(record, Message):
+            scan.messages.append(record)
+        elif isinstance(record, Schema):
+            scan.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            scan.channels[record.id] = record
+
+    parsers: dict[int, Any] = {
+        Opcode.SCHEMA: Schema.read,
+        Opcode.CHANNEL: Channel.read,
+        Opcode.METADATA: Metadata.read,
+        Opcode.DATA_END: DataEnd.read,
+        Opcode.FOOTER: Footer.read,
+    }
+    with open(path, "rb") as fh:
+        scan.size = os.fstat(fh.fileno()).st_size
+        magic = fh.read(len(MCAP_MAGIC))
+        if magic != MCAP_MAGIC:
+            raise SessionError(
+                path, f"not a readable MCAP file: it is cut inside its magic ({len(magic)} bytes)"
+            )
+        crc = zlib.crc32(magic)
+        while True:
+            offset = fh.tell()
+            try:
+                head = _read_exact(fh, 9)
+            except EOFError:
+                scan.problem = "ends before its footer"
+                break
+            opcode, length = struct.unpack("<BQ", head)
+            if opcode not in _KNOWN_OPCODES or length > _RECORD_SIZE_LIMIT:
+                scan.problem = f"is damaged at byte {offset} (no valid record starts there)"
+                break
+            try:
+                body = _read_exact(fh, length)
+            except EOFError:
+                scan.problem = f"is cut inside a record at byte {offset}"
+                break
+            try:
+                if opcode == Opcode.DATA_END:
+                    data_end = DataEnd.read(ReadDataStream(io.BytesIO(body)))
+                    if data_end.data_section_crc == 0:
+                        scan.data_crc = "none"
+                    else:
+                        scan.data_crc = "ok" if data_end.data_section_crc == crc else "mismatch"
+                    continue
+                crc = zlib.crc32(body, zlib.crc32(head, crc))
+                if opcode == Opcode.CHUNK:
+                    scan.chunks += 1
+                    try:
+                        chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+                        if chunk.uncompressed_crc == 0:
+                            scan.unchecked_chunks += 1
+                        records = breakup_chunk(chunk, validate_crc=True)
+                    except Exception as exc:  # noqa: BLE001 - CRC, zstd, struct, unicode: all damage
+                        scan.damaged_chunks.append(f"chunk {scan.chunks} at byte {offset}: {_why(exc)}")
+                        continue
+                    for record in records:
+                        take(record)
+                elif opcode == Opcode.MESSAGE:
+                    take(Message.read(ReadDataStream(io.BytesIO(body)), length))
+                elif opcode in parsers:
+                    record = parsers[opcode](ReadDataStream(io.BytesIO(body)))
+                    if isinstance(record, Metadata):
+                        if record.name == METADATA_NAME:
+                            scan.metadata = dict(record.metadata)
+                    elif isinstance(record, Footer):
+                        scan.finished = True
+                        scan.footer = record
+                        scan.footer_offset = offset
+                        break
+                    else:
+                        take(record)
+            except Exception as exc:  # noqa: BLE001 - a record whose length is intact but body is not
+                if not scan.channels and not scan.messages:
+                    raise SessionError(path, f"not a readable MCAP file: {_why(exc)}") from None
+                scan.problem = f"is damaged at byte {offset} ({_why(exc)})"
+                break
     return scan
+
+
+def _why(exc: BaseException) -> str:
+    """What a damaged record made the decoder raise, in a few words."""
+    from mcap.stream_reader import CRCValidationError
+
+    if isinstance(exc, CRCValidationError):
+        return "CRC mismatch"
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return f"{type(exc).__name__}: {text}"[:120] if text else type(exc).__name__
+
+
+def _warn_damage(p: Path, scan: _Scan) -> None:
+    if scan.damage:
+        log.warning("%s: %s", p, scan.damage)
+
+
+# --------------------------------------------------------------------------------- message validation
+
+
+def parse_imu(data: bytes) -> tuple[int, int, Any, Any, Any]:
+    """(packet_counter, sample_time_fine, acc, gyr, mag) of one ``magloc.ImuSample`` message; a vector is
+    a list of 3 finite floats or ``None``.  Raises ``ValueError`` for anything else."""
+    try:
+        record = json.loads(data)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"not JSON ({exc})") from None
+    if not isinstance(record, dict):
+        raise ValueError("not a JSON object")
+    counter = record.get("packet_counter")
+    stf = record.get("sample_time_fine")
+    if type(counter) is not int or not 0 <= counter < PACKET_COUNTER_MODULUS:
+        raise ValueError(f"packet_counter {counter!r} is not an integer 0-65535")
+    if type(stf) is not int or stf < 0:
+        raise ValueError(f"sample_time_fine {stf!r} is not a non-negative integer")
+    vectors = []
+    for name in ("acc", "gyr", "mag"):
+        value = record.get(name)
+        if value is not None and not (
+            isinstance(value, list)
+            and len(value) == 3
+            and all(type(x) in (int, float) and np.isfinite(x) for x in value)
+        ):
+            raise ValueError(f"'{name}' {str(value)[:40]} is not [x, y, z] or null")
+        vectors.append(value)
+    if vectors[0] is None and "acc" not in record:
+        raise ValueError("'acc' is missing")
+    return counter, stf, vectors[0], vectors[1], vectors[2]
+
+
+def _valid_message(topic: str, data: bytes) -> bool:
+    if topic == IMU_TOPIC:
+        try:
+            parse_imu(data)
+        except ValueError:
+            return False
+        return True
+    if topic == LOG_TOPIC:
+        try:
+            return isinstance(json.loads(data), dict)
+        except (ValueError, UnicodeDecodeError):
+            return False
+    return True
 
 
 def _fill_missing(rows: np.ndarray, name: str, path: Path) -> np.ndarray:
@@ -519,6 +669,7 @@ def read_walk_mcap(path: str | os.PathLike[str], *, growing: bool = False) -> Wa
     messages = [m for m in scan.messages if m.channel_id in imu_channels]
     if not messages:
         raise SessionError(p, "MCAP walk holds no IMU sample (cut before its first flush?)")
+    _warn_damage(p, scan)
     if not scan.finished:
         log.log(
             logging.DEBUG if growing else logging.WARNING,
@@ -536,14 +687,14 @@ def read_walk_mcap(path: str | os.PathLike[str], *, growing: bool = False) -> Wa
     nan3 = [np.nan, np.nan, np.nan]
     try:
         for i, message in enumerate(messages):
-            record = json.loads(message.data)
-            counter[i] = record["packet_counter"]
-            stf[i] = record["sample_time_fine"]
-            acc[i] = record.get("acc") or nan3
-            gyr[i] = record.get("gyr") or nan3
-            mag[i] = record.get("mag") or nan3
-    except (ValueError, KeyError, TypeError) as exc:
-        raise SessionError(p, f"/imu message {i} is not a magloc.ImuSample: {exc}") from None
+            counter[i], stf[i], a, g, m = parse_imu(message.data)
+            acc[i] = a or nan3
+            gyr[i] = g or nan3
+            mag[i] = m or nan3
+    except ValueError as exc:
+        raise SessionError(
+            p, f"/imu message {i} is not a magloc.ImuSample ({exc}); 'magloc session check' tells more"
+        ) from None
     ticks = SampleTimeUnwrapper().unwrap(stf)
     time_s = (ticks - ticks[0]) * STF_TICK_S
     gaps = PacketGapTracker().update(counter)
@@ -575,11 +726,36 @@ def mcap_is_finished(path: str | os.PathLike[str]) -> bool:
     return _scan(Path(path)).finished
 
 
+@dataclass
+class Recovery:
+    """What :func:`recover_mcap_report` did."""
+
+    written: int
+    """Messages in the rewritten file (it was read back and every one of them is valid)."""
+    was_finished: bool
+    damage: str = ""
+    """Damaged chunks skipped in the source (one line; empty if none)."""
+    invalid: int = 0
+    """Messages dropped because they were not valid on their channel (e.g. not a ``magloc.ImuSample``)."""
+    cut: str = ""
+    """Where the source stopped being readable, if before its footer."""
+
+
 def recover_mcap(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int:
     """Rewrite ``src`` (finished or not) as a finished MCAP ``dst``; returns the number of messages kept.
+    See :func:`recover_mcap_report`."""
+    return recover_mcap_report(src, dst).written
 
-    Schemas, channels and the metadata are registered again in a new writer and every message up to the
-    last intact record is copied.  ``dst`` may be ``src`` (rewritten in place through a temporary file).
+
+def recover_mcap_report(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> Recovery:
+    """Rewrite ``src`` (finished or not) as a finished MCAP ``dst`` and say what was kept.
+
+    Schemas, channels and the metadata are registered again in a new writer.  Every message up to the
+    last intact record is checked (an ``/imu`` message must be a ``magloc.ImuSample``, a ``/log`` one a
+    JSON object) and copied; chunks that fail their CRC and invalid messages are left out.  The result is
+    read back (every record, every CRC, every message, and as a walk) before it replaces ``dst``; if
+    that fails, ``dst`` is not touched and :class:`SessionError` says why.  ``dst`` may be ``src``
+    (rewritten in place through a temporary file).
     """
     from mcap.writer import CompressionType, IndexType, Writer
 
@@ -587,31 +763,78 @@ def recover_mcap(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> in
     scan = _scan(src_p)
     if not scan.channels:
         raise SessionError(src_p, "MCAP file holds no channel: nothing to recover")
+    topics = {cid: ch.topic for cid, ch in scan.channels.items()}
+    kept = [
+        m for m in scan.messages if m.channel_id in topics and _valid_message(topics[m.channel_id], m.data)
+    ]
+    invalid = len(scan.messages) - len(kept)
+    if not any(topics[m.channel_id] == IMU_TOPIC for m in kept):
+        raise SessionError(
+            src_p, "MCAP file holds no valid /imu message: nothing to recover (nothing written)"
+        )
     tmp = dst_p.with_name(dst_p.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        writer = Writer(fh, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
-        writer.start(profile="", library="magloc recover")
-        schema_ids = {
-            sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in scan.schemas.items()
-        }
-        channel_ids = {
-            cid: writer.register_channel(
-                ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0), dict(ch.metadata)
+    try:
+        with open(tmp, "wb") as fh:
+            writer = Writer(
+                fh, compression=CompressionType.ZSTD, index_types=IndexType.ALL, enable_data_crcs=True
             )
-            for cid, ch in scan.channels.items()
-        }
-        if scan.metadata:
-            writer.add_metadata(METADATA_NAME, scan.metadata)
-        for m in scan.messages:
-            writer.add_message(
-                channel_ids[m.channel_id],
-                log_time=m.log_time,
-                data=m.data,
-                publish_time=m.publish_time,
-                sequence=m.sequence,
-            )
-        writer.finish()
-        fh.flush()
-        os.fsync(fh.fileno())
+            writer.start(profile="", library="magloc recover")
+            schema_ids = {
+                sid: writer.register_schema(sc.name, sc.encoding, sc.data) for sid, sc in scan.schemas.items()
+            }
+            channel_ids = {
+                cid: writer.register_channel(
+                    ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0), dict(ch.metadata)
+                )
+                for cid, ch in scan.channels.items()
+            }
+            if scan.metadata:
+                writer.add_metadata(METADATA_NAME, scan.metadata)
+            for m in kept:
+                writer.add_message(
+                    channel_ids[m.channel_id],
+                    log_time=m.log_time,
+                    data=m.data,
+                    publish_time=m.publish_time,
+                    sequence=m.sequence,
+                )
+            writer.finish()
+            fh.flush()
+            os.fsync(fh.fileno())
+        _read_back(src_p, tmp, len(kept))
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     os.replace(tmp, dst_p)
-    return len(scan.messages)
+    return Recovery(
+        written=len(kept),
+        was_finished=scan.finished,
+        damage=scan.damage,
+        invalid=invalid,
+        cut="" if scan.finished else scan.problem,
+    )
+
+
+def _read_back(src: Path, tmp: Path, expected: int) -> None:
+    """Raise :class:`SessionError` (naming ``src``) unless ``tmp`` is a finished, undamaged MCAP walk
+    holding exactly ``expected`` valid messages."""
+    try:
+        back = _scan(tmp)
+        problems = []
+        if not back.finished:
+            problems.append(f"it {back.problem}")
+        if back.damage:
+            problems.append(back.damage)
+        if len(back.messages) != expected:
+            problems.append(f"it holds {len(back.messages)} messages, not {expected}")
+        topics = {cid: ch.topic for cid, ch in back.channels.items()}
+        bad = sum(not _valid_message(topics.get(m.channel_id, ""), m.data) for m in back.messages)
+        if bad:
+            problems.append(f"{bad} of its messages are invalid")
+        if problems:
+            raise SessionError(tmp, "; ".join(problems))
+        read_walk_mcap(tmp)
+    except SessionError as exc:
+        raise SessionError(
+            src, f"recovery failed, nothing written: the rewritten file does not read back ({exc.problem})"
+        ) from None

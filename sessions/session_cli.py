@@ -16,6 +16,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     info.add_argument("file", help="a survey or walk file")
     add_json(info)
     info.set_defaults(func=_info)
+    check = ssub.add_parser(
+        "check",
+        help="verify a survey or walk file end to end (checksums, every record) and say what is damaged",
+    )
+    check.add_argument("file", help="a survey or walk file (HDF5 or MCAP)")
+    check.set_defaults(func=_check)
+
+
+def _check(args: argparse.Namespace) -> int:
+    from .check import check_session
+    from .errors import SessionError
+
+    report = check_session(args.file)
+    print("\n".join(report.lines()), flush=True)
+    if not report.ok:
+        raise SessionError(args.file, "damaged: " + "; ".join(report.problems))
+    return 0
 
 
 def _info(args: argparse.Namespace) -> int:
