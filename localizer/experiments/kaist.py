@@ -220,7 +220,8 @@ def map_transforms(grid: Any, map17: Any, walks: list[tuple[str, Any]]) -> dict[
         f"{yaw:+.1f} deg turn about the vertical (tilt {tilt:.1f} deg), t = {_fmt(h)} uT "
         f"(|t| {np.linalg.norm(h):.1f} uT), RMS residual {np.sqrt(f):.1f} uT"
     ]
-    settings = LocalizerSettings.handheld(segment_length_m=10_000.0)
+    # the raw walk against each map: no hard-iron estimate, whose offset would be taken out of the fit
+    settings = LocalizerSettings.handheld(segment_length_m=10_000.0, estimate_hard_iron=False)
     for name, walk in walks:
         fits = []
         for survey in (grid, map17):
