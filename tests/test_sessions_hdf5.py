@@ -165,3 +165,16 @@ def test_without_cells_marks_them_unsurveyed() -> None:
     assert survey.missing_cells == []  # the original is untouched
     assert np.isnan(holed.signature_nav[[2, 6]]).all() and (holed.count[[2, 6]] == 0).all()
     np.testing.assert_array_equal(holed.signature_nav[[0, 1, 3]], survey.signature_nav[[0, 1, 3]])
+
+
+def test_survey_writer_works_in_the_1_8_format_and_finishes_checksummed(tmp_path):
+    path = tmp_path / "s.h5"
+    with SurveyWriter(path, n_cells=3, cell_length_m=1.5) as w:
+        w.write_cell(1, np.ones(3), np.zeros(3), 10)
+        with h5py.File(path, "r") as f:  # a crash now leaves a file that opens without h5clear
+            assert f.id.get_create_plist().get_version()[0] == 2
+            assert "crc32" not in f["count"].attrs and f["count"].fletcher32
+    with h5py.File(path, "r") as f:
+        assert f.id.get_create_plist().get_version()[0] == 3
+        assert "crc32" in f["count"].attrs and "strings_crc32" in f.attrs
+    assert load_survey(path).missing_cells == [2, 3]
