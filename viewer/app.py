@@ -7,10 +7,12 @@ open a survey from the recordings folder.  Only a server that cannot start at al
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -43,11 +45,71 @@ def start_server(host: str = "127.0.0.1", port: int = 8080) -> viser.ViserServer
             "binding %s: anyone who can reach this address can open the page (no authentication)", host
         )
     try:
-        server = viser.ViserServer(host=host, port=port, verbose=False)
+        with _own_origin_only(host):
+            server = viser.ViserServer(host=host, port=port, verbose=False)
     except OSError as exc:
         raise ViewerError(f"cannot serve on {host}:{port}: {exc}") from None
     server.gui.configure_theme(show_share_button=False)
     return server
+
+
+LOCAL_NAMES = ("127.0.0.1", "localhost", "[::1]")
+"""The names a browser on this machine reaches a loopback viewer by."""
+
+
+def request_refusal(host_header: str | None, origin: str | None, bind_host: str) -> str | None:
+    """Why a request to the viewer is refused, or None.
+
+    Binding loopback is not enough: any web page open in the user's browser can open
+    ``ws://127.0.0.1:PORT``, and a DNS-rebinding page can even fetch the page under its own name.  So the
+    ``Host`` must be one of this viewer's own names (the loopback names, or the address given to
+    ``--host``), and a browser's ``Origin`` (sent with every websocket) must be the page's own,
+    ``http://`` + that Host.  A client that sends no Origin is no web page and is let through."""
+    names = {*LOCAL_NAMES, bind_host if ":" not in bind_host else f"[{bind_host}]"}
+    if not host_header:
+        return "no Host header"
+    name = host_header.rsplit(":", 1)[0] if not host_header.endswith("]") else host_header
+    if name.lower() not in names:
+        return f"Host {host_header!r} is not this viewer's"
+    if origin is not None and origin.rstrip("/").lower() != f"http://{host_header}".lower():
+        return f"Origin {origin!r} is not this viewer's page (http://{host_header})"
+    return None
+
+
+@contextlib.contextmanager
+def _own_origin_only(bind_host: str) -> Iterator[None]:
+    """While viser starts its server, wrap the websockets ``serve`` it calls so that every request first
+    passes :func:`request_refusal` (403 otherwise) — viser itself checks neither Host nor Origin."""
+    import http
+
+    import websockets.asyncio.server as ws_server
+    from websockets.datastructures import Headers
+    from websockets.http11 import Response
+
+    original = ws_server.serve
+
+    def serve(*args: Any, **kwargs: Any) -> Any:
+        inner = kwargs.get("process_request")
+
+        def process_request(connection: Any, request: Any) -> Any:
+            hosts, origins = request.headers.get_all("Host"), request.headers.get_all("Origin")
+            if len(hosts) != 1 or len(origins) > 1:
+                why: str | None = f"{len(hosts)} Host and {len(origins)} Origin headers"
+            else:
+                why = request_refusal(hosts[0], origins[0] if origins else None, bind_host)
+            if why is not None:
+                log.warning("viewer: refused a request: %s", why)
+                return Response(http.HTTPStatus.FORBIDDEN, "Forbidden", Headers(), b"forbidden\n")
+            return inner(connection, request) if inner is not None else None
+
+        kwargs["process_request"] = process_request
+        return original(*args, **kwargs)
+
+    ws_server.serve = serve  # type: ignore[assignment, misc]
+    try:
+        yield
+    finally:
+        ws_server.serve = original  # type: ignore[assignment, misc]
 
 
 def _check_address(host: str, port: int) -> None:

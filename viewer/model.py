@@ -46,10 +46,25 @@ def recordings_folder(folder: str | os.PathLike[str] | None = None) -> Path:
 
 
 def list_sessions(folder: Path) -> list[Path]:
-    """Session files directly inside ``folder`` (not below it), sorted by name; [] if it is missing."""
+    """Session files directly inside ``folder`` (not below it), sorted by name; [] if it is missing.
+
+    A symbolic link is listed only if what it points to is a regular file inside ``folder`` itself (links
+    out of the folder, to folders, loops and dangling links are left out), so the page can open nothing
+    outside the folder the user chose."""
     if not folder.is_dir():
         return []
-    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in SESSION_SUFFIXES)
+    root = folder.resolve()
+    out = []
+    for p in folder.iterdir():
+        if p.suffix.lower() not in SESSION_SUFFIXES:
+            continue
+        try:
+            target = p.resolve(strict=True)
+        except (OSError, RuntimeError):  # dangling link, a loop
+            continue
+        if target.parent == root and target.is_file():
+            out.append(p)
+    return sorted(out)
 
 
 @dataclass(frozen=True)
