@@ -106,7 +106,8 @@ def _legacy_copy(src: Path, dst: Path) -> None:
             else:
                 target = b.require_group(name)
             for k, v in obj.attrs.items():  # type: ignore[attr-defined]
-                target.attrs[k] = v
+                if k != "crc32":
+                    target.attrs[k] = v
 
         a.visititems(copy)
 
