@@ -141,7 +141,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     x.add_argument("--runs", type=int, default=100, help="table6: Monte-Carlo runs per entry")
     x.add_argument("--noise", type=float, default=None, help="table6: noise (a.u.); default: calibrated")
     x.add_argument(
-        "--data", default=None, help="kaist: kaist-n1-7f/ or the folder holding it (default ../shared/data)"
+        "--data",
+        default=None,
+        help="kaist, realdata: the folder holding kaist-n1-7f/ and ipin2023-t3-floor-2/ (default: "
+        "$MAGLOC_DATA, else ../shared/data beside the checkout, else the checkout's tests/data for KAIST)",
     )
     add_settings_arguments(x)
     x.set_defaults(func=_experiment)

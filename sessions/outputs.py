@@ -19,7 +19,10 @@ def _same_file(a: Path, b: Path) -> bool:
     try:
         return os.path.samefile(a, b)
     except OSError:  # one of them does not exist (yet)
-        return a.resolve() == b.resolve()
+        try:
+            return a.resolve() == b.resolve()
+        except (OSError, RuntimeError):  # a symlink loop: it cannot be the other one
+            return False
 
 
 SUFFIXES = {"HDF5": (".h5", ".hdf5"), "MCAP": (".mcap",)}
@@ -48,6 +51,8 @@ def check_output(
     for source in inputs:
         if source is not None and _same_file(path, Path(source)):
             raise SessionError(out, "is also the input being read; choose another --out (nothing written)")
+    if path.is_symlink() and not path.exists():
+        raise SessionError(out, "is a symbolic link to nothing (or a loop); --out takes a file name")
     if path.is_dir():
         raise SessionError(out, "is a folder; --out takes a file name")
     if not path.parent.is_dir():

@@ -101,3 +101,19 @@ def test_out_in_a_missing_folder_or_a_folder_is_one_line_and_leaves_no_temporary
     _one_error_line(magloc(*args, "--out", str(tmp_path / "no" / "s.h5")), "import", "does not exist")
     _one_error_line(magloc(*args, "--out", str(tmp_path)), "import", "is a folder")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.csv"]
+
+
+def test_an_out_that_is_a_symlink_loop_is_one_line(tmp_path: Path) -> None:
+    import os
+
+    loop = tmp_path / "loop.h5"
+    os.symlink(loop, loop)
+    done = subprocess.run(
+        [sys.executable, "-m", "magloc_cli", "simulate", "survey", "--cells", "5", "--out", str(loop)],
+        capture_output=True,
+        text=True,
+        cwd=Path(__file__).resolve().parents[1],
+        timeout=60,
+    )
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "symbolic link to nothing (or a loop)" in done.stderr
