@@ -172,11 +172,8 @@ def _passes(name: str, walk: Walk, settings: LocalizerSettings, scale: float) ->
 
 def _bin(p: Pass, n_cells: int, G: float) -> tuple[np.ndarray, np.ndarray]:
     """Per-cell mean (NaN where empty) and count of one pass."""
-    k = np.clip((p.position_m / G).astype(np.int64), 0, n_cells - 1)
-    count = np.bincount(k, minlength=n_cells)
-    sums = np.stack([np.bincount(k, weights=p.field_route[:, j], minlength=n_cells) for j in range(3)], 1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return sums / count[:, None], count
+    mean, _, count = _cell_means([p], n_cells, G)
+    return mean, count
 
 
 def _aligned(p: Pass, C: np.ndarray, h: np.ndarray) -> Pass:

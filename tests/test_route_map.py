@@ -152,7 +152,7 @@ def test_the_ipin_maps_agree_within_a_few_microtesla() -> None:
     walks = [(f"rep{r}", read_mapping_walk(str(IPIN / f"trial23-rep{r:02d}.txt.gz"))) for r in (1, 2, 3, 4)]
     _, report = build_route_map(walks, 1.0)
     assert report.cells_covered == report.cells == 24 and len(report.passes) == 8
-    assert report.disagreement_rms < 2.0  # µT; 0.95 measured (docs/import.md)
+    assert report.disagreement_rms < 2.0  # µT; 0.98 measured (docs/import.md)
 
 
 @needs_ipin
