@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import enum
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +152,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     x.set_defaults(func=_experiment)
 
 
+@contextlib.contextmanager
+def _naming(path: str) -> Iterator[None]:
+    """A problem of the walk itself names the walk's file (one line: ``PATH: no walking steps ...``)."""
+    from .errors import WalkError
+
+    try:
+        yield
+    except WalkError as exc:
+        raise WalkError(f"{path}: {exc}") from None
+
+
 def _load(args: argparse.Namespace, walk_path: str) -> tuple[Any, Any]:
     from sessions import load_survey, load_walk
 
@@ -162,7 +175,10 @@ def _localize(args: argparse.Namespace) -> int:
 
     settings = settings_from_args(args)
     survey, walk = _load(args, args.walk)
-    loc = localize(survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(args.walk).name)
+    with _naming(args.walk):
+        loc = localize(
+            survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(args.walk).name
+        )
     if args.json:
         print_json(loc.to_json())
     else:
@@ -182,7 +198,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     evaluations = []
     for path in args.walks:
         walk = load_walk(path)
-        loc = localize(survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(path).name)
+        with _naming(path):
+            loc = localize(
+                survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(path).name
+            )
         evaluations.append(evaluate(walk, loc, Path(path).name))
     if args.json:
         print_json({"walks": [e.to_json() for e in evaluations]})

@@ -67,12 +67,7 @@ def localize(
         z = resample_signature(z, survey.cell_length_m, G)
     sig = prepare_signature(z, G, s.matching.subcell, s.matching.edge_cells)
     z_mean = np.nanmean(z, axis=0)
-    try:
-        prep = prepare_walk(walk, scale, s, survey_field_shape(z))
-    except LocalizerError as exc:  # the walk's own problem: name it
-        if not walk_name:
-            raise
-        raise LocalizerError(f"{walk_name}: {exc}") from None
+    prep = prepare_walk(walk, scale, s, survey_field_shape(z))
     shortest = s.resolved_gamma3() * s.matching.alpha_min  # a full-length segment walked at α_min, metres
     if math.floor(shortest / G + 1e-9) + 1 < s.matching.min_points:
         log.warning(

@@ -13,7 +13,7 @@ from scipy.ndimage import uniform_filter1d
 
 from sessions.model import Walk
 
-from .errors import LocalizerError
+from .errors import LocalizerError, WalkError
 from .segments import Segment, cut_segments, heading_at, resample_times, sample_field
 from .settings import BzSource, LocalizerSettings
 from .steps import Steps, detect_steps, gravity_direction, standstill_bz
@@ -93,9 +93,9 @@ def prepare_walk(
     survey_field_shape`), for ``estimate_hard_iron``."""
     t = walk.time_s
     if walk.n_samples < 3:
-        raise LocalizerError(f"the walk has only {walk.n_samples} samples")
+        raise WalkError(f"the walk has only {walk.n_samples} samples")
     if np.any(np.diff(t) <= 0):
-        raise LocalizerError("walk timestamps are not strictly increasing")
+        raise WalkError("walk timestamps are not strictly increasing")
     acc, n_bad_acc = _fill_nan(t, walk.acc_body)
     mag, n_bad_mag = _fill_nan(t, walk.mag_body)
     if n_bad_acc or n_bad_mag:
@@ -108,7 +108,7 @@ def prepare_walk(
     steps = detect_steps(t, acc, settings)
     if steps.count == 0:
         peak = float(np.max(np.linalg.norm(acc, axis=1)))
-        raise LocalizerError(
+        raise WalkError(
             f"no walking steps detected ({walk.n_samples} samples; the largest acceleration norm is "
             f"{peak:.1f} m/s², the step threshold {settings.steps.step_min_peak} m/s²)"
         )

@@ -334,7 +334,7 @@ def test_wrong_kind_of_file_is_one_line_and_exit_2(capsys, saved) -> None:
 
 def test_standing_walk_is_one_line_and_exit_2(capsys, saved) -> None:
     code, out, err = _run(capsys, "localize", "--survey", saved.survey, saved.standing, "--json")
-    _assert_one_line_error(code, out, err, "localize", f"{saved.standing.name}: no walking steps detected")
+    _assert_one_line_error(code, out, err, "localize", f"{saved.standing}: no walking steps detected")
 
 
 def test_bad_setting_flag_is_one_line_and_exit_2(capsys, saved) -> None:
