@@ -63,24 +63,31 @@ def _window_sum(x: np.ndarray, half: int) -> np.ndarray:
     return c[np.minimum(i + half + 1, n)] - c[np.maximum(i - half, 0)]
 
 
-def _periodicity(x: np.ndarray, half: int, lags: range) -> np.ndarray:
-    """For every sample, the largest normalised autocorrelation of ``x`` over the window of ±``half``
-    samples around it, at any lag in ``lags`` (x is zero-mean locally)."""
+def _periodicity(x: np.ndarray, half: int, lags: range, at: np.ndarray) -> np.ndarray:
+    """At each sample index in ``at``, the largest normalised autocorrelation of ``x`` over the window of
+    ±``half`` samples around it, at any lag in ``lags`` (x is zero-mean locally); −1 where no lag fits.
+
+    The pairs (i, i + lag) are centred at i + lag / 2; their windowed sums come from one cumulative sum per
+    lag, read only where asked (a walk's candidates, not every sample)."""
     n = x.shape[0]
-    best = np.full(n, -1.0)
+    best = np.full(at.shape[0], -1.0)
     for lag in lags:
         if lag >= n:
             break
+        m = n - lag
+        j = at - lag // 2  # the pair index centred on each asked sample
+        ok = (j >= 0) & (j < m)
+        if not ok.any():
+            continue
+        jj = j[ok]
+        hi, lo = np.minimum(jj + half + 1, m), np.maximum(jj - half, 0)
         a, b = x[:-lag], x[lag:]
-        sxy = _window_sum(a * b, half)
-        sxx = _window_sum(a * a, half)
-        syy = _window_sum(b * b, half)
-        r = sxy / np.sqrt(np.maximum(sxx * syy, 1e-300))
-        # the pair (i, i + lag) is centred at i + lag / 2
-        shift = lag // 2
-        r_full = np.full(n, -1.0)
-        r_full[shift : shift + r.shape[0]] = r
-        best = np.maximum(best, r_full)
+        sums = []
+        for prod in (a * b, a * a, b * b):
+            c = np.concatenate([[0.0], np.cumsum(prod)])
+            sums.append(c[hi] - c[lo])
+        r = sums[0] / np.sqrt(np.maximum(sums[1] * sums[2], 1e-300))
+        best[ok] = np.maximum(best[ok], r)
     return best
 
 
@@ -129,7 +136,7 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
     half = max(1, int(round(cfg.step_context_s / dt)))
     x = smooth - uniform_filter1d(smooth, 2 * half + 1, mode="nearest")
     lags = range(max(1, distance), max(distance + 1, int(round(cfg.step_max_period_s / dt)) + 1))
-    periodic = _periodicity(x, half, lags)[cand] >= cfg.step_min_periodicity
+    periodic = _periodicity(x, half, lags, cand) >= cfg.step_min_periodicity
     # steadiness: gravity keeps its direction in the sensor frame
     acc_f = np.where(finite[:, None], acc, 0.0)
     one_s = max(1, int(round(1.0 / dt)))
