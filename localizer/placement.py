@@ -66,13 +66,10 @@ class Placement:
     def located(self) -> bool:
         return self.match is not None and self.reason is None
 
-    @property
-    def text(self) -> str:
-        """The method as printed: ``direction (19)/(20) + (21), joined to segment 4, track lost``."""
-        return method_text(self.method, self.joined_to, self.track_lost)
-
 
 def method_text(method: Method, joined_to: int | None, track_lost: bool) -> str:
+    """How a segment was placed, as printed: ``direction (19)/(20) + (21), joined to segment 4, track lost``
+    (``SegmentResult.method_text``)."""
     return (
         method.value
         + (f", joined to segment {joined_to}" if joined_to is not None else "")

@@ -532,18 +532,6 @@ class LocalizerSettings:
             changed["profile"] = knobs_by_name["profile"]
         return dataclasses.replace(self, **changed)
 
-    def value(self, name: str) -> Any:
-        """A knob's value by its name."""
-        return getattr(getattr(self, _stage_of()[name]), name)
-
-    def flat(self) -> dict[str, Any]:
-        """Every knob by name (enums as their text), plus ``profile``."""
-        out: dict[str, Any] = {"profile": self.profile.value}
-        for k in knobs():
-            v = self.value(k.name)
-            out[k.name] = v.value if isinstance(v, enum.Enum) else v
-        return out
-
     def to_json(self) -> dict[str, Any]:
         """The settings stage by stage, as ``--json`` outputs print them."""
         out: dict[str, Any] = {"profile": self.profile.value}
