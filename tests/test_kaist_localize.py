@@ -12,11 +12,11 @@ from localizer.errors import LocalizerError
 from localizer.estimator import localize
 from localizer.evaluation import evaluate
 from localizer.experiments.kaist import (
-    GRID_PATH,
     KAIST,
     MAP2017_PATH,
     TRUE_LENGTH_M,
     kaist_folder,
+    kaist_maps,
     kaist_walks,
 )
 from localizer.settings import LocalizerSettings
@@ -26,12 +26,8 @@ DATA = Path(__file__).resolve().parent / "data" / "kaist-n1-7f"  # tests/data/RE
 
 @pytest.fixture(scope="module")
 def kaist():
-    from sessions.importers import import_survey_csv
-
-    grid, _ = import_survey_csv(DATA / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
-    map17, _ = import_survey_csv(
-        DATA / "corridor-map-1m-2017.csv", unit="uT", cell_length_m=1.0, path_xy=MAP2017_PATH
-    )
+    maps = kaist_maps(DATA)
+    grid, map17 = maps["grid 0.5 m"][0], maps["map 1 m 2017"][0]
     walks = {
         "grid": [w for _, w in kaist_walks(DATA)],
         "2017": [w for _, w in kaist_walks(DATA, MAP2017_PATH)],

@@ -48,6 +48,23 @@ def kaist_folder(data: str | None = None) -> Path:
     )
 
 
+MAPS = {
+    "grid 0.5 m": ("floor-grid-0.5m.csv", GRID_PATH),
+    "map 1 m 2017": ("corridor-map-1m-2017.csv", MAP2017_PATH),
+}
+"""The two KAIST maps: file and corridor path (docs/import.md's presets)."""
+
+
+def kaist_maps(root: Path) -> dict[str, tuple[Any, tuple[float, ...]]]:
+    """Both maps imported along their corridor paths (G = 1 m): name → (survey, path)."""
+    from sessions.importers import import_survey_csv
+
+    return {
+        name: (import_survey_csv(root / csv, unit="uT", cell_length_m=1.0, path_xy=path)[0], path)
+        for name, (csv, path) in MAPS.items()
+    }
+
+
 def kaist_walks(root: Path, path: tuple[float, ...] = GRID_PATH) -> list[tuple[str, Any]]:
     """Both walks with their ends measured along ``path`` (EAST/WEST give them along the grid's path,
     from x = 8.4; the 2017 map's path starts at x = 8.05, so there they are 0.95 and 62.65 m)."""
@@ -65,15 +82,11 @@ def kaist_experiment(data: str | None, settings: LocalizerSettings | None = None
 
     ``settings`` (given when the command line set any): each run starts from them instead of the
     hand-held profile, its segment length, tracking and joins set on top."""
-    from sessions.importers import import_survey_csv
-
     from .common import ExperimentResult
 
     root = kaist_folder(data)
-    grid, _ = import_survey_csv(root / "floor-grid-0.5m.csv", unit="uT", cell_length_m=1.0, path_xy=GRID_PATH)
-    map17, _ = import_survey_csv(
-        root / "corridor-map-1m-2017.csv", unit="uT", cell_length_m=1.0, path_xy=MAP2017_PATH
-    )
+    maps = kaist_maps(root)
+    (grid, _), (map17, _) = maps["grid 0.5 m"], maps["map 1 m 2017"]
     walks = kaist_walks(root)
     walks_by_map = {"grid 0.5 m": walks, "map 1 m 2017": kaist_walks(root, MAP2017_PATH)}
 

@@ -80,17 +80,11 @@ class Case:
 
 
 def _kaist_cases(data: str | None) -> list[Case]:
-    from sessions.importers import import_survey_csv
-
-    from .kaist import GRID_PATH, MAP2017_PATH, kaist_folder, kaist_walks
+    from .kaist import kaist_folder, kaist_maps, kaist_walks
 
     root = kaist_folder(data)
     cases = []
-    for map_name, csv, path in (
-        ("grid 0.5 m", "floor-grid-0.5m.csv", GRID_PATH),
-        ("map 1 m 2017", "corridor-map-1m-2017.csv", MAP2017_PATH),
-    ):
-        survey, _ = import_survey_csv(root / csv, unit="uT", cell_length_m=1.0, path_xy=path)
+    for map_name, (survey, path) in kaist_maps(root).items():
         for name, walk in kaist_walks(root, path):  # each map with the walks' own ends along its path
             cases.append(Case("kaist", map_name, name, survey, walk))
     return cases
