@@ -315,6 +315,12 @@ def run_survey(
         else:
             print(text, file=output, flush=True)
 
+    def skip(cell: int) -> int | None:
+        """Leave ``cell`` unmeasured (said on stdout when scripted); the next cell to propose."""
+        if not interactive:
+            reply(f"cell {cell}/{n_cells} skipped")
+        return _next_missing([c for c in writer.missing if c != cell], cell)
+
     def again(cell: int) -> str:
         return f"measure cell {cell} again: r or {cell} with the bar at cell {cell}, s skips it"
 
@@ -351,10 +357,7 @@ def run_survey(
                 # Only the pending cell itself (r, its number; Enter at a terminal, whose prompt names it)
                 # or skipping it moves on.
                 if command == "skip":
-                    if not interactive:
-                        reply(f"cell {pending}/{n_cells} skipped")
-                    target = _next_missing([c for c in writer.missing if c != pending], pending)
-                    pending = None
+                    target, pending = skip(pending), None
                     continue
                 named = command == "redo" or (command == "cell" and cell == pending)
                 if not (named or (interactive and command == "next")):
@@ -364,9 +367,7 @@ def run_survey(
             elif target is None and command != "cell":
                 break
             elif command == "skip" and target is not None:
-                if not interactive:
-                    reply(f"cell {target}/{n_cells} skipped")
-                target = _next_missing([c for c in writer.missing if c != target], target)
+                target = skip(target)
                 continue
             elif command == "redo":
                 if last is None:
@@ -398,8 +399,7 @@ def run_survey(
                 if answer in ("k", "keep"):
                     keep = True
                 elif answer in ("s", "skip"):
-                    target = _next_missing([c for c in writer.missing if c != target], target)
-                    pending = None
+                    target, pending = skip(target), None
                     continue
                 else:
                     pending = target
