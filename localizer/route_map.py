@@ -36,6 +36,7 @@ from sessions.model import Survey, Walk
 from .errors import LocalizerError
 from .kabsch import yaw_fit
 from .prepare import level_field
+from .segments import distance_knots, whole_walk
 from .settings import LocalizerSettings
 from .steps import Steps, detect_steps
 
@@ -105,19 +106,11 @@ def _num(v: float) -> float | None:
 
 
 def _cumulative_steps(time_s: np.ndarray, steps: Steps) -> np.ndarray:
-    """Σ y_a,max walked by each sample time (each step's share growing linearly from its start to its
-    heel strike; flat while standing)."""
+    """Σ y_a,max walked by each sample time: the walk's distance knots (each step's share growing
+    linearly from its start to its heel strike, flat while standing) interpolated."""
     if steps.count == 0:
         return np.zeros_like(time_s)
-    start, peak = steps.start_time_s, steps.peak_time_s
-    cum = np.concatenate([[0.0], np.cumsum(steps.peak_norm)])
-    t = np.empty(2 * steps.count)
-    d = np.empty(2 * steps.count)
-    t[0::2], t[1::2] = start, peak
-    d[0::2], d[1::2] = cum[:-1], cum[1:]
-    order = np.argsort(t, kind="stable")
-    t, d = t[order], np.maximum.accumulate(d[order])
-    return np.interp(time_s, t, d)
+    return np.interp(time_s, *distance_knots(whole_walk(steps), steps))
 
 
 def walk_positions(walk: Walk, steps: Steps) -> tuple[np.ndarray, np.ndarray]:

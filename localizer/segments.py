@@ -174,6 +174,11 @@ def span(steps: Steps, first: Segment, last: Segment) -> Segment:
     return _segment(steps, first.index, first.first_step, last.stop_step, last.cut_reason)
 
 
+def whole_walk(steps: Steps) -> Segment:
+    """All of the walk's steps as one segment (for its distance knots, :func:`distance_knots`)."""
+    return _segment(steps, 1, 0, steps.count, Cut.END)
+
+
 def _segment(steps: Steps, index: int, first: int, stop: int, reason: Cut) -> Segment:
     """The segment of steps ``first .. stop - 1``."""
     return Segment(
