@@ -77,11 +77,8 @@ def _parse_optional_float(text: str) -> float | _Unset:
 
 
 def settings_from_args(args: argparse.Namespace) -> LocalizerSettings:
-    return settings_and_profile_from_args(args)[0]
-
-
-def settings_and_profile_from_args(args: argparse.Namespace) -> tuple[LocalizerSettings, str]:
-    """The settings the options describe, and the profile they start from (--profile, the config's, belt)."""
+    """The settings the options describe, from the profile they start from (--profile, the config's,
+    belt); the profile is the settings' own field."""
     overrides: dict[str, Any] = {}
     profile = args.profile
     if args.config:
@@ -92,8 +89,7 @@ def settings_and_profile_from_args(args: argparse.Namespace) -> tuple[LocalizerS
         value = getattr(args, k.name, None)
         if value is not None:
             overrides[k.name] = None if isinstance(value, _Unset) else value
-    settings = LocalizerSettings.for_profile(profile or "belt", **overrides)
-    return settings, settings.profile.value
+    return LocalizerSettings.for_profile(profile or "belt", **overrides)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

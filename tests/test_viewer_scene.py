@@ -271,8 +271,9 @@ def test_rerun_with_another_cell_length_changes_the_grid(state: ViewerState) -> 
 def test_rerun_form_builds_settings_and_rejects_bad_values(state: ViewerState) -> None:
     state.rerun_form.g_number.value = 0.0  # type: ignore[misc]
     state.rerun_form.gamma4_number.value = 0.5  # type: ignore[misc]
-    settings, profile = state.rerun_form.settings()
-    assert settings.matching.gamma4 == 0.5 and settings.matching.cell_length_m is None and profile == "belt"
+    settings = state.rerun_form.settings()
+    assert settings.matching.gamma4 == 0.5 and settings.matching.cell_length_m is None
+    assert settings.profile == "belt"
     state.rerun_form.alpha_min_number.value = 0.06  # type: ignore[misc]
     state.rerun_form.submit()
     assert "invalid settings" in state.rerun_form.md.content and "0.06" in state.rerun_form.md.content
@@ -283,19 +284,19 @@ def test_rerun_unchanged_keeps_the_pages_own_settings_and_another_profile_shows_
 ) -> None:
     survey_path, walk_path, _ = sessions
     opened = LocalizerSettings.handheld(segment_length_m=10.0, gamma5=0.3)  # gamma5: not on the form
-    with _open_state(survey_path, [walk_path], settings=opened, profile="handheld") as st:
+    with _open_state(survey_path, [walk_path], settings=opened) as st:
         assert (
             st.rerun_form.profile_dropdown.value == "handheld" and st.rerun_form.segment_number.value == 10.0
         )
-        settings, profile = st.rerun_form.settings()
-        assert profile == "handheld" and settings == opened  # re-running unchanged changes nothing
+        settings = st.rerun_form.settings()
+        assert settings.profile == "handheld" and settings == opened  # re-running unchanged changes nothing
         st.rerun_form.profile_dropdown.value = "belt"  # type: ignore[misc]
         st.rerun_form.show_profile()  # what the dropdown's on_update does in the browser
         assert st.rerun_form.alpha_max_number.value == LocalizerSettings.belt().matching.alpha_max
-        settings, profile = st.rerun_form.settings()
-        assert profile == "belt" and settings == LocalizerSettings.belt()
+        settings = st.rerun_form.settings()
+        assert settings.profile == "belt" and settings == LocalizerSettings.belt()
         st.rerun_form.segment_number.value = 8.0  # type: ignore[misc]
-        assert st.rerun_form.settings()[0].segmentation.segment_length_m == 8.0
+        assert st.rerun_form.settings().segmentation.segment_length_m == 8.0
 
 
 def test_bad_walk_file_is_reported_on_the_page(state: ViewerState, sessions: tuple[Path, Path, Path]) -> None:

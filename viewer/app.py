@@ -188,13 +188,12 @@ def build_page(
     folder: Path,
     settings: LocalizerSettings | None = None,
     on_state: Any = None,
-    profile: str = "belt",
 ) -> ViewerState | None:
     """The viewer state on ``server``, or the error page (and None) when the survey is bad."""
     from .scene import ViewerState
 
     def make(path: Path) -> ViewerState:
-        state = ViewerState(server, path, walk_paths, folder=folder, settings=settings, profile=profile)
+        state = ViewerState(server, path, walk_paths, folder=folder, settings=settings)
         if on_state is not None:
             on_state(state)
         return state
@@ -218,7 +217,6 @@ def run_view(
     settings: LocalizerSettings | None = None,
     stop: threading.Event | None = None,
     banner: str = "magloc view",
-    profile: str = "belt",
 ) -> int:
     """Serve the page until Ctrl-C / SIGTERM (or ``stop``); prints the URL first."""
     from .follow import Follower, say_once
@@ -242,7 +240,6 @@ def run_view(
         folder=folder_path,
         settings=settings,
         on_state=on_state,
-        profile=profile,
     )
     previous = None
     if threading.current_thread() is threading.main_thread():  # before the URL: a reader may signal at once

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from localizer.cli import add_settings_arguments, settings_and_profile_from_args
+from localizer.cli import add_settings_arguments, settings_from_args
 
 
 def port_number(text: str) -> int:
@@ -48,7 +48,7 @@ def _view(args: argparse.Namespace) -> int:
     if args.folder is not None and not Path(args.folder).is_dir():
         what = "is not a folder" if Path(args.folder).exists() else "no such folder"
         raise SessionError(args.folder, f"{what} (--folder)")
-    settings, profile = settings_and_profile_from_args(args)
+    settings = settings_from_args(args)
     return run_view(
         args.survey,
         args.walks,
@@ -57,5 +57,4 @@ def _view(args: argparse.Namespace) -> int:
         folder=args.folder,
         follow_path=args.follow,
         settings=settings,
-        profile=profile,
     )

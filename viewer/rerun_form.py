@@ -18,24 +18,24 @@ log = logging.getLogger(__name__)
 
 
 class RerunForm:
-    """``page_settings()`` gives the page's own settings and the profile they came from (the form starts
-    from them, and re-running that profile keeps every setting the form lacks); *re-run* calls
-    ``on_rerun(settings, profile)``.  Picking a profile only fills the form."""
+    """``page_settings()`` gives the page's own settings, their ``profile`` the one they came from (the
+    form starts from them, and re-running that profile keeps every setting the form lacks); *re-run*
+    calls ``on_rerun(settings)``.  Picking a profile only fills the form."""
 
     def __init__(
         self,
         gui: viser.GuiApi,
-        page_settings: Callable[[], tuple[LocalizerSettings, str]],
-        on_rerun: Callable[[LocalizerSettings, str], object],
+        page_settings: Callable[[], LocalizerSettings],
+        on_rerun: Callable[[LocalizerSettings], object],
     ) -> None:
         from localizer.settings import PROFILES
 
         self._page_settings = page_settings
         self._on_rerun = on_rerun
-        s, profile = page_settings()
+        s = page_settings()
         with gui.add_folder("Re-run the localizer"):
             self.profile_dropdown: viser.GuiDropdownHandle[str] = gui.add_dropdown(
-                "Profile", PROFILES, initial_value=profile
+                "Profile", PROFILES, initial_value=s.profile.value
             )
 
             @self.profile_dropdown.on_update
@@ -77,12 +77,12 @@ class RerunForm:
 
             self.md: viser.GuiMarkdownHandle = gui.add_markdown("")
 
-    def settings(self) -> tuple[LocalizerSettings, str]:
-        """The settings the form describes and their profile (raises ViewerError for invalid values)."""
+    def settings(self) -> LocalizerSettings:
+        """The settings the form describes, of the profile picked (raises ViewerError for invalid values)."""
         from localizer.errors import LocalizerError
         from localizer.settings import LocalizerSettings
 
-        own, own_profile = self._page_settings()
+        own = self._page_settings()
         profile = str(self.profile_dropdown.value)
         G = float(self.g_number.value)
         length = float(self.segment_number.value)
@@ -97,9 +97,9 @@ class RerunForm:
             "track": bool(self.track_checkbox.value),
         }
         try:
-            if profile == own_profile:  # the page's own settings (command line, --config) with the form's
-                return own.replace(**overrides), profile
-            return LocalizerSettings.for_profile(profile, **overrides), profile
+            if profile == own.profile:  # the page's own settings (command line, --config) with the form's
+                return own.replace(**overrides)
+            return LocalizerSettings.for_profile(profile, **overrides)
         except LocalizerError as exc:
             raise ViewerError(f"invalid settings: {exc}") from None
 
@@ -108,9 +108,9 @@ class RerunForm:
         the line under the button says that nothing re-ran."""
         from localizer.settings import LocalizerSettings
 
-        own, own_profile = self._page_settings()
+        own = self._page_settings()
         profile = str(self.profile_dropdown.value)
-        s = own if profile == own_profile else LocalizerSettings.for_profile(profile)
+        s = own if profile == own.profile else LocalizerSettings.for_profile(profile)
         self.g_number.value = float(s.matching.cell_length_m or 0.0)  # type: ignore[misc]
         self.alpha_min_number.value = s.matching.alpha_min  # type: ignore[misc]
         self.alpha_max_number.value = s.matching.alpha_max  # type: ignore[misc]
@@ -126,13 +126,13 @@ class RerunForm:
     def submit(self) -> None:
         """*re-run*: the form's settings, or the reason they are invalid (nothing changes then)."""
         try:
-            settings, profile = self.settings()
+            settings = self.settings()
         except ViewerError as exc:
             self.say(f"**⚠ {exc}**")
             log.error("%s", exc)
             return
         self.say("running…")
-        self._on_rerun(settings, profile)
+        self._on_rerun(settings)
 
     def say(self, text: str) -> None:
         """The line under the button: the last thing done (a re-run, an invalid value, a profile picked)."""

@@ -66,7 +66,7 @@ class ViewerState:
     folder : Path
         The folder the file picker lists (and the only place it reads from).
     settings : LocalizerSettings or None
-        Initial localizer settings (default: the ``profile``'s).
+        Initial localizer settings (default: the belt profile's); their ``profile`` is the page's.
     """
 
     def __init__(
@@ -78,7 +78,6 @@ class ViewerState:
         folder: Path | None = None,
         settings: LocalizerSettings | None = None,
         errors: list[str] | None = None,
-        profile: str = "belt",
     ) -> None:
         from localizer.settings import LocalizerSettings
 
@@ -88,9 +87,7 @@ class ViewerState:
         self.errors: list[str] = list(errors or [])
         self.status = ""
         """A passing state shown above the errors (e.g. the live follower's), replaced, not kept."""
-        self.settings = settings or LocalizerSettings.for_profile(profile)
-        self.profile = profile
-        """The profile the page's settings came from; re-running it keeps every setting the form lacks."""
+        self.settings = settings or LocalizerSettings.belt()
         self.survey_path = Path(survey_path)
         self.survey: Survey = model.load_survey_checked(self.survey_path)
         self.walks: list[model.WalkEntry] = []
@@ -111,9 +108,7 @@ class ViewerState:
             gui, self.survey, self.signature.flags, on_camera=self.set_camera
         )
         self.convergence = ConvergencePanel(gui)
-        self.rerun_form = RerunForm(
-            gui, page_settings=lambda: (self.settings, self.profile), on_rerun=self.rerun
-        )
+        self.rerun_form = RerunForm(gui, page_settings=lambda: self.settings, on_rerun=self.rerun)
         self.files = FilePicker(
             gui,
             self.folder,
@@ -286,13 +281,16 @@ class ViewerState:
             model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
             self.refresh(keep_time=True)
 
-    def rerun(self, settings: LocalizerSettings, profile: str | None = None) -> float:
+    @property
+    def profile(self) -> str:
+        """The profile the page's settings came from; re-running it keeps every setting the form lacks."""
+        return self.settings.profile.value
+
+    def rerun(self, settings: LocalizerSettings) -> float:
         """Localize every walk again with ``settings``; returns the seconds it took."""
         with self.lock:
             t0 = time.monotonic()
             self.settings = settings
-            if profile:
-                self.profile = profile
             for e in self.walks:
                 if e.walk is not None:
                     model.localize_entry(self.survey, self.survey_path.name, e, settings)
