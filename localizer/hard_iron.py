@@ -93,9 +93,7 @@ def estimate_hard_iron(
     rms = float(np.sqrt(np.mean(residuals(fit.x) ** 2))) * scale
     h = np.asarray(fit.x)
     used = float(np.linalg.norm(h)) > MIN_OFFSET_FRACTION * math.hypot(vertical, horizontal)
-    return HardIronFit(
-        h if used else np.zeros(3), h, used, vertical, horizontal, rms if math.isfinite(rms) else math.nan
-    )
+    return HardIronFit(h if used else np.zeros(3), h, used, vertical, horizontal, rms)
 
 
 __all__ = ["HardIronFit", "estimate_hard_iron", "survey_field_shape"]
