@@ -11,13 +11,26 @@ import os
 from pathlib import Path
 
 from .errors import MaglocError, SessionError
-from .hdf5 import FORMAT_VERSION, SurveyWriter, load_survey, load_walk_hdf5, save_survey, save_walk
+from .floor import Corridor, Floor, Junction
+from .hdf5 import (
+    FORMAT_VERSION,
+    SurveyWriter,
+    load_floor,
+    load_survey,
+    load_walk_hdf5,
+    save_floor,
+    save_survey,
+    save_walk,
+)
 from .magic import MCAP_MAGIC, sniff
 from .model import MAG_UNITS, Survey, Walk, WalkTruth
 from .safe_open import regular_file, run_guarded
 
 __all__ = [
     "FORMAT_VERSION",
+    "Corridor",
+    "Floor",
+    "Junction",
     "MAG_UNITS",
     "MCAP_MAGIC",
     "MaglocError",
@@ -26,8 +39,10 @@ __all__ = [
     "SurveyWriter",
     "Walk",
     "WalkTruth",
+    "load_floor",
     "load_survey",
     "load_walk",
+    "save_floor",
     "save_survey",
     "save_walk",
     "session_kind",

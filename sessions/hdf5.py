@@ -1,4 +1,4 @@
-"""HDF5 storage of surveys and walks (layout documented in ``docs/formats.md``).
+"""HDF5 storage of surveys, floors and walks (layout documented in ``docs/formats.md``).
 
 Every file carries two root attributes, ``magloc_format`` (``"survey"`` or ``"walk"``) and
 ``format_version`` (an integer, :data:`FORMAT_VERSION`).  Readers refuse other kinds and versions with a
@@ -23,6 +23,7 @@ import h5py
 import numpy as np
 
 from .errors import SessionError
+from .floor import Corridor, Floor, Junction
 from .magic import sniff
 from .model import Survey, Walk, WalkTruth, check_unit
 from .safe_open import regular_file, run_guarded, trust
@@ -31,6 +32,9 @@ T = TypeVar("T")
 log = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
+FLOOR_FORMAT_VERSION = 2
+"""A survey of several corridors (a floor); walks and single-corridor surveys stay at 1."""
+READABLE_VERSIONS = {"survey": (FORMAT_VERSION, FLOOR_FORMAT_VERSION), "walk": (FORMAT_VERSION,)}
 CREATED_BY = "magloc"
 
 
@@ -157,10 +161,10 @@ def _open_for_reading(path: str | os.PathLike[str], kind: str) -> h5py.File:
         if found != kind:
             raise SessionError(path, f"is a magloc {found}, expected a {kind}")
         version = f.attrs.get("format_version")
-        if version is None or int(version) != FORMAT_VERSION:
-            raise SessionError(
-                path, f"format version {version} is not supported (this magloc reads {FORMAT_VERSION})"
-            )
+        readable = READABLE_VERSIONS[kind]
+        if version is None or int(version) not in readable:
+            said = " and ".join(str(v) for v in readable)
+            raise SessionError(path, f"format version {version} is not supported (this magloc reads {said})")
         _check_strings(f, path)
     except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
         f.close()
@@ -296,6 +300,15 @@ def load_survey(path: str | os.PathLike[str]) -> Survey:
 
 def _load_survey(path: Path) -> Survey:
     with _open_for_reading(path, "survey") as f:
+        if int(f.attrs["format_version"]) == FLOOR_FORMAT_VERSION:
+            floor = read_floor(f, path)
+            if len(floor.corridors) != 1:
+                raise SessionError(
+                    path,
+                    f"is a floor of {len(floor.corridors)} corridors ({', '.join(floor.names)}); "
+                    "this takes a single-corridor survey",
+                )
+            return floor.survey(0)
         signature = _read(f, path, "signature_nav")
         std = _read(f, path, "std_nav")
         count = _read(f, path, "count")
@@ -313,6 +326,120 @@ def _load_survey(path: Path) -> Survey:
             )
         except ValueError as exc:
             raise SessionError(path, str(exc)) from None
+
+
+# ---------------------------------------------------------------------------------------------- floor
+# A survey of several corridors and their junctions: format version 2 (docs/formats.md, "Floor survey").
+# A version-1 file opens as a floor of one corridor; a version-2 file of one corridor opens as a survey.
+
+FLOOR_FRAME = "floor: x, y on the floor plan (m), z up"
+
+
+def save_floor(floor: Floor, path: str | os.PathLike[str]) -> None:
+    """Write ``floor`` (replacing ``path``) atomically, as format version 2."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with _new_file(tmp, LIBVER) as f:
+        _write_root(f, "survey")
+        f.attrs["format_version"] = FLOOR_FORMAT_VERSION
+        f.attrs["floor"] = floor.name
+        f.attrs["corridor"] = floor.name  # what a version-1 reader shows as the survey's name
+        f.attrs["cell_length_m"] = float(floor.cell_length_m)
+        f.attrs["unit"] = floor.unit
+        f.attrs["device"] = floor.device
+        f.attrs["created"] = floor.created
+        _write_str_attrs(f.require_group("metadata"), floor.metadata)
+        corridors = f.create_group("corridors")
+        corridors.attrs["order"] = ",".join(str(i) for i in range(len(floor.corridors)))
+        for i, c in enumerate(floor.corridors):
+            g = corridors.create_group(f"{i:03d}")
+            g.attrs["name"] = c.name
+            _dataset(g, "polyline_xy", c.polyline_xy)
+            _dataset(g, "signature_nav", c.signature_floor)
+            _dataset(g, "std_nav", c.std_floor)
+            _dataset(g, "count", c.count)
+            g["signature_nav"].attrs["unit"] = floor.unit
+            g["signature_nav"].attrs["frame"] = FLOOR_FRAME
+            g["std_nav"].attrs["unit"] = floor.unit
+            g["count"].attrs["meaning"] = "samples averaged into each cell; 0 = cell not surveyed"
+        j = f.create_group("junctions")
+        rows = [(k, c, s) for k, jn in enumerate(floor.junctions) for c, s in jn.members]
+        _dataset(j, "xy", np.array([jn.xy for jn in floor.junctions], dtype=np.float64).reshape(-1, 2))
+        _dataset(j, "junction", np.array([r[0] for r in rows], dtype=np.int64))
+        _dataset(j, "corridor", np.array([r[1] for r in rows], dtype=np.int64))
+        _dataset(j, "at_m", np.array([r[2] for r in rows], dtype=np.float64))
+        _seal(f)
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
+    os.replace(tmp, path)
+    trust(path)
+
+
+def read_floor(f: h5py.File, path: object) -> Floor:
+    """The floor in an open version-2 survey file."""
+    if "corridors" not in f:
+        raise SessionError(path, "missing group 'corridors'")
+    groups = sorted(f["corridors"].keys())
+    corridors = []
+    try:
+        for key in groups:
+            g = f["corridors"][key]
+            where = f"corridors/{key}"
+            corridors.append(
+                Corridor(
+                    name=_attr_str(g.attrs.get("name", key)),
+                    polyline_xy=_read(f, path, f"{where}/polyline_xy"),
+                    signature_floor=_read(f, path, f"{where}/signature_nav"),
+                    std_floor=_read(f, path, f"{where}/std_nav"),
+                    count=_read(f, path, f"{where}/count"),
+                )
+            )
+        xy = _read(f, path, "junctions/xy").reshape(-1, 2)
+        junction = _read(f, path, "junctions/junction")
+        corridor = _read(f, path, "junctions/corridor")
+        at = _read(f, path, "junctions/at_m")
+        if not (junction.shape == corridor.shape == at.shape):
+            raise ValueError("junction tables differ in length")
+        if junction.size and (junction.min() < 0 or junction.max() >= xy.shape[0]):
+            raise ValueError("junction table names a junction that is not in 'junctions/xy'")
+        junctions = tuple(
+            Junction(
+                xy=(float(xy[k, 0]), float(xy[k, 1])),
+                members=tuple(
+                    sorted(
+                        (int(c), float(s))
+                        for c, s in zip(corridor[junction == k], at[junction == k], strict=True)
+                    )
+                ),
+            )
+            for k in range(xy.shape[0])
+        )
+        return Floor(
+            name=_attr_str(f.attrs.get("floor", "")),
+            cell_length_m=float(_require_attr(f, path, "cell_length_m")),
+            corridors=tuple(corridors),
+            junctions=junctions,
+            unit=_attr_str(_require_attr(f, path, "unit")),
+            device=_attr_str(f.attrs.get("device", "")),
+            created=_attr_str(f.attrs.get("created", "")),
+            metadata=_read_str_attrs(f["metadata"]) if "metadata" in f else {},
+        )
+    except ValueError as exc:
+        raise SessionError(path, str(exc)) from None
+
+
+def _load_floor(path: Path) -> Floor:
+    with _open_for_reading(path, "survey") as f:
+        if int(f.attrs["format_version"]) == FLOOR_FORMAT_VERSION:
+            return read_floor(f, path)
+    return Floor.from_survey(_load_survey(path))
+
+
+def load_floor(path: str | os.PathLike[str]) -> Floor:
+    """Read a survey file as a floor (a version-1 single-corridor survey is a floor of one corridor);
+    raises :class:`SessionError` naming the file and what is wrong."""
+    p = _check_file(path, "survey")
+    return run_guarded(p, _catching, _load_floor, p)
 
 
 class SurveyWriter:
