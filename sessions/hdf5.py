@@ -554,6 +554,8 @@ _TRUTH_EXTRA: tuple[tuple[str, str, type], ...] = (
     ("fix_floor", "floor", np.float64),
     ("fix_building", "building", np.float64),
     ("fix_is_endpoint", "endpoint", np.float64),
+    ("corridor_index", "corridor_index", np.int64),
+    ("floor_xy", "floor_xy", np.float64),
 )
 """WalkTruth's per-step and per-fix fields, each with its dataset under ``/truth/extra`` and the dtype
 stored there (``step_is_turn`` as 0/1, ``endpoint`` as 1.0/0.0, as the files have always had them)."""

@@ -139,6 +139,8 @@ _TRUTH_ARRAY_TYPES: dict[str, type] = {
     "fix_floor": np.float64,
     "fix_building": np.float64,
     "fix_is_endpoint": np.bool_,
+    "corridor_index": np.int64,
+    "floor_xy": np.float64,
 }
 """The dtype each of :class:`WalkTruth`'s per-step and per-fix arrays is held in."""
 
@@ -188,6 +190,11 @@ class WalkTruth:
         Per fix: the landmark's latitude and longitude, degrees (NaN for an endpoint).
     fix_is_endpoint : ndarray of bool, shape (K,) or None
         Per fix: whether it is one of the walk's two known endpoints rather than a logged landmark.
+    corridor_index : ndarray of int, shape (K,) or None
+        On a floor (:class:`sessions.floor.Floor`): the 0-based corridor the walker is on at
+        ``time_s``; ``position_m`` is then metres along that corridor's polyline.  None for a corridor walk.
+    floor_xy : ndarray, shape (K, 2) or None
+        On a floor: the walker's position on the floor plan at ``time_s``, metres (floor frame).
     """
 
     time_s: np.ndarray | None = None
@@ -211,6 +218,8 @@ class WalkTruth:
     fix_floor: np.ndarray | None = None
     fix_building: np.ndarray | None = None
     fix_is_endpoint: np.ndarray | None = None
+    corridor_index: np.ndarray | None = None
+    floor_xy: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name, dtype in _TRUTH_ARRAY_TYPES.items():
