@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sessions.floor import Floor
+
 from .placement import Method, method_text
 from .search import Direction, Match, Signature
 from .segments import Cut
@@ -73,11 +75,38 @@ class SegmentResult:
     """The neighbour (segment number) it was matched joined to (:mod:`localizer.joins`), or None."""
     track_lost: bool = False
     """Tracking's prediction was contradicted by the field, and the segment's own fix taken."""
+    corridor: int | None = None
+    """On a floor: the 0-based corridor the segment was placed on (``start_cell``, ``start_m`` … are then
+    along that corridor); None on a single-corridor survey or when not located."""
+    corridor_name: str | None = None
 
     @property
     def method_text(self) -> str:
         """The method as printed: ``direction (19)/(20) + (21), joined to segment 4, track lost``."""
         return method_text(self.method, self.joined_to, self.track_lost)
+
+
+@dataclass(frozen=True)
+class RouteLeg:
+    """One leg of a walk's route on a floor: along corridor ``corridor`` in ``direction`` from ``from_m`` to
+    ``to_m`` (metres along its line), made of the located segments ``segments`` (0-based indices)."""
+
+    corridor: int
+    name: str
+    direction: Direction
+    from_m: float
+    to_m: float
+    segments: tuple[int, ...]
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "corridor": self.name,
+            "corridor_index": self.corridor,
+            "direction": self.direction.value,
+            "from_m": self.from_m,
+            "to_m": self.to_m,
+            "segments": list(self.segments),
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,6 +138,11 @@ class Localization:
     """The body-frame offset removed before levelling (``estimate_hard_iron``), in the walk's unit; the
     total offset is this plus ĥ (which is then in the levelled frame)."""
 
+    floor: Floor | None = None
+    """The floor localized on (:func:`localizer.floor_localize.localize_floor`), or None for a corridor."""
+    route: tuple[RouteLeg, ...] = ()
+    """On a floor: the reconstructed route, one leg per stretch walked along one corridor in one direction."""
+
     @property
     def total_distance_m(self) -> float:
         return float(sum(s.distance_m for s in self.segments))
@@ -126,6 +160,11 @@ class Localization:
             "h_final": _vec(self.h_final * self.scale),
             "hard_iron_body": _vec(self.hard_iron_body),
             "profile_settings": self.settings.to_json(),
+            **(
+                {"floor": self.floor.name, "route": [leg.to_json() for leg in self.route]}
+                if self.floor is not None
+                else {}
+            ),
         }
 
 
@@ -162,4 +201,5 @@ def _segment_json(s: SegmentResult) -> dict[str, object]:
         "f1": _num(s.f1),
         "f2": _num(s.f2),
         "n_points": s.n_points,
+        **({"corridor": s.corridor_name} if s.corridor is not None else {}),
     }
