@@ -337,9 +337,16 @@ FLOOR_FRAME = "floor: x, y on the floor plan (m), z up"
 
 def save_floor(floor: Floor, path: str | os.PathLike[str]) -> None:
     """Write ``floor`` (replacing ``path``) atomically, as format version 2."""
+    _save_floor(floor, path, LIBVER)
+
+
+def _save_floor(floor: Floor, path: str | os.PathLike[str], libver: tuple[str, str]) -> None:
+    """Write ``floor``; in :data:`WORKING_LIBVER` (a floor being surveyed) without :data:`DATA_CRC`, as
+    :func:`_save_survey`."""
+    crc = libver == LIBVER
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with _new_file(tmp, LIBVER) as f:
+    with _new_file(tmp, libver) as f:
         _write_root(f, "survey")
         f.attrs["format_version"] = FLOOR_FORMAT_VERSION
         f.attrs["floor"] = floor.name
@@ -354,10 +361,10 @@ def save_floor(floor: Floor, path: str | os.PathLike[str]) -> None:
         for i, c in enumerate(floor.corridors):
             g = corridors.create_group(f"{i:03d}")
             g.attrs["name"] = c.name
-            _dataset(g, "polyline_xy", c.polyline_xy)
-            _dataset(g, "signature_nav", c.signature_floor)
-            _dataset(g, "std_nav", c.std_floor)
-            _dataset(g, "count", c.count)
+            _dataset(g, "polyline_xy", c.polyline_xy, crc=crc)
+            _dataset(g, "signature_nav", c.signature_floor, crc=crc)
+            _dataset(g, "std_nav", c.std_floor, crc=crc)
+            _dataset(g, "count", c.count, crc=crc)
             g["signature_nav"].attrs["unit"] = floor.unit
             g["signature_nav"].attrs["frame"] = FLOOR_FRAME
             g["std_nav"].attrs["unit"] = floor.unit
