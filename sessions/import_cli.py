@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Literal
 
+import numpy as np
+
 from .cli_values import OptionError, add_output, floats, names
+from .floor import JUNCTION_TOLERANCE_M, Floor
+from .import_report import list_some
 
 WALK_FORMATS = ("android-csv", "getsensordata", "csv")
 FORMAT_OPTIONS = {
@@ -56,6 +61,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--n-cells", type=int, help="number of cells (default: from the path or the data)")
     s.add_argument("--columns", type=names, help="column names X,Y,MX,MY,MZ (2-D) or D,MX,MY,MZ (1-D)")
     s.add_argument("--corridor", help="the corridor's name (default: the file stem)")
+    s.add_argument(
+        "--floor",
+        metavar="CORRIDORS.geojson",
+        help="2-D: a floor of several corridors, one named LineString each (grid metres), instead of --path",
+    )
+    s.add_argument(
+        "--junction-tolerance",
+        type=float,
+        metavar="M",
+        help=f"--floor: lines meeting within M metres are joined (default {JUNCTION_TOLERANCE_M:g})",
+    )
     s.set_defaults(func=_survey)
 
     w = isub.add_parser(
@@ -116,6 +132,10 @@ def _survey(args: argparse.Namespace) -> int:
     from .importers import import_survey_csv
     from .outputs import check_output, warn_cell_length
 
+    if args.floor is not None:
+        return _survey_floor(args)
+    if args.junction_tolerance is not None:
+        raise OptionError("--junction-tolerance is an option of --floor")
     check_output(args.out, [args.file], args.overwrite)
     warn_cell_length(args.cell_length)
     survey, report = import_survey_csv(
@@ -139,6 +159,66 @@ def _survey(args: argparse.Namespace) -> int:
         f"{survey.metadata['rows_skipped']} of {survey.metadata['rows_read']} rows skipped"
     )
     return 0
+
+
+def _survey_floor(args: argparse.Namespace) -> int:
+    from .floor_geojson import read_corridor_lines
+    from .hdf5 import save_floor
+    from .importers import import_floor_csv
+    from .outputs import check_output, warn_cell_length
+
+    for option, value in (("--path", args.path), ("--n-cells", args.n_cells), ("--corridor", args.corridor)):
+        if value is not None:
+            raise OptionError(
+                f"{option} is for one corridor; with --floor the GeoJSON's lines are the corridors"
+            )
+    if args.origin != 0.0:
+        raise OptionError("--origin is for 1-D distance columns; --floor projects x, y onto its lines")
+    check_output(args.out, [args.file, args.floor], args.overwrite)
+    warn_cell_length(args.cell_length)
+    lines = read_corridor_lines(args.floor)
+    tolerance = JUNCTION_TOLERANCE_M if args.junction_tolerance is None else args.junction_tolerance
+    floor, report = import_floor_csv(
+        args.file,
+        lines,
+        unit=args.unit,
+        cell_length_m=args.cell_length,
+        max_offset_m=args.max_offset,
+        columns=args.columns or None,
+        junction_tolerance_m=tolerance,
+        lines_source=Path(args.floor).name,
+    )
+    _print_report(report.lines())
+    save_floor(floor, args.out)
+    for line in floor_summary(floor):
+        print(line)
+    print(
+        f"wrote {args.out}: floor {floor.name!r}, {len(floor.corridors)} corridors, {floor.n_cells} cells of "
+        f"{floor.cell_length_m:g} m, {len(floor.junctions)} junctions, {floor.metadata['points_used']} "
+        f"points, unit {floor.unit}, {floor.metadata['rows_skipped']} of {floor.metadata['rows_read']} rows "
+        "skipped"
+    )
+    return 0
+
+
+def floor_summary(floor: Floor) -> list[str]:
+    """One line per corridor (cells, missing cells, length, ends) and per junction (its corridors and the
+    distance along each)."""
+    out = []
+    for c in floor.corridors:
+        missing = [int(i) + 1 for i in np.flatnonzero(c.count == 0)]
+        (x0, y0), (x1, y1) = c.polyline_xy[0], c.polyline_xy[-1]
+        out.append(
+            f"corridor {c.name!r}: {c.n_cells} cells, {len(missing)} missing"
+            + (f" ({list_some(missing, 'cells')})" if missing else "")
+            + f", line {c.line_length_m:.2f} m from ({x0:g}, {y0:g}) to ({x1:g}, {y1:g})"
+        )
+    for k, j in enumerate(floor.junctions):
+        members = ", ".join(f"{floor.corridors[c].name!r} at {s:.2f} m" for c, s in j.members)
+        out.append(f"junction {k + 1} at ({j.xy[0]:.2f}, {j.xy[1]:.2f}): {members}")
+    if not floor.junctions and len(floor.corridors) > 1:
+        out.append("no junctions: no two corridor lines meet (check --junction-tolerance)")
+    return out
 
 
 def _walk(args: argparse.Namespace) -> int:

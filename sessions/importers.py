@@ -38,7 +38,7 @@ from .import_tables import (
     VECTOR_COLUMNS,
     normalise_unit,
 )
-from .survey_import import MAX_CELLS, import_survey_csv
+from .survey_import import MAX_CELLS, import_floor_csv, import_survey_csv
 from .walk_formats import import_walk_android, import_walk_csv, import_walk_getsensordata
 
 __all__ = [
@@ -59,6 +59,7 @@ __all__ = [
     "VECTOR_COLUMNS",
     "ImportIssue",
     "ImportReport",
+    "import_floor_csv",
     "import_survey_csv",
     "import_walk_android",
     "import_walk_csv",
