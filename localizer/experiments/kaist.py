@@ -65,6 +65,32 @@ def kaist_maps(root: Path) -> dict[str, tuple[Any, tuple[float, ...]]]:
     }
 
 
+KAIST_CORRIDORS = Path(__file__).resolve().parents[2] / "docs" / "examples" / "kaist-n1-7f-corridors.geojson"
+"""The floor's corridor lines (grid metres); its corridor ``north`` is ``GRID_PATH``, the walks' corridor."""
+KAIST_WALK_CORRIDOR = "north"
+
+
+def kaist_floor(root: Path, cell_length_m: float = 1.0) -> Any:
+    """The whole 7th floor (:class:`sessions.Floor`): the 0.5 m grid imported along the corridors of
+    ``docs/examples/kaist-n1-7f-corridors.geojson`` (``magloc import survey floor-grid-0.5m.csv --unit uT
+    --cell-length 1 --floor …``).  Corridor 0, ``north``, starts at ``GRID_PATH``'s first point and runs
+    along +x, so its cells and signature are those of ``kaist_maps(root)["grid 0.5 m"]`` and the walks'
+    positions of :func:`kaist_walks` (``EAST``, ``WEST``) are metres along it."""
+    from sessions.floor_geojson import read_corridor_lines
+    from sessions.importers import import_floor_csv
+
+    lines = read_corridor_lines(KAIST_CORRIDORS)
+    floor, _ = import_floor_csv(
+        root / MAPS["grid 0.5 m"][0],
+        lines,
+        unit="uT",
+        cell_length_m=cell_length_m,
+        name="kaist-n1-7f",
+        lines_source=KAIST_CORRIDORS.name,
+    )
+    return floor
+
+
 def kaist_walks(root: Path, path: tuple[float, ...] = GRID_PATH) -> list[tuple[str, Any]]:
     """Both walks with their ends measured along ``path`` (EAST/WEST give them along the grid's path,
     from x = 8.4; the 2017 map's path starts at x = 8.05, so there they are 0.95 and 62.65 m)."""
