@@ -72,6 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="M",
         help=f"--floor: lines meeting within M metres are joined (default {JUNCTION_TOLERANCE_M:g})",
     )
+    s.add_argument("--name", help="--floor: the floor's name (default: the CSV's stem)")
     s.set_defaults(func=_survey)
 
     w = isub.add_parser(
@@ -134,8 +135,9 @@ def _survey(args: argparse.Namespace) -> int:
 
     if args.floor is not None:
         return _survey_floor(args)
-    if args.junction_tolerance is not None:
-        raise OptionError("--junction-tolerance is an option of --floor")
+    for option, value in (("--junction-tolerance", args.junction_tolerance), ("--name", args.name)):
+        if value is not None:
+            raise OptionError(f"{option} is an option of --floor (without it, --corridor names the survey)")
     check_output(args.out, [args.file], args.overwrite)
     warn_cell_length(args.cell_length)
     survey, report = import_survey_csv(
@@ -186,6 +188,7 @@ def _survey_floor(args: argparse.Namespace) -> int:
         max_offset_m=args.max_offset,
         columns=args.columns or None,
         junction_tolerance_m=tolerance,
+        name=args.name,
         lines_source=Path(args.floor).name,
     )
     _print_report(report.lines())
