@@ -7,10 +7,12 @@ Public face::
     collect_cell(driver, cell, n_samples) -> CellResult
     check_cell(result, previous_std, thresholds) -> list[str]   # warnings
     run_survey(driver, writer, *, n_samples, input, output, err, interactive) -> int
+    run_floor_survey(driver, floor_writer, *, ...) -> int      # corridor by corridor (a floor)
 
 Every finished cell goes to disk at once through ``sessions.SurveyWriter`` (flush + fsync per cell);
 re-running with the same file resumes at the first missing cell.  The survey's axes are the navigation
-frame (the bar is aligned with the corridor).
+frame (the bar is aligned with the corridor).  A floor (``sessions.floor_writer.FloorSurveyWriter``) is
+surveyed the same way corridor by corridor, each cell rotated into the floor frame as it is stored.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from typing import TextIO
 import numpy as np
 
 from sessions import SurveyWriter
+from sessions.floor import rotation_z
+from sessions.floor_writer import FloorSurveyWriter
 
 from .driver import MtiDriver
 from .errors import DeviceTimeout, RecorderError
@@ -215,7 +219,196 @@ class _Console:
         return line.decode("utf-8", "replace").rstrip("\r")
 
 
-def _parse_command(text: str, n_cells: int) -> tuple[str, int]:
+Place = tuple[int, int]
+"""Where the bar stands: (0-based corridor index, 1-based cell); ordered corridor by corridor."""
+
+
+class _Cells:
+    """The cells to survey and where they go: one corridor (a ``SurveyWriter``) or a floor."""
+
+    floor = False
+
+    def __init__(self, writer: SurveyWriter, cell_length_m: float) -> None:
+        self.writer = writer
+        self.cell_length_m = cell_length_m
+        self.names = [""]
+
+    def n_cells(self, corridor: int) -> int:
+        return self.writer.n_cells
+
+    def missing(self, corridor: int) -> list[int]:
+        return self.writer.missing
+
+    def write(self, place: Place, result: CellResult) -> None:
+        self.writer.write_cell(place[1], result.mean_nav, result.std_nav, result.count)
+
+    # -- words
+
+    def label(self, place: Place) -> str:
+        return f"cell {place[1]}/{self.n_cells(place[0])}"
+
+    def named(self, place: Place) -> str:
+        """How the operator names the place (what ``r``'s alternative is)."""
+        return str(place[1])
+
+    def again(self, place: Place) -> str:
+        c = place[1]
+        return f"measure cell {c} again: r or {c} with the bar at cell {c}, s skips it"
+
+    def warn_label(self, place: Place) -> str:
+        return f"cell {place[1]}"
+
+    def parse(self, text: str, current: int) -> tuple[str, Place]:
+        command, cell = _parse_command(text, self.writer.n_cells)
+        return command, (0, cell)
+
+    def prompt(self, place: Place) -> str:
+        c, g = place[1], self.cell_length_m
+        where = f" (centre at {(c - 0.5) * g:.3f} m)" if g else ""
+        return (
+            f"cell {c}/{self.n_cells(0)}{where}: place the bar, press Enter "
+            "(NUMBER = go to cell, s = skip, r = redo last, q = quit): "
+        )
+
+    def prompt_again(self, place: Place) -> str:
+        c = place[1]
+        return (
+            f"cell {c}/{self.n_cells(0)} AGAIN: place the bar at cell {c}, press Enter "
+            "(s = skip it, q = quit): "
+        )
+
+    def prompt_complete(self) -> str:
+        return f"all {self.n_cells(0)} cells are recorded: NUMBER = measure a cell again, Enter = finish: "
+
+    def said_complete(self) -> str:
+        return (
+            f"survey complete: all {self.n_cells(0)} cells are recorded; a cell number measures that "
+            "cell again"
+        )
+
+    def missing_text(self) -> str:
+        return ranges(self.missing(0))
+
+
+class _FloorCells(_Cells):
+    """The cells of a floor, corridor by corridor (``FloorSurveyWriter``).  The bar's frame at a cell is
+    the corridor frame there (x along the line); cells are stored in the floor frame, rotated about z by
+    the line's heading at the cell centre, as ``Floor.from_corridor_surveys`` does."""
+
+    floor = True
+
+    def __init__(self, writer: FloorSurveyWriter) -> None:  # noqa: D107 - see the class
+        self.fwriter = writer
+        self.cell_length_m = writer.cell_length_m
+        self.names = writer.names
+
+    def n_cells(self, corridor: int) -> int:
+        return self.fwriter.n_cells(corridor)
+
+    def missing(self, corridor: int) -> list[int]:
+        return self.fwriter.missing(corridor)
+
+    def centre_s(self, place: Place) -> float:
+        return (place[1] - 0.5) * self.cell_length_m
+
+    def write(self, place: Place, result: CellResult) -> None:
+        corridor = self.fwriter.corridors[place[0]]
+        r = rotation_z(corridor.heading_at(self.centre_s(place)))  # corridor frame -> floor frame
+        self.fwriter.write_cell(
+            place[0], place[1], r @ result.mean_nav, np.abs(r @ result.std_nav), result.count
+        )
+
+    def label(self, place: Place) -> str:
+        return f"corridor {self.names[place[0]]} cell {place[1]}/{self.n_cells(place[0])}"
+
+    def named(self, place: Place) -> str:
+        return f"{self.names[place[0]]} {place[1]}"
+
+    def again(self, place: Place) -> str:
+        return (
+            f"measure {self.warn_label(place)} again: r or {self.named(place)} with the bar there, s skips it"
+        )
+
+    def warn_label(self, place: Place) -> str:
+        return f"corridor {self.names[place[0]]} cell {place[1]}"
+
+    def parse(self, text: str, current: int) -> tuple[str, Place]:
+        words = text.split()
+        if len(words) >= 2:
+            name = " ".join(words[:-1])
+            try:
+                cell = int(words[-1])
+            except ValueError:
+                cell = None
+            if cell is not None:
+                index = self._index(name)
+                if index is None:
+                    raise SurveyInputError(f"no corridor {name!r} on this floor ({', '.join(self.names)})")
+                return "cell", (index, self._check(index, cell))
+        try:
+            command, cell = _parse_command(text, self.n_cells(current), floor=True)
+        except SurveyInputError as exc:
+            if str(exc).startswith("cell "):
+                raise SurveyInputError(f"{exc} of corridor {self.names[current]}") from None
+            raise
+        return command, (current, cell)
+
+    def _index(self, name: str) -> int | None:
+        if name in self.names:
+            return self.names.index(name)
+        folded = [n.casefold() for n in self.names]
+        return folded.index(name.casefold()) if folded.count(name.casefold()) == 1 else None
+
+    def _check(self, index: int, cell: int) -> int:
+        n = self.n_cells(index)
+        if not 1 <= cell <= n:
+            raise SurveyInputError(f"cell {cell} is outside 1..{n} of corridor {self.names[index]}")
+        return cell
+
+    def prompt(self, place: Place) -> str:
+        name, s = self.names[place[0]], self.centre_s(place)
+        x, y = self.fwriter.corridors[place[0]].xy_at(s)
+        return (
+            f"corridor {name}, cell {place[1]} of {self.n_cells(place[0])} (centre {s:.3f} m along {name}, "
+            f"at x {x:.2f} y {y:.2f} m): place the bar along the corridor and press Enter "
+            f"(NUMBER = cell of {name}, CORRIDOR NUMBER = a cell of another, s = skip, r = redo last, "
+            "q = quit): "
+        )
+
+    def prompt_again(self, place: Place) -> str:
+        return (
+            f"corridor {self.names[place[0]]}, cell {place[1]} of {self.n_cells(place[0])} AGAIN: place the "
+            "bar there and press Enter (s = skip it, q = quit): "
+        )
+
+    def _total(self) -> int:
+        return sum(self.n_cells(i) for i in range(len(self.names)))
+
+    def prompt_complete(self) -> str:
+        return (
+            f"all {self._total()} cells of the {len(self.names)} corridors are recorded: "
+            "CORRIDOR NUMBER = measure a cell again, Enter = finish: "
+        )
+
+    def said_complete(self) -> str:
+        return (
+            f"floor survey complete: all {self._total()} cells of the {len(self.names)} corridors are "
+            "recorded; CORRIDOR NUMBER measures that cell again"
+        )
+
+    def missing_text(self) -> str:
+        return floor_ranges(self.names, [self.missing(i) for i in range(len(self.names))])
+
+    def corridor_intro(self, corridor: int) -> str:
+        c = self.fwriter.corridors[corridor]
+        (x0, y0), (x1, y1) = c.polyline_xy[0], c.polyline_xy[-1]
+        return (
+            f"survey: corridor {c.name}: {self.n_cells(corridor)} cells of {self.cell_length_m:g} m from "
+            f"({x0:.2f}, {y0:.2f}) to ({x1:.2f}, {y1:.2f}) m, {len(self.missing(corridor))} missing"
+        )
+
+
+def _parse_command(text: str, n_cells: int, *, floor: bool = False) -> tuple[str, int]:
     word = text.strip().lower()
     if word == "":
         return "next", 0
@@ -230,14 +423,17 @@ def _parse_command(text: str, n_cells: int) -> tuple[str, int]:
     try:
         cell = int(word)
     except ValueError:
-        raise SurveyInputError(f"{text!r} is not a command (Enter, a cell number, r, s or q)") from None
+        what = (
+            "Enter, a cell number, CORRIDOR NUMBER, r, s or q" if floor else "Enter, a cell number, r, s or q"
+        )
+        raise SurveyInputError(f"{text!r} is not a command ({what})") from None
     if not 1 <= cell <= n_cells:
         raise SurveyInputError(f"cell {cell} is outside 1..{n_cells}")
     return "cell", cell
 
 
-def _next_missing(missing: list[int], after: int) -> int | None:
-    later = [c for c in missing if c > after]
+def _next_missing(missing: list[Place], after: Place) -> Place | None:
+    later = [p for p in missing if p > after]
     if later:
         return later[0]
     return missing[0] if missing else None
@@ -272,21 +468,86 @@ def run_survey(
     stored at another cell's place.  A survey already complete reads lines too (a number redoes a cell).
     The summary line is printed on ``err`` however the run ends (Ctrl-C included).
     """
+    return _run(
+        driver,
+        _Cells(writer, cell_length_m),
+        n_samples=n_samples,
+        input=input,
+        output=output,
+        err=err,
+        interactive=interactive,
+        thresholds=thresholds,
+        accept_warnings=accept_warnings,
+        mag_rate_hz=mag_rate_hz,
+    )
+
+
+def run_floor_survey(
+    driver: MtiDriver,
+    writer: FloorSurveyWriter,
+    *,
+    n_samples: int,
+    input: TextIO,
+    output: TextIO,
+    err: TextIO,
+    interactive: bool,
+    thresholds: SurveyThresholds | None = None,
+    accept_warnings: bool = False,
+    mag_rate_hz: float = 100.0,
+) -> int:
+    """:func:`run_survey` over a floor, corridor by corridor; returns the cells recorded.
+
+    The cells are proposed in order, corridor after corridor (a resumed survey starts at the first missing
+    cell of the first unfinished corridor); ``NAME NUMBER`` (``B 12``) names a cell of any corridor, a bare
+    number a cell of the corridor at hand.  Prompts and answer lines name the corridor (``corridor B cell
+    12/40 mean … ok``); the pending/rejected rules and the one-answer-per-line rule are the single
+    corridor's.  The bar's readings (x along the corridor) are stored in the floor frame.
+    """
+    return _run(
+        driver,
+        _FloorCells(writer),
+        n_samples=n_samples,
+        input=input,
+        output=output,
+        err=err,
+        interactive=interactive,
+        thresholds=thresholds,
+        accept_warnings=accept_warnings,
+        mag_rate_hz=mag_rate_hz,
+    )
+
+
+def _run(
+    driver: MtiDriver,
+    cells: _Cells,
+    *,
+    n_samples: int,
+    input: TextIO,
+    output: TextIO,
+    err: TextIO,
+    interactive: bool,
+    thresholds: SurveyThresholds | None,
+    accept_warnings: bool,
+    mag_rate_hz: float,
+) -> int:
     thresholds = thresholds or SurveyThresholds()
     timeout_s = max(thresholds.sample_timeout_s, 2.0 * n_samples / max(mag_rate_hz, 1e-9) + 2.0)
     console = _Console(driver, input)
-    n_cells = writer.n_cells
+    corridors = range(len(cells.names))
+    total = sum(cells.n_cells(i) for i in corridors)
+
+    def all_missing() -> list[Place]:
+        return [(i, c) for i in corridors for c in cells.missing(i)]
+
     previous_std: list[float] = []
     recorded = 0
-    last: int | None = None
-    pending: int | None = None  # a rejected or short cell, to be measured again at its own place
-    target = _next_missing(writer.missing, 0)
+    last: Place | None = None
+    pending: Place | None = None  # a rejected or short cell, to be measured again at its own place
+    target = _next_missing(all_missing(), (0, 0))
     started_complete = target is None
     if started_complete:
-        print(
-            f"survey complete: all {n_cells} cells are recorded; a cell number measures that cell again",
-            file=err,
-        )
+        print(cells.said_complete(), file=err)
+    introduced: int | None = None  # the corridor last introduced on err (a floor)
 
     bar_open = False  # a progress bar is drawn without its newline yet
 
@@ -315,39 +576,35 @@ def run_survey(
         else:
             print(text, file=output, flush=True)
 
-    def skip(cell: int) -> int | None:
-        """Leave ``cell`` unmeasured (said on stdout when scripted); the next cell to propose."""
+    def skip(place: Place) -> Place | None:
+        """Leave ``place`` unmeasured (said on stdout when scripted); the next cell to propose."""
         if not interactive:
-            reply(f"cell {cell}/{n_cells} skipped")
-        return _next_missing([c for c in writer.missing if c != cell], cell)
+            reply(f"{cells.label(place)} skipped")
+        return _next_missing([p for p in all_missing() if p != place], place)
 
-    def again(cell: int) -> str:
-        return f"measure cell {cell} again: r or {cell} with the bar at cell {cell}, s skips it"
+    def result_line(place: Place, result: CellResult, status: str) -> str:
+        line = result.line(cells.n_cells(place[0]), status)
+        return f"corridor {cells.names[place[0]]} {line}" if cells.floor else line
 
     try:
         while target is not None or interactive or started_complete:
+            if cells.floor and target is not None and target[0] != introduced:
+                introduced = target[0]
+                print(cells.corridor_intro(target[0]), file=err, flush=True)
             if interactive:
                 if pending is not None:
-                    err.write(
-                        f"cell {pending}/{n_cells} AGAIN: place the bar at cell {pending}, press Enter "
-                        "(s = skip it, q = quit): "
-                    )
+                    err.write(cells.prompt_again(pending))
                 elif target is None:
-                    err.write(
-                        f"all {n_cells} cells are recorded: NUMBER = measure a cell again, Enter = finish: "
-                    )
+                    err.write(cells.prompt_complete())
                 else:
-                    where = f" (centre at {(target - 0.5) * cell_length_m:.3f} m)" if cell_length_m else ""
-                    err.write(
-                        f"cell {target}/{n_cells}{where}: place the bar, press Enter "
-                        "(NUMBER = go to cell, s = skip, r = redo last, q = quit): "
-                    )
+                    err.write(cells.prompt(target))
                 err.flush()
             line = console.readline()
             if line is None:
                 break
+            current = (target or last or (0, 0))[0]
             try:
-                command, cell = _parse_command(line, n_cells)
+                command, place = cells.parse(line, current)
             except SurveyInputError as exc:
                 reply(f"refused: {exc}")
                 continue
@@ -359,9 +616,9 @@ def run_survey(
                 if command == "skip":
                     target, pending = skip(pending), None
                     continue
-                named = command == "redo" or (command == "cell" and cell == pending)
+                named = command == "redo" or (command == "cell" and place == pending)
                 if not (named or (interactive and command == "next")):
-                    reply(f"refused: cell {pending}/{n_cells} was not stored; {again(pending)}")
+                    reply(f"refused: {cells.label(pending)} was not stored; {cells.again(pending)}")
                     continue
                 target = pending
             elif target is None and command != "cell":
@@ -377,23 +634,25 @@ def run_survey(
                 if interactive:
                     continue
             elif command == "cell":
-                target = cell
+                target = place
                 if interactive:
                     continue
             assert target is not None
             try:
-                result = collect_cell(driver, target, n_samples, timeout_s=timeout_s, progress=progress)
+                result = collect_cell(driver, target[1], n_samples, timeout_s=timeout_s, progress=progress)
             except ShortCell as exc:
                 end_bar()
                 pending = target
-                reply(f"cell {target}/{n_cells} short: {exc}; not stored; {again(target)}")
+                reply(f"{cells.label(target)} short: {exc}; not stored; {cells.again(target)}")
                 continue
             warnings = check_cell(result, previous_std, thresholds)
             for w in warnings:
-                print(f"magloc survey: warning: cell {target}: {w}", file=err)
+                print(f"magloc survey: warning: {cells.warn_label(target)}: {w}", file=err)
             keep = not warnings or accept_warnings
             if warnings and interactive and not accept_warnings:
-                err.write(f"{result.line(n_cells, 'WARNED')}\nredo (r, default), keep (k) or skip (s)? ")
+                err.write(
+                    f"{result_line(target, result, 'WARNED')}\nredo (r, default), keep (k) or skip (s)? "
+                )
                 err.flush()
                 answer = (console.readline() or "r").strip().lower()
                 if answer in ("k", "keep"):
@@ -406,23 +665,31 @@ def run_survey(
                     continue
             if not keep:
                 pending = target
-                reply(result.line(n_cells, f"rejected: {'; '.join(warnings)}; not stored; {again(target)}"))
+                reply(
+                    result_line(
+                        target, result, f"rejected: {'; '.join(warnings)}; not stored; {cells.again(target)}"
+                    )
+                )
                 continue
             pending = None
-            replaced = target not in writer.missing
-            writer.write_cell(target, result.mean_nav, result.std_nav, result.count)
+            replaced = target[1] not in cells.missing(target[0])
+            cells.write(target, result)
             previous_std.append(float(result.std_nav.max()))
             recorded += 1
             last = target
             status = "ok" if not warnings else "kept with warnings"
-            print(result.line(n_cells, status + (" (replaced)" if replaced else "")), file=output, flush=True)
-            target = _next_missing(writer.missing, target)
+            print(
+                result_line(target, result, status + (" (replaced)" if replaced else "")),
+                file=output,
+                flush=True,
+            )
+            target = _next_missing(all_missing(), target)
     finally:
         end_bar()
-        missing = writer.missing
+        missing = all_missing()
         print(
-            f"survey: {recorded} cell(s) recorded this run, {n_cells - len(missing)}/{n_cells} done"
-            + (f", missing: {ranges(missing)}" if missing else ""),
+            f"survey: {recorded} cell(s) recorded this run, {total - len(missing)}/{total} done"
+            + (f", missing: {cells.missing_text()}" if missing else ""),
             file=err,
         )
     return recorded
@@ -437,3 +704,8 @@ def ranges(cells: list[int]) -> str:
         else:
             runs.append([c, c])
     return ",".join(f"{a}" if a == b else f"{a}-{b}" for a, b in runs)
+
+
+def floor_ranges(names: list[str], missing: list[list[int]]) -> str:
+    """The missing cells named per corridor: ``"A 3,5-6; C 1-4"`` (corridors with none left out)."""
+    return "; ".join(f"{name} {ranges(cells)}" for name, cells in zip(names, missing, strict=True) if cells)

@@ -2,9 +2,8 @@
 
 Public face::
 
-    FloorLine(name, polyline_xy)                           # one corridor to survey (floor frame, m)
     n_cells_along(polyline_xy, cell_length_m) -> int       # cells a line holds: ceil(length / G)
-    FloorSurveyWriter(path, name=..., cell_length_m=G, lines=[...])
+    FloorSurveyWriter(path, name=..., cell_length_m=G, lines=[CorridorLine, ...])
         .missing(i) -> [cells], .write_cell(i, cell, mean_floor, std_floor, count), .floor(), .close()
 
 The file is a version-2 floor survey (docs/formats.md, "Floor survey") from the first moment: every
@@ -19,7 +18,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -27,19 +25,12 @@ import numpy as np
 
 from .errors import SessionError
 from .floor import JUNCTION_TOLERANCE_M, Corridor, Floor, find_junctions, polyline_knots
+from .floor_geojson import CorridorLine
 from .hdf5 import WORKING_LIBVER, _catching, _load_floor, _save_floor, load_floor, read_floor, save_floor
 
 _LINE_ATOL_M = 1e-6
 """Two lines are the same layout when every vertex agrees within this (m): what float64 round trips
 through GeoJSON text and HDF5 keep."""
-
-
-@dataclass(frozen=True, eq=False)
-class FloorLine:
-    """One corridor of a floor to survey: its name and its centre line (K, 2), floor frame, metres."""
-
-    name: str
-    polyline_xy: np.ndarray
 
 
 def n_cells_along(polyline_xy: np.ndarray, cell_length_m: float) -> int:
@@ -65,7 +56,7 @@ class FloorSurveyWriter:
         The floor's name (stored; on resume the stored name is kept).
     cell_length_m : float
         G, m, one for every corridor.
-    lines : sequence of FloorLine
+    lines : sequence of CorridorLine
         The corridors in survey order; corridor ``i`` has :func:`n_cells_along` its line cells.
     unit, device, metadata
         As for :class:`sessions.SurveyWriter`.
@@ -86,7 +77,7 @@ class FloorSurveyWriter:
         *,
         name: str,
         cell_length_m: float,
-        lines: Sequence[FloorLine],
+        lines: Sequence[CorridorLine],
         unit: str = "a.u.",
         device: str = "",
         metadata: dict[str, str] | None = None,
@@ -95,17 +86,15 @@ class FloorSurveyWriter:
         self.path = Path(path)
         if not lines:
             raise ValueError("a floor survey needs at least one corridor")
-        cells = [n_cells_along(line.polyline_xy, cell_length_m) for line in lines]
+        cells = [n_cells_along(line.xy, cell_length_m) for line in lines]
         blank = Floor(
             name=name,
             cell_length_m=cell_length_m,
             corridors=tuple(
-                Corridor(
-                    line.name, line.polyline_xy, np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros(n)
-                )
+                Corridor(line.name, line.xy, np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros(n))
                 for line, n in zip(lines, cells, strict=True)
             ),
-            junctions=tuple(find_junctions([np.asarray(x.polyline_xy) for x in lines], junction_tolerance_m)),
+            junctions=tuple(find_junctions([np.asarray(x.xy) for x in lines], junction_tolerance_m)),
             unit=unit,
             device=device,
             metadata=dict(metadata or {}),
@@ -208,4 +197,4 @@ class FloorSurveyWriter:
         self.close()
 
 
-__all__ = ["FloorLine", "FloorSurveyWriter", "n_cells_along"]
+__all__ = ["FloorSurveyWriter", "n_cells_along"]
