@@ -46,7 +46,6 @@ def localize(
     """Run the paper's algorithm on one walk against one survey."""
     s = (settings or LocalizerSettings.belt()).validate()
     survey_scale, scale = field_scale(survey, walk)
-    unit = walk.mag_unit
     z = survey.signature_nav / survey_scale
     if np.all(~np.isfinite(z)):
         raise LocalizerError("the survey has no surveyed cell")
@@ -67,7 +66,25 @@ def localize(
         z = resample_signature(z, survey.cell_length_m, G)
     sig = prepare_signature(z, G, s.matching.subcell, s.matching.edge_cells)
     z_mean = np.nanmean(z, axis=0)
-    prep = prepare_walk(walk, scale, s, survey_field_shape(z))
+    return run_walk(sig, z_mean, survey_field_shape(z), walk, s, scale, survey_name, walk_name)
+
+
+def run_walk(
+    sig: Signature,
+    z_mean: np.ndarray,
+    field_shape: np.ndarray,
+    walk: Walk,
+    s: LocalizerSettings,
+    scale: float,
+    survey_name: str,
+    walk_name: str,
+) -> Localization:
+    """Section 5 over a walk against a prepared signature (one corridor, or a floor's corridors back to
+    back with :func:`localizer.search.floor_signature`); ``z_mean`` is the mean signature of (19)–(20)
+    (one row per corridor on a floor)."""
+    G = sig.cell_length_m
+    unit = walk.mag_unit
+    prep = prepare_walk(walk, scale, s, field_shape)
     shortest = s.resolved_gamma3() * s.matching.alpha_min  # a full-length segment walked at α_min, metres
     if math.floor(shortest / G + 1e-9) + 1 < s.matching.min_points:
         log.warning(
@@ -77,7 +94,7 @@ def localize(
             s.matching.min_points,
             G,
         )
-    corridor_m = (sig.n_cells - 1) * G
+    corridor_m = (sig.n_cells - 1) * G if sig.graph is None else (float(sig.graph.length_m.max()) - G)
     default_length = (
         s.segmentation.segment_length_m is None and s.segmentation.gamma3 is None
     )  # Table 2's γ3, not chosen by the user

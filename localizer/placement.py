@@ -100,9 +100,11 @@ def run_search(
     settings: LocalizerSettings,
     directions: tuple[Direction, ...],
     track: Prior | None,
+    allowed: np.ndarray | None = None,
 ) -> Match | None:
     """Eq. (14) (both directions) or (21) (one) over ``alphas`` for one segment: resampled every G per α,
-    levelled for the yaw-only fit, with the tracking prior, refined between grid points when asked."""
+    levelled for the yaw-only fit, with the tracking prior, refined between grid points when asked;
+    on a floor only over the (corridor, direction) pairs ``allowed`` (None: all)."""
     ms = settings.matching
     ys = resample_segment(prep, seg, alphas, sig.cell_length_m)
     R = np.eye(3)
@@ -115,14 +117,15 @@ def run_search(
     prior = None if track is None else _track_prior(sig, track)
     at = "start" if track is None else track.at
     independence = settings.tracking.track_independence
-    m = search(sig, ys, alphas, bz_fit, ms, directions, prior, at, independence)
+    m = search(sig, ys, alphas, bz_fit, ms, directions, prior, at, independence, allowed)
     if m is None:
         return None
     if ms.refine_alpha:
         fine = m.alpha + ms.alpha_step * np.linspace(-1.0, 1.0, 21)
         fine = fine[(fine >= ms.alpha_min - 1e-12) & (fine <= ms.alpha_max + 1e-12)]
         ys_f = [y @ R.T for y in resample_segment(prep, seg, fine, sig.cell_length_m)]
-        m2 = search(sig, ys_f, fine, bz_fit, ms, (m.direction,), prior, at, independence)
+        one = None if allowed is None else allowed[:, [directions.index(m.direction)]]
+        m2 = search(sig, ys_f, fine, bz_fit, ms, (m.direction,), prior, at, independence, one)
         if m2 is not None and m2.f1 <= m.f1:
             m = m2
     if yaw:  # back from the levelled frame to the body frame
@@ -131,9 +134,46 @@ def run_search(
 
 
 def _track_prior(sig: Signature, track: Prior) -> np.ndarray:
-    """Quadratic penalty over walking-start (or end) positions: ((x − μ) / σ)², scaled inside the search."""
+    """Quadratic penalty over walking-start (or end) positions: ((x − μ) / σ)², scaled inside the search.
+    On a floor x − μ is the walking distance from μ: along μ's corridor, or through a junction onto
+    another (and ∞ on corridors not reached through one)."""
     x = sig.position_m(np.arange(sig.z_nav.shape[0]))
-    return ((x - track.mu) / track.sigma) ** 2
+    if sig.graph is None or sig.part is None:
+        return ((x - track.mu) / track.sigma) ** 2
+    corridor, along = floor_position(sig, track.mu)
+    return (sig.graph.distance_m(sig, corridor, along) / track.sigma) ** 2
+
+
+def floor_position(sig: Signature, x_m: float) -> tuple[int, float]:
+    """A global position on a floor signature's line as (corridor, metres along it)."""
+    assert sig.graph is not None and sig.part is not None
+    k = int(
+        np.clip(round(float((x_m / sig.cell_length_m - 0.5) * sig.subcell + sig.lead)), 0, len(sig.part) - 1)
+    )
+    c = int(sig.part[k])
+    return c, float(x_m - sig.graph.offset_m[c])
+
+
+def floor_directions(
+    m_y: np.ndarray, z_means: np.ndarray, C_right: np.ndarray, h: np.ndarray, bz: np.ndarray, gamma5: float
+) -> np.ndarray | None:
+    """The direction test (19)–(20) on a floor: for each corridor c, e_right and e_left of (19)–(20) with
+    that corridor's mean signature (its own frame, so Ĉ of walking right holds on every corridor); the
+    corridor's direction is the smaller when it is within γ5.  Returns the (n_corridors, 2) mask of
+    (corridor, RIGHT/LEFT) pairs allowed — the determined directions of the corridors that have one — or
+    None when no corridor's direction is determined (search all, eq. (14))."""
+    turn = rotation_about(bz, math.pi)
+    pred_r = z_means @ C_right.T + h  # (n_c, 3): eq. (15) per corridor
+    pred_l = z_means @ (turn @ C_right).T + h  # eq. (18)
+    e = np.stack([np.linalg.norm(m_y - pred_r, axis=1), np.linalg.norm(m_y - pred_l, axis=1)], axis=1)
+    e = np.where(np.isfinite(e), e, np.inf)
+    best = np.argmin(e, axis=1)
+    determined = e[np.arange(len(e)), best] <= gamma5
+    if not determined.any():
+        return None
+    allowed = np.zeros(e.shape, dtype=bool)
+    allowed[np.flatnonzero(determined), best[determined]] = True
+    return allowed
 
 
 def direction_test(
@@ -161,8 +201,20 @@ def _doubtful_direction(
     assert margin is not None
     other = Direction.LEFT if match.direction == Direction.RIGHT else Direction.RIGHT
     alpha = np.array([match.alpha])
+    same_corridor = None
+    if ctx.sig.part is not None:  # on a floor: the other way along the same corridor
+        same_corridor = np.zeros((len(ctx.sig.graph.length_m), 1), dtype=bool)  # type: ignore[union-attr]
+        same_corridor[int(ctx.sig.part[match.first_index]), 0] = True
     rival = run_search(
-        ctx.sig, ctx.prep, seg, alpha, bz, ctx.settings.replace(refine_alpha=False), (other,), track
+        ctx.sig,
+        ctx.prep,
+        seg,
+        alpha,
+        bz,
+        ctx.settings.replace(refine_alpha=False),
+        (other,),
+        track,
+        same_corridor,
     )
     if rival is None or rival.f1 > margin * match.f1:
         return None
@@ -192,18 +244,24 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
         C_ref = state.C_right if last else state.C_right_first
         h_ref = state.h_hat if last else state.h_first
         y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
-        direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
-        if direction is not None:
-            method = Method.DIRECTION
-            match = run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
+        if sig.part is not None:  # a floor: each corridor's direction from its own mean signature
+            allowed = floor_directions(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
+            method = Method.FALLBACK if allowed is None else Method.DIRECTION
+            match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, allowed)  # (21) or (14)
         else:
-            method = Method.FALLBACK
-            match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
+            direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
+            if direction is not None:
+                method = Method.DIRECTION
+                match = run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
+            else:
+                method = Method.FALLBACK
+                match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
     reason = None
     if match is None:
         reason = "no candidate passes the attitude gate (7)" if ms.fit == Fit.FULL else "no candidate fits"
         edge = ms.edge_cells if ms.subcell > 1 else 0.0
-        shortest, corridor = seg.length_m(ms.alpha_min), (sig.n_cells - 1 + 2 * edge) * G
+        n_longest = sig.n_cells if sig.graph is None else int(round(sig.graph.length_m.max() / G))
+        shortest, corridor = seg.length_m(ms.alpha_min), (n_longest - 1 + 2 * edge) * G
         if shortest > corridor + 1e-9:  # no placement exists at all: say why, not just "no candidate"
             reason = (
                 f"longer than the surveyed corridor: {shortest:.1f} m at alpha_min > {corridor:.1f} m "

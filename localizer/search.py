@@ -56,6 +56,14 @@ class Signature:
     n_cells : int
     lead : int
 
+    part : ndarray of int, shape (L,), or None
+        On a floor (:func:`floor_signature`): the corridor each fine sample belongs to.  The corridors'
+        signatures lie back to back on one line of "global" positions; no window runs across a
+        corridor's end, and :mod:`localizer.floor_localize` turns global positions back into
+        (corridor, metres along it).
+    graph : FloorGraph or None
+        On a floor: what the tracking prior needs to measure distances through junctions.
+
     The search keeps its gathered signature windows in a private cache on the object: do not modify
     ``z_nav`` in place after the first search.
     """
@@ -65,6 +73,8 @@ class Signature:
     subcell: int
     n_cells: int
     lead: int = 0
+    part: np.ndarray | None = None
+    graph: FloorGraph | None = None
     _cache: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
 
     def position_m(self, k: np.ndarray | int) -> np.ndarray:
@@ -75,6 +85,66 @@ class Signature:
         """1-based cell containing a position, clipped to the corridor."""
         cell = np.floor(np.asarray(position_m) / self.cell_length_m).astype(np.int64) + 1
         return np.clip(cell, 1, self.n_cells)
+
+
+@dataclass(frozen=True, eq=False)
+class FloorGraph:
+    """The corridors of a floor signature on its global line, and the junctions between them.
+
+    ``offset_m[c]`` is the global position of corridor c's 0 m (so metres along c = global − offset);
+    ``length_m[c]`` its length; ``links[c]`` the junctions on it as (metres along c, other corridor,
+    metres along the other corridor)."""
+
+    offset_m: np.ndarray
+    length_m: np.ndarray
+    links: tuple[tuple[tuple[float, int, float], ...], ...]
+
+    def distance_m(self, sig: Signature, corridor: int, s_m: float) -> np.ndarray:
+        """Walking distance (m) from metres ``s_m`` along ``corridor`` to every fine sample of the signature:
+        along the corridor itself, or through one junction onto another (∞ elsewhere)."""
+        assert sig.part is not None
+        x = sig.position_m(np.arange(sig.z_nav.shape[0])) - self.offset_m[sig.part]  # metres along own part
+        d = np.where(sig.part == corridor, np.abs(x - s_m), np.inf)
+        for at, other, at_other in self.links[corridor]:
+            via = abs(s_m - at) + np.abs(x - at_other)
+            d = np.where(sig.part == other, np.minimum(d, via), d)
+        return d
+
+
+def floor_signature(
+    z_by_corridor: list[np.ndarray],
+    cell_length_m: float,
+    subcell: int,
+    edge_cells: float,
+    links: tuple[tuple[tuple[float, int, float], ...], ...],
+) -> Signature:
+    """The corridors' per-cell signatures (each (N_c, 3), corridor frame) prepared like
+    :func:`prepare_signature` and laid back to back on one line, with each fine sample's corridor."""
+    parts = [prepare_signature(z, cell_length_m, subcell, edge_cells) for z in z_by_corridor]
+    u = parts[0].subcell
+    lead = parts[0].lead
+    sizes = np.array([p.z_nav.shape[0] for p in parts])
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    offset = first * cell_length_m / u  # global position of each part's 0 m: the parts share one lead
+    graph = FloorGraph(
+        offset_m=offset,
+        length_m=np.array([z.shape[0] * cell_length_m for z in z_by_corridor]),
+        links=links,
+    )
+    z = np.vstack([p.z_nav for p in parts])
+    part = np.repeat(np.arange(len(parts)), sizes)
+    part.setflags(write=False)
+    return Signature(z, cell_length_m, u, int(sum(p.n_cells for p in parts)), lead, part, graph)
+
+
+def _across_parts(sig: Signature, n_points: np.ndarray) -> np.ndarray | None:
+    """(R, P) True where a window of n_points[r] points starting there would run across a corridor's end
+    (a floor signature; None for a single corridor)."""
+    if sig.part is None:
+        return None
+    L = sig.part.shape[0]
+    last = np.minimum(np.arange(L)[None, :] + (np.asarray(n_points)[:, None] - 1) * sig.subcell, L - 1)
+    return sig.part[last] != sig.part[None, :]
 
 
 def prepare_signature(
@@ -323,6 +393,9 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
             cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
         f[:, p0:p1] = cost
     np.copyto(f, np.inf, where=_past_the_end(tuple(layout.n), u, L))
+    across = _across_parts(sig, layout.n)
+    if across is not None:
+        f[across] = np.inf  # a window never runs across a corridor's end
     missing = _over_missing(sig, layout.n)
     if missing is not None:
         f[missing] = np.inf  # windows whose own points (not the padding) fall on a missing cell
@@ -342,6 +415,9 @@ def _masked_costs(
     u = sig.subcell
     L = sig.z_nav.shape[0]
     todo = missing & ~_past_the_end(tuple(layout.n), u, L)
+    across = _across_parts(sig, layout.n)
+    if across is not None:
+        todo &= ~across
     if not todo.any():
         return costs
     f = costs.f.copy()
@@ -420,6 +496,7 @@ def search(
     prior: np.ndarray | None = None,
     prior_at: str = "start",
     prior_independence: float = 0.25,
+    allowed: np.ndarray | None = None,
 ) -> Match | None:
     """Minimise f̄ (eq. (7)) over start positions, α values and ``directions``: eq. (14) with both
     directions, eq. (21) with one.  Returns None when no candidate fits (segment longer than the
@@ -440,6 +517,8 @@ def search(
     prior_independence : float
         Fraction of the segment's points counted as independent when the prior meets the cost
         (``TrackingSettings.track_independence``).
+    allowed : ndarray of bool, shape (n_corridors, len(directions)), optional
+        On a floor: which (corridor, direction) pairs may be matched (the floor's direction test).
     """
     lengths = [len(y) for y in y_by_alpha]
     if min(lengths) < 2:
@@ -454,6 +533,9 @@ def search(
     if settings.missing_cells == MissingCells.MASK:
         costs = _masked_costs(sig, Y, layout, costs, settings.fit, bz, settings.mask_min_surveyed)
     f = costs.f
+    if allowed is not None and sig.part is not None:
+        ok = np.asarray(allowed, dtype=bool)[sig.part]  # (L, n_directions)
+        f = np.where(ok[:, [directions.index(d) for _, d in rows]].T, f, np.inf)
     if prior is not None:
         # Tracking: f is a mean squared residual whose value at the truth is ~3σ² (σ = per-axis noise),
         # so -log-likelihood ≈ (3n/2) f / f_min; adding ½ z² of the Gaussian prior and scaling back to
