@@ -125,7 +125,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="time_s,position_m of landmark fixes for the walk in the same place (repeat once per walk, "
         "in order; replaces the walk's own fixes)",
     )
-    m.add_argument("--route", default="", help="the route's name stored in the survey")
+    m.add_argument("--route", default="", help="the route's name stored in the survey (--floor: the floor's)")
+    m.add_argument(
+        "--floor",
+        action="store_true",
+        help="join the walks' routes into one floor at the landmarks they share (one corridor per route, "
+        "placed from the landmarks' latitude and longitude); writes a floor survey",
+    )
+    m.add_argument(
+        "--landmark-tolerance",
+        type=float,
+        metavar="M",
+        help="--floor: fixes closer than M metres are one landmark (default 0.5)",
+    )
     add_output(m, "the survey file to write (HDF5)")
     add_json(m)
     m.set_defaults(func=_map)
@@ -159,22 +171,43 @@ def _naming(path: str) -> Iterator[None]:
         raise WalkError(f"{path}: {exc}") from None
 
 
-def _load(args: argparse.Namespace, walk_path: str) -> tuple[Any, Any]:
-    from sessions import load_survey, load_walk
+def load_map(path: str) -> Any:
+    """A survey file as what the localizer matches against: a single-corridor ``Survey``, or a ``Floor``
+    of several corridors."""
+    from sessions import load_floor
 
-    return load_survey(args.survey), load_walk(walk_path)
+    floor = load_floor(path)
+    return floor.survey(0) if len(floor.corridors) == 1 else floor
+
+
+def localize_any(
+    survey: Any, walk: Any, settings: LocalizerSettings, survey_name: str, walk_name: str
+) -> Any:
+    """:func:`~localizer.estimator.localize` on a corridor, :func:`~localizer.floor_localize.localize_floor`
+    on a floor."""
+    from sessions import Floor
+
+    from .estimator import localize
+    from .floor_localize import localize_floor
+
+    if isinstance(survey, Floor):
+        return localize_floor(survey, walk, settings, survey_name=survey_name, walk_name=walk_name)
+    return localize(survey, walk, settings, survey_name=survey_name, walk_name=walk_name)
+
+
+def _load(args: argparse.Namespace, walk_path: str) -> tuple[Any, Any]:
+    from sessions import load_walk
+
+    return load_map(args.survey), load_walk(walk_path)
 
 
 def _localize(args: argparse.Namespace) -> int:
-    from .estimator import localize
     from .report import localization_table
 
     settings = settings_from_args(args)
     survey, walk = _load(args, args.walk)
     with _naming(args.walk):
-        loc = localize(
-            survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(args.walk).name
-        )
+        loc = localize_any(survey, walk, settings, Path(args.survey).name, Path(args.walk).name)
     if args.json:
         print_json(loc.to_json())
     else:
@@ -183,27 +216,28 @@ def _localize(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from sessions import load_survey, load_walk
+    from sessions import load_walk
 
-    from .estimator import localize
     from .evaluation import evaluate
-    from .report import evaluation_table
+    from .floor_evaluation import evaluate_floor
+    from .report import evaluation_table, floor_evaluation_table
 
     settings = settings_from_args(args)
-    survey = load_survey(args.survey)
+    survey = load_map(args.survey)
     evaluations = []
     for path in args.walks:
         walk = load_walk(path)
         with _naming(path):
-            loc = localize(
-                survey, walk, settings, survey_name=Path(args.survey).name, walk_name=Path(path).name
-            )
-        evaluations.append(evaluate(walk, loc, Path(path).name))
+            loc = localize_any(survey, walk, settings, Path(args.survey).name, Path(path).name)
+        if loc.floor is not None:
+            evaluations.append(evaluate_floor(walk, loc, Path(path).name))
+        else:
+            evaluations.append(evaluate(walk, loc, Path(path).name))
     if args.json:
         print_json({"walks": [e.to_json() for e in evaluations]})
     else:
         for ev in evaluations:
-            print(evaluation_table(ev))
+            print(floor_evaluation_table(ev) if hasattr(ev, "true_route") else evaluation_table(ev))
     return 0
 
 
@@ -239,6 +273,28 @@ def _experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def _map_floor(args: argparse.Namespace, walks: list) -> int:
+    from sessions import save_floor
+    from sessions.landmarks import SAME_LANDMARK_M
+
+    from .route_map import build_route_floor
+
+    tolerance = SAME_LANDMARK_M if args.landmark_tolerance is None else args.landmark_tolerance
+    floor, report = build_route_floor(
+        walks, args.cell_length, name=args.route, landmark_tolerance_m=tolerance
+    )
+    save_floor(floor, args.out)
+    if args.json:
+        print_json({"out": args.out, **report.to_json()})
+    else:
+        print("\n".join(report.lines()))
+        print(
+            f"wrote {args.out}: floor of {len(floor.corridors)} corridors, {len(floor.junctions)} junctions, "
+            f"{floor.n_cells} cells of {floor.cell_length_m:g} m, {floor.unit}"
+        )
+    return 0
+
+
 def _map(args: argparse.Namespace) -> int:
     from sessions import save_survey
     from sessions.outputs import check_output, warn_cell_length
@@ -252,10 +308,18 @@ def _map(args: argparse.Namespace) -> int:
         raise LocalizerError(
             f"--fixes given {len(args.fixes)} times for {len(args.walks)} walks (once per walk)"
         )
+    if args.floor and args.fixes:
+        raise LocalizerError(
+            "--fixes has no latitude and longitude: --floor places routes from the walks' own"
+        )
+    if args.landmark_tolerance is not None and not args.floor:
+        raise LocalizerError("--landmark-tolerance is an option of --floor")
     walks = []
     for i, path in enumerate(args.walks):
         fixes = read_fixes_csv(args.fixes[i]) if args.fixes else None
         walks.append((Path(path).name, read_mapping_walk(path, fixes)))
+    if args.floor:
+        return _map_floor(args, walks)
     survey, report = build_route_map(walks, args.cell_length, route_name=args.route)
     save_survey(survey, args.out)
     if args.json:

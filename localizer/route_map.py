@@ -25,12 +25,15 @@ turns with the route), so the localizer sees it as one straight corridor.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from sessions.floor import Floor, Junction
+from sessions.landmarks import SAME_LANDMARK_M, local_xy_m
 from sessions.model import Survey, Walk
 
 from .errors import LocalizerError
@@ -306,8 +309,6 @@ def read_fixes_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
 def read_mapping_walk(path: str, fixes: tuple[np.ndarray, np.ndarray] | None = None) -> Walk:
     """A walk to map from: a GetSensorData log (its POSI fixes placed along the route through their
     landmarks) or a walk file; ``fixes`` (times, positions) replace the walk's own."""
-    import dataclasses
-
     from sessions import load_walk
     from sessions.importers import import_walk_getsensordata
     from sessions.magic import sniff
@@ -324,4 +325,222 @@ def read_mapping_walk(path: str, fixes: tuple[np.ndarray, np.ndarray] | None = N
     return walk
 
 
-__all__ = ["RouteMapReport", "build_route_map", "read_fixes_csv", "read_mapping_walk", "walk_positions"]
+# ------------------------------------------------------------------------------------------ routes → floor
+
+ROUTE_TO_CORRIDOR = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+"""The route frame (+y along the route, z up) → the corridor frame of :mod:`sessions.floor` (+x along)."""
+
+
+@dataclass(frozen=True, eq=False)
+class RouteFloorReport:
+    """How a floor was joined from routes, and how well its walks agree."""
+
+    corridors: list[str]
+    routes: list[RouteMapReport]
+    """Per corridor: its route map's report (passes, cells, disagreement between passes)."""
+    junctions: list[str]
+    """Per junction: its corridors, the distance along each and how far their cells there disagree."""
+    junction_disagreement: np.ndarray = field(repr=False)
+    """(J,) RMS over a junction's pairs of corridors of ‖z_a − z_b‖ (floor frame) at its cells."""
+    disagreement_rms: float = math.nan
+    """RMS over every cell of every corridor covered by two passes or more."""
+    unjoined: str = ""
+    """The routes sharing no landmark with another, with the distance to the nearest other landmark."""
+    unit: str = "uT"
+
+    def lines(self) -> list[str]:
+        out = [f"floor: {len(self.corridors)} corridors (one per route), {len(self.junctions)} junctions"]
+        for name, r in zip(self.corridors, self.routes, strict=True):
+            out.append(f"corridor {name!r}: " + r.lines()[0].removeprefix("map: "))
+            out += [f"  {line}" for line in r.lines()[1:]]
+        out += [f"junction {j}" for j in self.junctions]
+        if self.unjoined:
+            out.append(self.unjoined)
+        rms = f"{self.disagreement_rms:.2f} {self.unit}" if math.isfinite(self.disagreement_rms) else "-"
+        out.append(f"disagreement between passes over the floor: {rms} RMS over cells")
+        return out
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "corridors": self.corridors,
+            "routes": [r.to_json() for r in self.routes],
+            "junctions": self.junctions,
+            "junction_disagreement": [_num(v) for v in self.junction_disagreement],
+            "disagreement_rms": _num(self.disagreement_rms),
+            "unjoined": self.unjoined,
+            "unit": self.unit,
+        }
+
+
+@dataclass
+class _Route:
+    landmarks: list[int]
+    walks: list[int] = field(default_factory=list)
+
+
+def _landmark_fixes(name: str, walk: Walk) -> tuple[np.ndarray, np.ndarray]:
+    truth = walk.truth
+    if truth is None or truth.kind != "fixes" or truth.time_s is None:
+        raise LocalizerError(f"{name}: the walk has no landmark fixes")
+    lat, lon = truth.fix_latitude_deg, truth.fix_longitude_deg
+    if lat is None or lon is None or not (np.all(np.isfinite(lat)) and np.all(np.isfinite(lon))):
+        raise LocalizerError(
+            f"{name}: its fixes have no latitude and longitude (a floor of routes is placed from its "
+            "landmarks'; a GetSensorData log's POSI lines carry them)"
+        )
+    return np.asarray(lat, dtype=np.float64), np.asarray(lon, dtype=np.float64)
+
+
+def build_route_floor(
+    walks: list[tuple[str, Walk]],
+    cell_length_m: float,
+    *,
+    settings: LocalizerSettings | None = None,
+    name: str = "",
+    landmark_tolerance_m: float = SAME_LANDMARK_M,
+) -> tuple[Floor, RouteFloorReport]:
+    """Routes walked with landmark fixes joined into one floor at the landmarks they share.
+
+    Every fix's landmark is placed on a common plan (metres east and north of the first walk's first
+    landmark, from its latitude and longitude); fixes closer than ``landmark_tolerance_m`` are one
+    landmark.  Walks through the same landmarks in the same or the reverse order are one **route**; each
+    route becomes a corridor: its polyline runs through its landmarks in the order its first walk reached
+    them, its signature is :func:`build_route_map` of its walks (fix positions measured along that
+    polyline), turned from the route frame (+y along) into the corridor frame (+x along) and so into the
+    floor frame.  A landmark on two routes or more is a junction.
+    """
+    if not walks:
+        raise LocalizerError("no walk to map")
+    if not landmark_tolerance_m > 0:
+        raise LocalizerError(f"the landmark tolerance must be positive, got {landmark_tolerance_m}")
+    fixes = [_landmark_fixes(n, w) for n, w in walks]
+    xy = local_xy_m(np.concatenate([f[0] for f in fixes]), np.concatenate([f[1] for f in fixes]))
+    landmarks: list[np.ndarray] = []
+    fix_landmark: list[np.ndarray] = []
+    start = 0
+    for lat, _ in fixes:
+        ids = []
+        for p in xy[start : start + lat.size]:
+            near = [k for k, q in enumerate(landmarks) if np.hypot(*(p - q)) < landmark_tolerance_m]
+            if not near:
+                landmarks.append(p)
+            ids.append(near[0] if near else len(landmarks) - 1)
+        fix_landmark.append(np.array(ids, dtype=np.int64))
+        start += lat.size
+    routes: list[_Route] = []
+    for i, ids in enumerate(fix_landmark):
+        seq = list(dict.fromkeys(ids.tolist()))  # in the order first reached
+        if len(seq) < 2:
+            raise LocalizerError(f"{walks[i][0]}: its fixes are all at one landmark (a route needs two)")
+        for r in routes:
+            if seq in (r.landmarks, r.landmarks[::-1]):
+                r.walks.append(i)
+                break
+        else:
+            routes.append(_Route(seq, [i]))
+    pts = np.asarray(landmarks)
+    surveys: list[Survey] = []
+    polylines: list[np.ndarray] = []
+    reports: list[RouteMapReport] = []
+    names = [f"route-{k + 1}" for k in range(len(routes))]
+    along: list[dict[int, float]] = []
+    for r, corridor in zip(routes, names, strict=True):
+        line = pts[r.landmarks]
+        knots = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
+        at = dict(zip(r.landmarks, knots.tolist(), strict=True))
+        placed = []
+        for i in r.walks:
+            n, w = walks[i]
+            position = np.array([at[k] for k in fix_landmark[i]])
+            placed.append(
+                (n, dataclasses.replace(w, truth=dataclasses.replace(w.truth, position_m=position)))
+            )
+        sv, rep = build_route_map(placed, cell_length_m, settings=settings, route_name=corridor)
+        surveys.append(
+            dataclasses.replace(
+                sv,
+                signature_nav=sv.signature_nav @ ROUTE_TO_CORRIDOR.T,
+                std_nav=np.abs(sv.std_nav @ ROUTE_TO_CORRIDOR.T),
+            )
+        )
+        polylines.append(line)
+        reports.append(rep)
+        along.append(at)
+    units = {s.unit for s in surveys}
+    if len(units) > 1:
+        raise LocalizerError(
+            f"the routes' walks have different magnetometer units: {', '.join(sorted(units))}"
+        )
+    floor = Floor.from_corridor_surveys(
+        name or "routes",
+        surveys,
+        polylines,
+        metadata={
+            "source": "magloc map --floor (survey by walking: routes joined at shared landmarks)",
+            "walks": ", ".join(n for n, _ in walks),
+            "routes": "; ".join(
+                f"{c}: " + ", ".join(walks[i][0] for i in r.walks) for c, r in zip(names, routes, strict=True)
+            ),
+            "frame": "floor: metres east (x) and north (y) of the first landmark, z up",
+            "landmark_tolerance_m": f"{landmark_tolerance_m:g}",
+        },
+    )
+    junctions = [
+        Junction(
+            xy=(float(pts[k][0]), float(pts[k][1])),
+            members=tuple((c, at[k]) for c, at in enumerate(along) if k in at),
+        )
+        for k in range(len(pts))
+        if sum(k in at for at in along) >= 2
+    ]
+    floor = dataclasses.replace(floor, junctions=tuple(junctions))
+    g = floor.cell_length_m
+    junction_lines, junction_rms = [], []
+    for j in junctions:
+        cells = [(c, min(int(s / g), floor.corridors[c].n_cells - 1)) for c, s in j.members]
+        z = [floor.corridors[c].signature_floor[m] for c, m in cells]
+        d = [float(np.linalg.norm(a - b)) for ia, a in enumerate(z) for b in z[ia + 1 :]]
+        rms = float(np.sqrt(np.nanmean(np.square(d))))
+        junction_rms.append(rms)
+        members = ", ".join(
+            f"{names[c]!r} at {s:.2f} m (cell {m + 1})"
+            for (c, s), (_, m) in zip(j.members, cells, strict=True)
+        )
+        junction_lines.append(
+            f"at ({j.xy[0]:.2f}, {j.xy[1]:.2f}) m: {members}; cells disagree by {rms:.2f} {floor.unit}"
+        )
+    lonely = []
+    for a, r in enumerate(routes):
+        if len(routes) > 1 and not any(a in dict(j.members) for j in junctions):
+            others = [k for b, q in enumerate(routes) if b != a for k in q.landmarks]
+            d = np.hypot(*(pts[r.landmarks][:, None] - pts[others][None]).transpose(2, 0, 1))
+            lonely.append(f"{names[a]} ({float(d.min()):.1f} m from another route's landmark)")
+    unjoined = (
+        f"not joined (no landmark shared within {landmark_tolerance_m:g} m): " + ", ".join(lonely)
+        if lonely
+        else ""
+    )
+    by_cell = np.concatenate([r.disagreement_by_cell for r in reports])
+    overall = float(np.sqrt(np.nanmean(by_cell**2))) if np.isfinite(by_cell).any() else math.nan
+    report = RouteFloorReport(
+        corridors=names,
+        routes=reports,
+        junctions=junction_lines,
+        junction_disagreement=np.array(junction_rms),
+        disagreement_rms=overall,
+        unjoined=unjoined,
+        unit=floor.unit,
+    )
+    return floor, report
+
+
+__all__ = [
+    "ROUTE_TO_CORRIDOR",
+    "RouteFloorReport",
+    "RouteMapReport",
+    "build_route_floor",
+    "build_route_map",
+    "read_fixes_csv",
+    "read_mapping_walk",
+    "walk_positions",
+]
