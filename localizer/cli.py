@@ -103,6 +103,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser("evaluate", help="compare the localizer's result with the truth stored in walks")
     e.add_argument("--survey", required=True, help="survey file (HDF5)")
     e.add_argument("walks", nargs="+", help="walk files with truth (simulated, or imported with endpoints)")
+    e.add_argument(
+        "--walk-corridor",
+        metavar="NAME",
+        help="on a floor: the corridor the walks' truth lies along (walks imported with --start-at/--end-at; "
+        "a walk simulated on the floor carries its corridors itself)",
+    )
     add_json(e)
     add_settings_arguments(e)
     e.set_defaults(func=_evaluate)
@@ -224,13 +230,25 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     settings = settings_from_args(args)
     survey = load_map(args.survey)
+    if args.walk_corridor is not None:
+        from sessions import Floor
+
+        from .errors import LocalizerError
+
+        if not isinstance(survey, Floor):
+            raise LocalizerError(f"--walk-corridor: {args.survey} is a single-corridor survey, not a floor")
+        if args.walk_corridor not in survey.names:
+            raise LocalizerError(
+                f"--walk-corridor: no corridor {args.walk_corridor!r} on {args.survey} "
+                f"(it has {', '.join(survey.names)})"
+            )
     evaluations = []
     for path in args.walks:
         walk = load_walk(path)
         with _naming(path):
             loc = localize_any(survey, walk, settings, Path(args.survey).name, Path(path).name)
         if loc.floor is not None:
-            evaluations.append(evaluate_floor(walk, loc, Path(path).name))
+            evaluations.append(evaluate_floor(walk, loc, Path(path).name, args.walk_corridor))
         else:
             evaluations.append(evaluate(walk, loc, Path(path).name))
     if args.json:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from .evaluation import WalkEvaluation
+from .floor_evaluation import FloorWalkEvaluation
 from .results import Localization
 
 
@@ -29,8 +30,19 @@ def localization_table(loc: Localization) -> str:
         f"{'seg':>3} {'t (s)':>11} {'steps':>5} {'cells':>9} {'dist m':>7} {'dir':>5} {'alpha*':>7} "
         f"{'alpha^':>7} {'h* ':>22} {'h^ ':>22} {'g':>6} {'P':>6}  note",
     ]
+    if loc.floor is not None:
+        fl = loc.floor
+        lines[0] = (
+            f"floor {loc.survey_name}: {len(fl.corridors)} corridors, {fl.n_cells} cells of "
+            f"{loc.cell_length_m:.3f} m, {len(fl.junctions)} junctions; walk {loc.walk_name}; "
+            f"magnetometer in {loc.unit}"
+        )
+        lines[1] = lines[1].replace(f"{'cells':>9}", f"{'corridor: cells':>22}")
     for s in loc.segments:
         cells = f"{s.start_cell}->{s.end_cell}" if s.located else "?"
+        if loc.floor is not None:
+            cells = f"{s.corridor_name}: {cells}" if s.located else cells
+            cells = f"{cells:>22}"
         note = s.method_text if s.located else (s.rejected_because or "")
         lines.append(
             f"{s.index:>3} {s.t_start_s:5.1f}-{s.t_end_s:5.1f} {s.steps:>5} {cells:>9} {s.distance_m:7.1f} "
@@ -42,6 +54,11 @@ def localization_table(loc: Localization) -> str:
     )
     st = loc.state
     lines.append(f"cells (distance): {compact}")
+    if loc.floor is not None:
+        legs = "; ".join(
+            f"{leg.name} {leg.direction.value} {leg.from_m:.1f}->{leg.to_m:.1f} m" for leg in loc.route
+        )
+        lines.append(f"route: {legs or '-'}")
     lines.append(
         f"total distance {loc.total_distance_m:.1f} m; located {sum(s.located for s in loc.segments)} of "
         f"{len(loc.segments)} segments; final alpha^ {_f(st.alpha_hat, '.4f')}, "
@@ -70,5 +87,32 @@ def evaluation_table(ev: WalkEvaluation) -> str:
         f"{ev.total_distance_m:.1f} m vs {_f(ev.true_total_distance_m, '.1f')} m "
         f"({_f(sm['distance_error_pct'], '+.2f')} %); |alpha^ - alpha| {_f(sm['alpha_error'], '.4f')}; "
         f"|h^ - h| {_f(sm['h_error'], '.3f')}"
+    )
+    return "\n".join(lines)
+
+
+def floor_evaluation_table(ev: FloorWalkEvaluation) -> str:
+    lines = [
+        f"walk {ev.walk} on a floor",
+        f"{'seg':>3} {'loc':>3} {'corridor':>12} {'true':>12} {'start m':>8} {'true m':>8} {'err m':>7} "
+        f"{'dir':>5} {'true':>5} {'dist m':>7} {'true m':>7}",
+    ]
+    for s in ev.segments:
+        lines.append(
+            f"{s.index:>3} {'yes' if s.located else 'no':>3} {(s.corridor or '-'):>12} "
+            f"{(s.true_corridor or '-'):>12} "
+            f"{_f(s.start_m, '.1f'):>8} {_f(s.true_start_m, '.1f'):>8} {_f(s.start_error_m, '+.2f'):>7} "
+            f"{(s.direction or '-'):>5} {(s.true_direction or '-'):>5} {s.distance_m:7.1f} "
+            f"{_f(s.true_distance_m, '.1f'):>7}"
+        )
+    sm = ev.summary()
+    lines.append(f"route {' > '.join(ev.route) or '-'}; true {' > '.join(ev.true_route) or '-'}")
+    lines.append(
+        f"summary: {sm['located']}/{sm['segments']} located, {sm['right_corridor']} on the right corridor, "
+        f"{sm['within_2_m']} within 2 m, {sm['direction_correct']} directions right; route "
+        f"{'right' if sm['route_right'] else 'wrong'}; "
+        f"{sm['turns_within_2_m']}/{sm['turns']} turns within 2 m "
+        f"of their junction; distance {ev.total_distance_m:.1f} m vs {_f(ev.true_total_distance_m, '.1f')} m "
+        f"({_f(sm['distance_error_pct'], '+.2f')} %)"
     )
     return "\n".join(lines)
