@@ -39,14 +39,25 @@ class Attitude:
 
 
 def attitude(
-    tl: Timeline, time_s: np.ndarray, phase: np.ndarray, env: np.ndarray, person: Person
+    tl: Timeline,
+    time_s: np.ndarray,
+    phase: np.ndarray,
+    env: np.ndarray,
+    person: Person,
+    *,
+    heading_extra: np.ndarray | None = None,
 ) -> Attitude:
-    """Heading from the schedule's turns, and C(t) with the trunk's sway (roll, pitch, yaw) scaled by E(t)."""
+    """Heading from the schedule's turns, and C(t) with the trunk's sway (roll, pitch, yaw) scaled by E(t).
+
+    ``heading_extra`` (N,), rad: added to the heading (a floor walk's bends along a corridor's polyline).
+    """
     n = time_s.shape[0]
     heading = np.full(n, tl.heading0)
     for t0, t1, delta in tl.turns:
         u = np.clip((time_s - t0) / (t1 - t0), 0.0, 1.0)
         heading += delta * 0.5 * (1.0 - np.cos(np.pi * u))
+    if heading_extra is not None:
+        heading += heading_extra
     fwd = np.stack([np.cos(heading), np.sin(heading), np.zeros(n)], axis=1)
     lat = np.stack([-np.sin(heading), np.cos(heading), np.zeros(n)], axis=1)
     sway = np.radians(person.sway_deg) * env

@@ -21,6 +21,7 @@ def specific_force_nav(
     *,
     vertical_acc: float,
     rate_hz: float,
+    forward_path_nav: np.ndarray | None = None,
 ) -> np.ndarray:
     """f(t), navigation frame, m/s², shape (N, 3).
 
@@ -32,6 +33,8 @@ def specific_force_nav(
         a_v, the mean step's vertical oscillation amplitude, m/s² (E(t) is relative to it).
     rate_hz : float
         Sample rate.
+    forward_path_nav : ndarray, shape (N, 3), optional
+        The path's unit tangent, along which ẍ acts (a floor walk); None = nav x (the corridor).
 
     Raises
     ------
@@ -43,7 +46,10 @@ def specific_force_nav(
     n = phase.shape[0]
     strike_k, peaks = strikes.sample, strikes.peak_acc
     f_nav = np.zeros((n, 3))
-    f_nav[:, 0] = motion.accel_forward
+    if forward_path_nav is None:
+        f_nav[:, 0] = motion.accel_forward
+    else:
+        f_nav += motion.accel_forward[:, None] * forward_path_nav
     f_nav += (LATERAL_ACC * env * stride)[:, None] * lat
     f_nav[:, 2] += GRAVITY + vertical_acc * env * np.cos(2.0 * np.pi * phase)
     # The shock amplitude A_j solves |f_smooth(s_j) + A_j u_j| = y_a,max,j (the positive root).

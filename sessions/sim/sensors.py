@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .attitude import body_rate
-from .corridor import CorridorField
+
+
+class FieldAlongPath(Protocol):
+    """The field along the walker's path (a :class:`~sessions.sim.corridor.CorridorField`, or a floor
+    field along a route), nav frame."""
+
+    def field_nav(self, x_m: np.ndarray) -> np.ndarray: ...
 
 
 def sensor_readings(
-    field: CorridorField,
+    field: FieldAlongPath,
     position_m: np.ndarray,
     body_nav: Rotation,
     f_nav: np.ndarray,
@@ -38,4 +46,4 @@ def sensor_readings(
     return acc_body, mag_body, gyr_body
 
 
-__all__ = ["sensor_readings"]
+__all__ = ["FieldAlongPath", "sensor_readings"]

@@ -5,6 +5,7 @@ All of it is drawn before any sample is made (``docs/simulator.md``, "Timeline")
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,6 +72,9 @@ def build_timeline(
     stand_s: float,
     end_stand_s: float,
     rng: np.random.Generator,
+    *,
+    leg_x_m: Sequence[tuple[float, float]] | None = None,
+    leg_heading_rad: Sequence[tuple[float, float]] | None = None,
 ) -> Timeline:
     """The walk's schedule: heel strikes, legs and turns, and the speed, phase and envelope knots.
 
@@ -78,15 +82,24 @@ def build_timeline(
     and periods, and after it the pause, or the turn (start, duration, new heading offset, direction).
     The envelope's strike knots hold placeholders (1 walking, ``TURN_ENVELOPE`` turning) until the
     step peaks are known (:func:`sessions.sim.steps.strike_truth`).
+
+    A walk on a floor (:mod:`sessions.sim.floor_walk`) gives ``leg_x_m``, each leg's (start, end) along
+    its 2-D path (increasing), and ``leg_heading_rad``, the path's heading (floor frame) at each leg's
+    start and end; ``route`` then only counts the legs.  A turn in place joins two legs whose headings
+    differ by 10° or more (about ±90° at a junction, 180° for a reversal), its duration scaled by the
+    angle; otherwise the walker stops between them.
     """
     tl = Timeline(rate_hz=float(rate_hz))
 
     def snap(time_s: float) -> int:
         return int(round(time_s * rate_hz))
 
-    x0, _ = leg_endpoints_m(route[0], cell_length_m)
-    direction = 1.0 if route[0][1] > route[0][0] else -1.0
-    heading = (0.0 if direction > 0 else np.pi) + np.radians(rng.normal(0.0, LEG_HEADING_SD_DEG))
+    ends = [leg_endpoints_m(leg, cell_length_m) for leg in route] if leg_x_m is None else list(leg_x_m)
+    if leg_heading_rad is None:
+        direction = 1.0 if route[0][1] > route[0][0] else -1.0
+        heading = (0.0 if direction > 0 else np.pi) + np.radians(rng.normal(0.0, LEG_HEADING_SD_DEG))
+    else:
+        heading = leg_heading_rad[0][0] + np.radians(rng.normal(0.0, LEG_HEADING_SD_DEG))
     tl.heading0 = heading
     t = snap(stand_s) / rate_hz
     count = 0
@@ -94,8 +107,7 @@ def build_timeline(
         tl.speed.add(t_knot, 0.0)
         tl.phase.add(t_knot, 0.0)
         tl.env.add(t_knot, 0.0)
-    for i, leg in enumerate(route):
-        xa, xb = leg_endpoints_m(leg, cell_length_m)
+    for i, (xa, xb) in enumerate(ends):
         dist = abs(xb - xa)
         # The speed ramps from and to rest lose about RAMP_LOST_STEPS steps of distance: add them.
         m = max(3, int(round(dist / person.step_length_m + RAMP_LOST_STEPS)))
@@ -132,19 +144,34 @@ def build_timeline(
         tl.env.add(t + 0.2, 0.0)
         if i + 1 == len(route):
             break
-        nxt = route[i + 1]
-        next_dir = 1.0 if nxt[1] > nxt[0] else -1.0
-        if next_dir == sign:
-            t += rng.uniform(person.stop_s[0], person.stop_s[1])
-            continue
-        # Turn in place: 3–5 short steps while the heading turns ~180° with a smooth profile.
-        t_turn0 = t + rng.uniform(0.25, 0.45)
-        duration = rng.uniform(1.0, 2.0)
-        n_turn = int(np.clip(round(duration / 0.4), 3, 5))
-        new_heading = (0.0 if next_dir > 0 else np.pi) + np.radians(rng.normal(0.0, LEG_HEADING_SD_DEG))
-        delta = (new_heading - heading) % (2.0 * np.pi)
-        if rng.uniform() < 0.5:
-            delta -= 2.0 * np.pi
+        if leg_heading_rad is None:
+            nxt = route[i + 1]
+            next_dir = 1.0 if nxt[1] > nxt[0] else -1.0
+            if next_dir == sign:
+                t += rng.uniform(person.stop_s[0], person.stop_s[1])
+                continue
+            # Turn in place: 3–5 short steps while the heading turns ~180° with a smooth profile.
+            t_turn0 = t + rng.uniform(0.25, 0.45)
+            duration = rng.uniform(1.0, 2.0)
+            n_turn = int(np.clip(round(duration / 0.4), 3, 5))
+            new_heading = (0.0 if next_dir > 0 else np.pi) + np.radians(rng.normal(0.0, LEG_HEADING_SD_DEG))
+            delta = (new_heading - heading) % (2.0 * np.pi)
+            if rng.uniform() < 0.5:
+                delta -= 2.0 * np.pi
+        else:
+            # On a floor: the heading at the leg's end includes the bends walked along it.
+            heading += leg_heading_rad[i][1] - leg_heading_rad[i][0]
+            change = _wrap(leg_heading_rad[i + 1][0] - leg_heading_rad[i][1])
+            if abs(change) < np.radians(10.0):
+                t += rng.uniform(person.stop_s[0], person.stop_s[1])
+                continue
+            t_turn0 = t + rng.uniform(0.25, 0.45)
+            duration = rng.uniform(1.0, 2.0) * (0.5 + 0.5 * abs(change) / np.pi)
+            n_turn = int(np.clip(round(duration / 0.4), 3, 5))
+            new_heading = leg_heading_rad[i + 1][0] + np.radians(rng.normal(0.0, LEG_HEADING_SD_DEG))
+            delta = _wrap(new_heading - heading)
+            if abs(change) > np.radians(170.0) and rng.uniform() < 0.5:  # a reversal: either way round
+                delta = delta - 2.0 * np.pi if delta > 0 else delta + 2.0 * np.pi
         tl.turns.append((t_turn0, t_turn0 + duration, float(delta)))
         heading += delta
         tl.env.add(t_turn0, 0.0)
@@ -166,6 +193,11 @@ def build_timeline(
     tl.phase.add(tl.t_end + 1.0, float(count))
     tl.env.add(tl.t_end + 1.0, 0.0)
     return tl
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` (rad) wrapped into [−π, π)."""
+    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 __all__ = ["Knots", "Timeline", "build_timeline"]
