@@ -61,7 +61,8 @@ def localize_floor(
     G = floor.cell_length_m
     if s.matching.cell_length_m is not None and not np.isclose(s.matching.cell_length_m, G):
         raise LocalizerError(
-            f"a floor is matched at its own cell length ({G:g} m); --cell-length {s.matching.cell_length_m:g} "
+            f"a floor is matched at its own cell length ({G:g} m); "
+            f"--cell-length {s.matching.cell_length_m:g} "
             "is for single-corridor surveys"
         )
     surveys = [floor.survey(i) for i in range(len(floor.corridors))]
