@@ -1,0 +1,174 @@
+"""Localizing on a floor (localizer/floor_localize.py): the batched search over every corridor never runs a
+window across a corridor's end, the tracking prior goes through junctions, the per-corridor direction
+test, and the two real KAIST walks on the whole KAIST 7th floor."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from localizer.experiments.kaist import KAIST, kaist_floor, kaist_maps, kaist_walks
+from localizer.floor_evaluation import evaluate_floor
+from localizer.floor_localize import floor_links, localize_floor, route_of
+from localizer.placement import floor_directions
+from localizer.results import SegmentResult
+from localizer.search import Direction, floor_signature, rotation_about, search
+from localizer.settings import LocalizerSettings, MatchSettings
+from sessions.floor import Corridor, Floor, Junction
+
+DATA = Path(__file__).resolve().parent / "data" / KAIST  # tests/data/README.md
+
+
+def _floor(z_by: list[np.ndarray], junctions: tuple[Junction, ...] = ()) -> Floor:
+    corridors = [
+        Corridor(
+            f"c{i}", np.array([[0.0, 10.0 * i], [len(z), 10.0 * i]]), z, np.zeros_like(z), np.ones(len(z))
+        )
+        for i, z in enumerate(z_by)
+    ]
+    return Floor("test", 1.0, tuple(corridors), junctions)
+
+
+def _smooth_field(rng: np.random.Generator, n: int) -> np.ndarray:
+    raw = rng.normal(0.0, 0.15, (n + 8, 3))
+    kernel = np.ones(4) / 4
+    z = np.stack([np.convolve(raw[:, k], kernel, mode="valid")[:n] for k in range(3)], axis=1)
+    return z + np.array([0.3, 0.1, -0.5])
+
+
+def test_no_window_runs_across_a_corridors_end() -> None:
+    """A stretch of field that exists only across the seam of two corridors laid back to back is never
+    matched there: the same walk is matched on the corridor where it lies whole."""
+    rng = np.random.default_rng(3)
+    a, b = _smooth_field(rng, 40), _smooth_field(rng, 40)
+    walked = np.vstack([a[-6:], b[:6]])  # 12 points across a's end and b's start
+    c = _smooth_field(rng, 40)
+    c[10:22] = walked + rng.normal(0.0, 0.02, walked.shape)  # ... also lying whole (and noisier) on c
+    sig = floor_signature([a, b, c], 1.0, 1, 0.5, ((), (), ()))
+    settings = MatchSettings(cell_length_m=1.0)
+    m = search(sig, [walked], np.array([1.0]), np.array([0.0, 0.0, 1.0]), settings, (Direction.RIGHT,))
+    assert m is not None
+    assert int(sig.part[m.first_index]) == 2
+    assert m.start_m - sig.graph.offset_m[2] == pytest.approx(10.5)
+    # on one corridor made of the same cells (a then b) the seam is an ordinary stretch, and wins
+    from localizer.search import prepare_signature
+
+    one = prepare_signature(np.vstack([a, b, c]), 1.0)
+    m1 = search(one, [walked], np.array([1.0]), np.array([0.0, 0.0, 1.0]), settings, (Direction.RIGHT,))
+    assert m1 is not None and m1.first_index == 34
+
+
+def test_tracking_distance_goes_through_a_junction() -> None:
+    rng = np.random.default_rng(4)
+    z = [_smooth_field(rng, 30), _smooth_field(rng, 20), _smooth_field(rng, 25)]
+    # corridor 0 meets corridor 1 at 0's 12 m and 1's 0 m; corridor 2 is apart
+    fl = _floor(z, (Junction((12.0, 0.0), ((0, 12.0), (1, 0.0))),))
+    sig = floor_signature([x for x in z], 1.0, 1, 0.5, floor_links(fl))
+    d = sig.graph.distance_m(sig, 0, 10.0)
+    x = sig.position_m(np.arange(len(sig.part))) - sig.graph.offset_m[sig.part]
+    on0, on1, on2 = sig.part == 0, sig.part == 1, sig.part == 2
+    np.testing.assert_allclose(d[on0], np.abs(x[on0] - 10.0))
+    np.testing.assert_allclose(d[on1], 2.0 + np.abs(x[on1]))
+    assert np.all(np.isinf(d[on2]))
+
+
+def test_floor_direction_test_picks_each_corridors_own_direction() -> None:
+    """Ĉ for walking right holds on every corridor; a corridor whose mean field the segment's mean fits
+    walking left is allowed left only, a corridor it fits neither way is left out."""
+    bz = np.array([0.0, 0.0, 1.0])
+    C = rotation_about(np.array([0.0, 0.0, 1.0]), 0.7)  # keeps the vertical: C e_z = b_z
+    h = np.array([0.05, -0.02, 0.01])
+    z_means = np.array([[0.3, 0.0, -0.5], [0.0, 0.3, -0.5], [-0.3, 0.0, -0.5]])
+    y_mean = rotation_about(bz, np.pi) @ C @ z_means[0] + h  # walking left along corridor 0
+    allowed = floor_directions(y_mean, z_means, C, h, bz, gamma5=0.1)
+    assert allowed is not None
+    assert allowed.tolist() == [[False, True], [False, False], [True, False]]  # 2 right = 0 left
+    assert floor_directions(y_mean + 1.0, z_means, C, h, bz, gamma5=0.1) is None
+
+
+def test_route_joins_segments_on_one_corridor_and_direction() -> None:
+    def seg(i: int, c: int | None, d: Direction | None, a: float, b: float) -> SegmentResult:
+        located = c is not None
+        return SegmentResult(
+            i,
+            0,
+            1,
+            10,
+            10.0,
+            located,
+            None,
+            None,
+            a if located else None,
+            b if located else None,
+            d,
+            None,
+            0.04,
+            None,
+            np.zeros(3),
+            None,
+            None,
+            None,
+            False,
+            None,
+            None,
+            0.0,  # type: ignore[arg-type]
+            corridor=c,
+            corridor_name=None if c is None else f"c{c}",
+        )
+
+    rng = np.random.default_rng(5)
+    fl = _floor([_smooth_field(rng, 30), _smooth_field(rng, 30)])
+    legs = route_of(
+        [
+            seg(1, 0, Direction.RIGHT, 1.0, 11.0),
+            seg(2, None, None, 0, 0),
+            seg(3, 0, Direction.RIGHT, 21.0, 29.0),
+            seg(4, 1, Direction.LEFT, 28.0, 18.0),
+        ],
+        fl,
+    )
+    assert [(leg.name, leg.direction, leg.from_m, leg.to_m, leg.segments) for leg in legs] == [
+        ("c0", Direction.RIGHT, 1.0, 29.0, (0, 2)),
+        ("c1", Direction.LEFT, 28.0, 18.0, (3,)),
+    ]
+
+
+@pytest.fixture(scope="module")
+def kaist():
+    return kaist_floor(DATA), kaist_maps(DATA)["grid 0.5 m"][0], [w for _, w in kaist_walks(DATA)]
+
+
+def test_kaist_floor_north_is_the_walks_corridor(kaist) -> None:
+    floor, grid, _ = kaist
+    assert len(floor.corridors) == 6 and len(floor.junctions) == 8
+    north = floor.survey("north")
+    np.testing.assert_allclose(north.signature_nav, grid.signature_nav, atol=1e-9)
+
+
+@pytest.mark.parametrize("track", [False, True])
+def test_kaist_walks_on_the_whole_floor_as_on_their_corridor(kaist, track) -> None:
+    """The issue's target: the two real walks on the KAIST floor survey (all six corridors) are placed as
+    on the single corridor — every located segment on the walks' corridor, ≥ 95 % within 2 m with
+    tracking, every direction right."""
+    floor, grid, walks = kaist
+    from localizer.estimator import localize
+
+    settings = LocalizerSettings.handheld(segment_length_m=10.0, track=track)
+    segs = []
+    for w in walks:
+        on_floor = localize_floor(floor, w, settings)
+        alone = localize(grid, w, settings)
+        # the same placements, up to the tracking prior's scale (it reads the noise level off the best
+        # fit anywhere, now on six corridors): within half a metre
+        assert [s.located for s in on_floor.segments] == [s.located for s in alone.segments]
+        for a, b in zip(on_floor.segments, alone.segments, strict=True):
+            assert a.start_m is None or abs(a.start_m - b.start_m) <= 0.5
+        ev = evaluate_floor(w, on_floor, walk_corridor="north")
+        segs += ev.segments
+    located = [s for s in segs if s.located]
+    assert located and all(s.corridor == "north" for s in located)
+    assert all(s.direction == s.true_direction for s in located)
+    within = [s for s in segs if s.start_error_m is not None and abs(s.start_error_m) <= 2.0]
+    assert len(within) >= (0.95 if track else 0.85) * len(segs)
