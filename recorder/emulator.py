@@ -1,10 +1,11 @@
-"""A virtual Xsens MTi on a pseudo-terminal, streaming a simulated corridor (``magloc emulate``).
+"""A virtual Xsens MTi on a pseudo-terminal, streaming a simulated corridor or floor (``magloc emulate``).
 
 Public face::
 
     EmulatorSettings(...)                 # device identity, output, world, faults (frozen)
     MtiEmulator(settings)                 # .open() -> slave path, .run(), .start()/.stop() (thread),
-                                          # .move_to_cell(m), .move_to_x(x), .stats, .device
+                                          # .move_to_cell(m[, corridor]), .move_to_x(x[, corridor]),
+                                          # .stats, .device, .field, .floor
     MtiDevice(settings, now=t)            # the device model itself: .handle(frame, now), .poll(now)
 
 Three parts, after pyserial's ``serial.threaded`` split of a protocol from its reader thread:
@@ -115,12 +116,23 @@ class MtiEmulator:
 
     @property
     def field(self) -> Any:
-        """The simulated corridor field (``CorridorField``)."""
+        """The simulated field: a ``CorridorField``, or on a floor a ``FloorField`` (``field_floor(xy)``)."""
         return self.device.world.field
+
+    @property
+    def floor(self) -> Any:
+        """The floor survey the world was built from (``sessions.Floor``), or None for one corridor."""
+        return self.device.world.floor
 
     @property
     def bar_x_m(self) -> float:
         return self.device.world.x
+
+    @property
+    def bar_corridor(self) -> str:
+        """On a floor, the name of the corridor the bar stands on ("" for one corridor)."""
+        world = self.device.world
+        return "" if world.floor is None else world.floor.corridors[world.corridor].name
 
     # --- pty plumbing
 
@@ -192,17 +204,28 @@ class MtiEmulator:
 
     # --- programmatic control
 
-    def move_to_cell(self, cell: int) -> None:
-        """Carry the survey bar to the centre of ``cell`` (1-based); later samples come from there."""
-        if not 1 <= cell <= self.settings.cells:
-            raise EmulatorError(f"cell {cell} is outside 1..{self.settings.cells}")
-        self.move_to_x((cell - 0.5) * self.settings.cell_length_m)
+    def move_to_cell(self, cell: int, corridor: str | None = None) -> None:
+        """Carry the survey bar to the centre of ``cell`` (1-based) — on a floor, of ``corridor`` (a name;
+        default the corridor the bar is on); later samples come from there."""
+        world = self.device.world
+        index = world.corridor_index(corridor) if corridor is not None else None
+        n = world.n_cells(index)
+        if not 1 <= cell <= n:
+            where = f" of corridor {corridor!r}" if corridor is not None else ""
+            raise EmulatorError(f"cell {cell} is outside 1..{n}{where}")
+        self.move_to_x((cell - 0.5) * world.cell_length_m, corridor)
 
-    def move_to_x(self, x_m: float) -> None:
-        """Carry the bar to ``x_m`` metres from the edge of cell 1."""
+    def move_to_x(self, x_m: float, corridor: str | None = None) -> None:
+        """Carry the bar to ``x_m`` metres from the edge of cell 1 (on a floor: along ``corridor``, by
+        default the corridor the bar is on)."""
+        world = self.device.world
         with self._lock:
-            self.device.move_to_x(float(x_m))
-        self._event(f"bar moving to x={x_m:.3f} m")
+            if corridor is None:
+                self.device.move_to_x(float(x_m))
+            else:
+                world.move_to_x(float(x_m), self.device.rate_hz, world.corridor_index(corridor))
+                self.device.stats.moves += 1
+        self._event(f"bar moving to x={x_m:.3f} m" + (f" along corridor {corridor}" if corridor else ""))
 
     # --- main loop
 
@@ -336,17 +359,21 @@ class MtiEmulator:
             self._apply_control(lines[-1])
 
     def _apply_control(self, line: str) -> None:
-        """``cell M`` or ``x METRES`` moves the bar; anything else is logged and ignored."""
+        """``cell M`` or ``x METRES`` moves the bar (on a floor also ``cell CORRIDOR M`` and ``x CORRIDOR
+        METRES``: to another corridor); anything else is logged and ignored."""
         words = line.split()
+        corridor = " ".join(words[1:-1]) if len(words) > 2 else None
         try:
-            if len(words) == 2 and words[0] == "cell":
-                self.move_to_cell(int(words[1]))
+            if len(words) >= 2 and words[0] == "cell":
+                self.move_to_cell(int(words[-1]), corridor)
                 return
-            if len(words) == 2 and words[0] == "x":
-                self.move_to_x(float(words[1]))
+            if len(words) >= 2 and words[0] == "x":
+                self.move_to_x(float(words[-1]), corridor)
                 return
         except (ValueError, EmulatorError) as exc:
             log.warning("control: %r ignored: %s", line, exc)
             return
         if words:
-            log.warning("control: %r ignored (expected 'cell M' or 'x METRES')", line)
+            log.warning(
+                "control: %r ignored (expected 'cell M' or 'x METRES', on a floor 'cell CORRIDOR M')", line
+            )

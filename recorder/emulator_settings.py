@@ -66,17 +66,26 @@ class EmulatorSettings:
     mag_max_hz : int
         Highest magnetometer rate (100 on a real MTi; tests raise it to keep surveys short).
     cells, cell_length_m, corridor_seed, earth_magnitude
-        The simulated corridor (``sessions.synthetic.make_corridor``).
+        The simulated corridor (``sessions.synthetic.make_corridor``); not used on a floor.
+    floor_path : str
+        A simulated floor survey (``magloc simulate survey --floor``): the world is the floor field stored
+        with it (``sessions.sim.floor_field.floor_field_from_survey``), the bar stands on its corridors
+        and the walker walks its routes.  Empty: the single corridor above.
+    start_corridor : str
+        On a floor: the corridor the bar stands on at start (default: the first).
     start_cell : int
-        Where the survey bar (or the walker, before its walk) stands at start.
+        Where the survey bar (or the walker, before its walk) stands at start (on a floor: a cell of
+        ``start_corridor``).
     carry_s : float
         How long moving the bar between cells takes (motion on acc/gyr meanwhile).
     noise_au : float
         Magnetometer white noise (a.u.) of the bar.
     walk : bool
-        Stream a simulated walk (``simulate_walk``) from the first GoToMeasurement instead of the bar.
+        Stream a simulated walk (``simulate_walk``; on a floor ``simulate_floor_walk``) from the first
+        GoToMeasurement instead of the bar.
     route, person_seed, alpha, hard_iron
-        The walk: route text ("1-60,60-1"), the random person's seed, optional α and h overrides.
+        The walk: route text ("1-60,60-1"; on a floor the floor route syntax of
+        ``sessions.sim.floor_walk``), the random person's seed, optional α and h overrides.
     after_walk : str
         ``"stand"`` (keep streaming standing-still samples) or ``"stop"`` (stop streaming).
     clock_start_ticks : int
@@ -100,6 +109,8 @@ class EmulatorSettings:
     cell_length_m: float = 1.495
     corridor_seed: int = 1
     earth_magnitude: float = 0.65
+    floor_path: str = ""
+    start_corridor: str = ""
     start_cell: int = 1
     carry_s: float = 1.0
     noise_au: float = 0.004
@@ -123,8 +134,10 @@ class EmulatorSettings:
             raise EmulatorError(
                 f"need cells >= 1 and a positive cell length, got {self.cells} x {self.cell_length_m}"
             )
-        if not 1 <= self.start_cell <= self.cells:
+        if not self.floor_path and not 1 <= self.start_cell <= self.cells:
             raise EmulatorError(f"start cell {self.start_cell} is outside 1..{self.cells}")
+        if self.start_corridor and not self.floor_path:
+            raise EmulatorError("a start corridor needs a floor (floor_path)")
         if self.after_walk not in ("stand", "stop"):
             raise EmulatorError(f"after_walk must be 'stand' or 'stop', got {self.after_walk!r}")
         if self.mag_max_hz < 1:

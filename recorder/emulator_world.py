@@ -4,6 +4,11 @@
 come from ``bar_samples`` (with a carry between places), the walker's from ``simulate_walk`` of
 ``random_person``. The device model (``recorder.emulator_device``) asks it for samples; it knows nothing
 of Xbus.
+
+On a floor (``settings.floor_path``, a simulated floor survey) the field is the floor field stored with
+it (``floor_field_from_survey``): the bar stands at (corridor, metres along it) with its x axis along the
+corridor there, so it reads the floor field rotated into that corridor's frame; the walker's samples come
+from ``simulate_floor_walk`` along the floor route.
 """
 
 from __future__ import annotations
@@ -17,6 +22,9 @@ import numpy as np
 from .emulator_settings import EmulatorError
 
 if TYPE_CHECKING:
+    from sessions.floor import Floor
+    from sessions.sim.floor_field import FieldOnFloor
+
     from .emulator_settings import EmulatorSettings
 
 log = logging.getLogger(__name__)
@@ -36,14 +44,27 @@ class World:
 
         self._syn = synthetic
         self.settings = settings
-        self.field = synthetic.make_corridor(
-            settings.cells * settings.cell_length_m,
-            seed=settings.corridor_seed,
-            earth_magnitude=settings.earth_magnitude,
-        )
+        self.floor: Floor | None = None
+        self.corridor = 0  # on a floor: the corridor the bar stands on (index)
+        if settings.floor_path:
+            self.floor, self.field = load_floor_world(settings.floor_path)
+            self.corridor = self.corridor_index(settings.start_corridor) if settings.start_corridor else 0
+            n = self.floor.corridors[self.corridor].n_cells
+            if not 1 <= settings.start_cell <= n:
+                raise EmulatorError(
+                    f"start cell {settings.start_cell} is outside 1..{n} of corridor "
+                    f"{self.floor.corridors[self.corridor].name!r}"
+                )
+        else:
+            self.field = synthetic.make_corridor(
+                settings.cells * settings.cell_length_m,
+                seed=settings.corridor_seed,
+                earth_magnitude=settings.earth_magnitude,
+            )
         self.rng = np.random.default_rng(settings.seed)
-        self.x = (settings.start_cell - 0.5) * settings.cell_length_m
+        self.x = (settings.start_cell - 0.5) * self.cell_length_m
         self._carry: tuple[float, float, int, int] | None = None  # (x from, x to, sample index, samples)
+        self._carry_corridors = (self.corridor, self.corridor)  # on a floor: (from, to)
         self._walk_arrays: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.walking = False
         self.walk_index = 0
@@ -82,20 +103,63 @@ class World:
 
     # --- survey bar
 
-    def move_to_x(self, x_m: float, rate_hz: float) -> None:
-        """Carry the bar to ``x_m`` (metres from the edge of cell 1) in ``carry_s`` seconds."""
-        length = self.settings.cells * self.settings.cell_length_m
+    @property
+    def cell_length_m(self) -> float:
+        return self.floor.cell_length_m if self.floor is not None else self.settings.cell_length_m
+
+    def n_cells(self, corridor: int | None = None) -> int:
+        """Cells of ``corridor`` (default: the one the bar is on); the corridor's cells off a floor."""
+        if self.floor is None:
+            return self.settings.cells
+        return self.floor.corridors[self.corridor if corridor is None else corridor].n_cells
+
+    def corridor_index(self, name: str) -> int:
+        """The index of the floor's corridor ``name``; EmulatorError when there is no such corridor."""
+        if self.floor is None:
+            raise EmulatorError(f"no floor: corridor {name!r} names nothing (give a floor to emulate)")
+        try:
+            return self.floor.index(name)
+        except KeyError:
+            raise EmulatorError(
+                f"no corridor {name!r} on floor {self.floor.name!r} (it has {', '.join(self.floor.names)})"
+            ) from None
+
+    def move_to_x(self, x_m: float, rate_hz: float, corridor: int | None = None) -> None:
+        """Carry the bar to ``x_m`` (metres from the edge of cell 1; on a floor along ``corridor``, by
+        default the corridor it is on) in ``carry_s`` seconds."""
+        target = self.corridor if corridor is None else int(corridor)
+        length = self.n_cells(target) * self.cell_length_m
         if not 0.0 <= x_m <= length:
-            raise EmulatorError(f"position {x_m} m is outside the corridor 0..{length:.3f} m")
+            where = (
+                "the corridor" if self.floor is None else f"corridor {self.floor.corridors[target].name!r}"
+            )
+            raise EmulatorError(f"position {x_m} m is outside {where} 0..{length:.3f} m")
         n = int(round(self.settings.carry_s * rate_hz))
+        self._carry_corridors = (self.corridor, target)
         if n <= 0:
             self.x = x_m
+            self.corridor = target
             self._carry = None
         else:
             self._carry = (self.x, x_m, 0, n)
         self.discard()  # samples generated for the old position are not sent
 
+    def bar_field(self, corridor: int, s_m: np.ndarray) -> np.ndarray:
+        """The floor field at ``s_m`` (N,) metres along ``corridor``, in the bar's frame there (x along
+        the corridor, z up), (N, 3) a.u."""
+        assert self.floor is not None  # noqa: S101 - internal: only called on a floor
+        c = self.floor.corridors[corridor]
+        return self._in_bar_frame(self.field.field_floor(c.xy_at(s_m)), c.heading_at(s_m))
+
+    @staticmethod
+    def _in_bar_frame(z_floor: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
+        from sessions.floor import rotation_z
+
+        return np.einsum("nji,nj->ni", rotation_z(heading_rad), z_floor)  # Rᵀ z: floor → bar
+
     def _bar_block(self, n: int, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.floor is not None:
+            return self._floor_bar_block(n, rate_hz)
         if self._carry is None:
             return self._syn.bar_samples(
                 self.field, self.x, n, rate_hz=rate_hz, noise_au=self.settings.noise_au, rng=self.rng
@@ -119,6 +183,51 @@ class World:
             self._carry = (x0, x1, done + m, total)
         if m < n:
             a2, g2, m2 = self._bar_block(n - m, rate_hz)
+            return np.vstack([acc, a2]), np.vstack([gyr, g2]), np.vstack([mag, m2])
+        return acc, gyr, mag
+
+    def _floor_bar_block(self, n: int, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_bar_block` on a floor: at rest the bar reads the field at its cell in its corridor's
+        frame; carried, it moves in a straight line across the plan, turning from one heading to the
+        other."""
+        assert self.floor is not None  # noqa: S101 - internal
+        from sessions.sim.survey import BAR_ACC_NOISE, BAR_GYR_NOISE, bar_readings
+
+        if self._carry is None:
+            z = self.bar_field(self.corridor, np.array([self.x]))[0]
+            return bar_readings(
+                z,
+                n,
+                noise_au=self.settings.noise_au,
+                rng=self.rng,
+                drift_au=0.0005,
+                acc_noise=BAR_ACC_NOISE,
+                gyr_noise=BAR_GYR_NOISE,
+            )
+        x0, x1, done, total = self._carry
+        c0, c1 = (self.floor.corridors[i] for i in self._carry_corridors)
+        m = min(n, total - done)
+        s = (done + np.arange(m)) / total
+        frac = 0.5 - 0.5 * np.cos(np.pi * s)  # smooth carry from (c0, x0) to (c1, x1)
+        xy0, xy1 = c0.xy_at(x0), c1.xy_at(x1)
+        h0, h1 = float(c0.heading_at(x0)), float(c1.heading_at(x1))
+        turn = (h1 - h0 + np.pi) % (2 * np.pi) - np.pi
+        xy = xy0[None, :] + frac[:, None] * (xy1 - xy0)[None, :]
+        z = self._in_bar_frame(self.field.field_floor(xy), h0 + frac * turn)
+        mag = z + self.rng.normal(0.0, self.settings.noise_au, (m, 3))
+        t = (done + np.arange(m)) / rate_hz
+        wobble = np.stack(
+            [np.sin(2 * np.pi * 1.7 * t), np.cos(2 * np.pi * 2.3 * t), np.sin(2 * np.pi * 3.1 * t)], 1
+        )
+        acc = np.array([0.0, 0.0, self._syn.GRAVITY]) + 1.5 * wobble + self.rng.normal(0.0, 0.05, (m, 3))
+        gyr = 0.4 * wobble[:, ::-1] + self.rng.normal(0.0, 0.005, (m, 3))
+        if done + m >= total:
+            self.x, self.corridor = x1, self._carry_corridors[1]
+            self._carry = None
+        else:
+            self._carry = (x0, x1, done + m, total)
+        if m < n:
+            a2, g2, m2 = self._floor_bar_block(n - m, rate_hz)
             return np.vstack([acc, a2]), np.vstack([gyr, g2]), np.vstack([mag, m2])
         return acc, gyr, mag
 
@@ -187,3 +296,17 @@ class World:
             np.vstack([p[1] for p in parts]),
             np.vstack([p[2] for p in parts]),
         )
+
+
+def load_floor_world(path: str) -> tuple[Floor, FieldOnFloor]:
+    """The floor survey at ``path`` and the field it was simulated from; one SessionError (naming the
+    file) when it is not a simulated floor, or EmulatorError when its field is not in a.u. (what an MTi
+    reports)."""
+    from sessions import load_floor
+    from sessions.sim.floor_field import floor_field_from_survey
+
+    floor = load_floor(path)
+    field = floor_field_from_survey(floor, source=path)
+    if field.unit != "a.u.":
+        raise EmulatorError(f"{path}: its field is in {field.unit}; an emulated MTi reports a.u.")
+    return floor, field

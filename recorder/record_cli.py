@@ -57,20 +57,37 @@ def _register_emulate(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--reset-delay", type=float, default=0.05, help="seconds from Reset ack to WakeUp")
     g.add_argument("--link", help="also make a symlink to the pty at this path")
     w = p.add_argument_group("world")
-    w.add_argument("--corridor-seed", type=int, default=1, help="seed of the simulated corridor field")
-    w.add_argument("--cells", type=int, default=60, help="number of cells (default 60)")
-    w.add_argument("--cell-length", type=float, default=1.495, help="cell length G, m (default 1.495)")
-    w.add_argument("--earth-magnitude", type=float, default=0.65, help="earth field, a.u. (default 0.65)")
+    w.add_argument("--corridor-seed", type=int, help="seed of the simulated corridor field (default 1)")
+    w.add_argument("--cells", type=int, help="number of cells (default 60)")
+    w.add_argument("--cell-length", type=float, help="cell length G, m (default 1.495)")
+    w.add_argument("--earth-magnitude", type=float, help="earth field, a.u. (default 0.65)")
+    w.add_argument(
+        "--floor",
+        metavar="FLOOR.h5",
+        help="a simulated floor survey (magloc simulate survey --floor): its field is the world, the bar "
+        "stands on its corridors (instead of --cells, --cell-length, --corridor-seed, --earth-magnitude)",
+    )
+    w.add_argument(
+        "--start-corridor", help="--floor: the corridor the bar stands on at start (default: the first)"
+    )
     w.add_argument("--start-cell", type=int, default=1, help="where the bar stands at start")
     w.add_argument("--carry-s", type=float, default=1.0, help="seconds to carry the bar to another cell")
     w.add_argument("--noise", type=float, default=0.004, help="magnetometer noise of the bar, a.u.")
-    w.add_argument("--control", help="file or FIFO: writing 'cell 12' or 'x 17.3' moves the bar")
+    w.add_argument(
+        "--control",
+        help="file or FIFO: writing 'cell 12' or 'x 17.3' moves the bar (on a floor also 'cell B 12')",
+    )
     w.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and junk bytes")
     k = p.add_argument_group("walker")
     k.add_argument(
         "--walk", action="store_true", help="stream a simulated walk from the first GoToMeasurement"
     )
-    k.add_argument("--route", default="", help="legs in cells, e.g. 1-60,60-1 (default 1-CELLS)")
+    k.add_argument(
+        "--route",
+        default="",
+        help="legs in cells, e.g. 1-60,60-1 (default 1-CELLS); on a --floor the floor route syntax "
+        "(docs/simulator.md)",
+    )
     k.add_argument("--person-seed", type=int, default=1, help="seed of the random person")
     k.add_argument("--alpha", type=float, default=None, help="step-length parameter α, m per m/s^2")
     k.add_argument("--hard-iron", type=vector, metavar="X,Y,Z", help="hard-iron offset, a.u. (body frame)")
@@ -111,14 +128,33 @@ def emulator_settings(args: argparse.Namespace):  # noqa: ANN201 - EmulatorSetti
         ignore_goto_config=args.ignore_goto_config,
         silent=args.silent,
     )
+    corridor = {
+        "--cells": (args.cells, 60),
+        "--cell-length": (args.cell_length, 1.495),
+        "--corridor-seed": (args.corridor_seed, 1),
+        "--earth-magnitude": (args.earth_magnitude, 0.65),
+    }
+    if args.floor is not None:
+        given = [option for option, (value, _) in corridor.items() if value is not None]
+        if given:
+            raise OptionError(
+                f"{given[0]} is for the single corridor; with --floor the floor survey sets the world"
+            )
+        if args.walk and not args.route:
+            raise OptionError("--route: a walk on a --floor needs a floor route (docs/simulator.md)")
+    elif args.start_corridor is not None:
+        raise OptionError("--start-corridor is an option of --floor")
+    world = {option: default if value is None else value for option, (value, default) in corridor.items()}
     return EmulatorSettings(
         baud=args.baud,
         legacy=args.legacy,
         mag_max_hz=args.mag_max_hz,
-        cells=args.cells,
-        cell_length_m=args.cell_length,
-        corridor_seed=args.corridor_seed,
-        earth_magnitude=args.earth_magnitude,
+        cells=world["--cells"],
+        cell_length_m=world["--cell-length"],
+        corridor_seed=world["--corridor-seed"],
+        earth_magnitude=world["--earth-magnitude"],
+        floor_path=args.floor or "",
+        start_corridor=args.start_corridor or "",
         start_cell=args.start_cell,
         carry_s=args.carry_s,
         noise_au=args.noise,
@@ -143,8 +179,10 @@ def _emulate(args: argparse.Namespace) -> int:
 
     from .emulator import MtiEmulator
 
-    warn_cell_length(args.cell_length)
-    emulator = MtiEmulator(emulator_settings(args), control=args.control)
+    settings = emulator_settings(args)
+    if not settings.floor_path:
+        warn_cell_length(settings.cell_length_m)
+    emulator = MtiEmulator(settings, control=args.control)
 
     def stop(signum: int, frame: object) -> None:
         emulator.request_stop()
@@ -159,10 +197,20 @@ def _emulate(args: argparse.Namespace) -> int:
             os.remove(args.link)
         os.symlink(path, args.link)
     print(path, flush=True)
-    if args.walk:
+    floor = emulator.floor
+    if floor is not None:
+        cells = ", ".join(f"{c.name} {c.n_cells}" for c in floor.corridors)
         print(
-            f"emulate: the walker walks {walk_s:.1f} s (route {args.route or f'1-{args.cells}'}) from the "
-            "first GoToMeasurement, then "
+            f"emulate: floor {floor.name!r} from {args.floor}: {len(floor.corridors)} corridors (cells: "
+            f"{cells}) of {floor.cell_length_m:g} m; the bar stands at corridor {emulator.bar_corridor} "
+            f"cell {args.start_cell}",
+            file=sys.stderr,
+            flush=True,
+        )
+    if args.walk:
+        route = settings.route or f"1-{settings.cells}"
+        print(
+            f"emulate: the walker walks {walk_s:.1f} s (route {route}) from the first GoToMeasurement, then "
             + ("stands still" if args.after_walk == "stand" else "stops streaming"),
             file=sys.stderr,
             flush=True,
@@ -187,13 +235,26 @@ def _emulate(args: argparse.Namespace) -> int:
 
 
 def _register_survey(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("survey", help="survey a corridor cell by cell with an MTi on a bar")
+    p = sub.add_parser("survey", help="survey a corridor (or a floor) cell by cell with an MTi on a bar")
     _port_options(p, 100)
-    p.add_argument("--cells", type=int, required=True, help="number of cells N")
+    p.add_argument("--cells", type=int, help="number of cells N (one corridor; required without --floor)")
     p.add_argument("--cell-length", type=float, required=True, help="cell length G, m")
     p.add_argument("--samples", type=int, default=1000, help="magnetometer samples per cell (default 1000)")
     add_output(p, "survey file (HDF5); an existing one is resumed", overwrite=False)
     p.add_argument("--corridor", default="", help="corridor name")
+    p.add_argument(
+        "--floor",
+        metavar="CORRIDORS.geojson",
+        help="survey a floor corridor by corridor: one named LineString per corridor (floor metres); "
+        "cells along each line from its first vertex, ceil(length / G) of them",
+    )
+    p.add_argument(
+        "--junction-tolerance",
+        type=float,
+        metavar="M",
+        help="--floor: lines meeting within M metres are joined (default 1)",
+    )
+    p.add_argument("--name", help="--floor: the floor's name (default: the GeoJSON file's stem)")
     p.add_argument(
         "--accept-warnings",
         action="store_true",
@@ -222,13 +283,18 @@ def _connect(args: argparse.Namespace) -> tuple[Any, Any]:
 
 
 def _survey(args: argparse.Namespace) -> int:
-    import datetime as dt
-
     from sessions import SurveyWriter
     from sessions.outputs import check_output, warn_cell_length
 
     from .survey import SurveyIncomplete, ranges, run_survey
 
+    if args.floor is not None:
+        return _survey_floor(args)
+    for option, value in (("--junction-tolerance", args.junction_tolerance), ("--name", args.name)):
+        if value is not None:
+            raise OptionError(f"{option} is an option of --floor (without it, --corridor names the survey)")
+    if args.cells is None:
+        raise OptionError("--cells: required to survey one corridor (or give --floor CORRIDORS.geojson)")
     if args.cells < 1 or not args.cell_length > 0 or args.samples < 2:
         raise OptionError(
             f"need --cells >= 1, --cell-length > 0 and --samples >= 2, got {args.cells}, "
@@ -239,18 +305,7 @@ def _survey(args: argparse.Namespace) -> int:
     driver, info = _connect(args)
     missing: list[int] = []
     try:
-        metadata = {
-            "device_id": info.device_id_hex,
-            "product_code": info.product_code,
-            "firmware": info.firmware,
-            "port": args.port,
-            "baud": str(args.baud),
-            "rate_hz": str(args.rate),
-            "samples": str(args.samples),
-            "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-            "frame": "nav (bar aligned with the corridor)",
-            "source": "magloc survey",
-        }
+        metadata = _survey_metadata(args, info, "nav (bar aligned with the corridor)")
         try:
             writer = SurveyWriter(
                 args.out,
@@ -288,6 +343,117 @@ def _survey(args: argparse.Namespace) -> int:
         raise SurveyIncomplete(
             f"{len(missing)} of {args.cells} cells missing ({ranges(missing)}); "
             f"the {args.cells - len(missing)} recorded are kept in {args.out}: "
+            "run again with the same --out to measure the rest "
+            "(or --allow-gaps to accept the gaps)"
+        )
+    return 0
+
+
+def _survey_metadata(args: argparse.Namespace, info: Any, frame: str) -> dict[str, str]:
+    import datetime as dt
+
+    return {
+        "device_id": info.device_id_hex,
+        "product_code": info.product_code,
+        "firmware": info.firmware,
+        "port": args.port,
+        "baud": str(args.baud),
+        "rate_hz": str(args.rate),
+        "samples": str(args.samples),
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "frame": frame,
+        "source": "magloc survey",
+    }
+
+
+def _survey_floor(args: argparse.Namespace) -> int:
+    """``magloc survey --floor``: the bar survey of every corridor of a floor into one version-2 file."""
+    from pathlib import Path
+
+    from sessions.floor import JUNCTION_TOLERANCE_M
+    from sessions.floor_geojson import read_corridor_lines
+    from sessions.floor_writer import FloorSurveyWriter, n_cells_along
+    from sessions.import_cli import floor_summary
+    from sessions.outputs import check_output, warn_cell_length
+    from sessions.survey_import import MAX_CELLS
+
+    from .survey import SurveyIncomplete, floor_ranges, run_floor_survey
+
+    if args.cells is not None:
+        raise OptionError("--cells is for one corridor; with --floor each line's length / G gives its cells")
+    if args.corridor:
+        raise OptionError(
+            "--corridor is for one corridor; with --floor the GeoJSON's lines are the corridors"
+        )
+    if not args.cell_length > 0 or args.samples < 2:
+        raise OptionError(
+            f"need --cell-length > 0 and --samples >= 2, got {args.cell_length}, {args.samples}"
+        )
+    tolerance = JUNCTION_TOLERANCE_M if args.junction_tolerance is None else args.junction_tolerance
+    if not tolerance >= 0:
+        raise OptionError(f"--junction-tolerance must be >= 0, got {tolerance}")
+    warn_cell_length(args.cell_length)
+    lines = read_corridor_lines(args.floor)
+    for line in lines:
+        n = n_cells_along(line.xy, args.cell_length)
+        if n > MAX_CELLS:
+            raise OptionError(
+                f"--cell-length: corridor {line.name!r} ({line.length_m:.2f} m) would have {n} cells of "
+                f"{args.cell_length:g} m, more than {MAX_CELLS}"
+            )
+    check_output(args.out, (args.floor,), overwrite=True)  # an existing floor survey is resumed
+    name = args.name or Path(args.floor).stem
+    driver, info = _connect(args)
+    missing: dict[str, list[int]] = {}
+    try:
+        metadata = _survey_metadata(
+            args, info, "floor (the bar along each corridor; cells rotated by the line's heading)"
+        )
+        metadata["floor"] = Path(args.floor).name
+        metadata["junction_tolerance_m"] = f"{tolerance:g}"
+        try:
+            writer = FloorSurveyWriter(
+                args.out,
+                name=name,
+                cell_length_m=args.cell_length,
+                lines=lines,
+                unit="a.u.",
+                device=info.describe(),
+                metadata=metadata,
+                junction_tolerance_m=tolerance,
+            )
+        except ValueError as exc:
+            raise OptionError(f"--floor: {exc}") from None
+        with writer:
+            total = sum(writer.n_cells(i) for i in range(len(lines)))
+            done = total - sum(len(writer.missing(i)) for i in range(len(lines)))
+            print(
+                f"survey: {info.describe()} on {args.port}; {args.out}: floor {name!r}, {len(lines)} "
+                f"corridors, {done}/{total} cells done",
+                file=sys.stderr,
+            )
+            run_floor_survey(
+                driver,
+                writer,
+                n_samples=args.samples,
+                input=sys.stdin,
+                output=sys.stdout,
+                err=sys.stderr,
+                interactive=sys.stdin.isatty(),
+                accept_warnings=args.accept_warnings,
+                mag_rate_hz=min(driver.rate_hz, args.mag_max_hz),
+            )
+            missing = {n: writer.missing(i) for i, n in enumerate(writer.names)}
+            floor = writer.floor()
+    finally:
+        driver.close()
+    for line in floor_summary(floor):
+        print(f"survey: {line}", file=sys.stderr)
+    n_missing = sum(len(m) for m in missing.values())
+    if n_missing and not args.allow_gaps:
+        raise SurveyIncomplete(
+            f"{n_missing} of {total} cells missing ({floor_ranges(list(missing), list(missing.values()))}); "
+            f"the {total - n_missing} recorded are kept in {args.out}: "
             "run again with the same --out to measure the rest "
             "(or --allow-gaps to accept the gaps)"
         )
