@@ -12,10 +12,12 @@ Every phase that draws takes the walk's one random stream, in this order, so a s
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
 from ..model import Walk, WalkTruth
-from .attitude import attitude
+from .attitude import Attitude, attitude
 from .corridor import CorridorField
 from .forces import specific_force_nav
 from .gait import MIN_SHOCK
@@ -23,10 +25,10 @@ from .person import Person
 from .physics import GRAVITY
 from .route import check_route, format_route
 from .seeds import TAG_WALK, rng_for
-from .sensors import sensor_readings
-from .steps import envelope, heel_gain, pendulum, strike_truth
-from .timeline import build_timeline
-from .trajectory import trajectory
+from .sensors import FieldAlongPath, sensor_readings
+from .steps import Strikes, envelope, heel_gain, pendulum, strike_truth
+from .timeline import Timeline, build_timeline
+from .trajectory import Trajectory, trajectory
 
 MIN_RATE_HZ = 20.0
 """The lowest sample rate :func:`simulate_walk` accepts, Hz."""
@@ -77,24 +79,19 @@ def simulate_walk(
     """
     _check_walk_options(field, person, route, cell_length_m, rate_hz, stand_s, end_stand_s)
     rng = rng_for(seed, TAG_WALK)
-    a_v = float(pendulum(person.step_length_m, 1.0 / person.cadence_hz, person.leg_m)[0])
-    tl = build_timeline(person, route, cell_length_m, rate_hz, stand_s, end_stand_s, rng)
-    motion = trajectory(tl, rate_hz)
-    strikes = strike_truth(tl, motion.position_m, person, rng)
-    env = envelope(tl, strikes, a_v, motion.time_s)
-    pose = attitude(tl, motion.time_s, motion.phase, env, person)
-    f_nav = specific_force_nav(motion, pose, env, strikes, vertical_acc=a_v, rate_hz=rate_hz)
-    acc_body, mag_body, gyr_body = sensor_readings(
+    tl, motion, strikes, pose, (acc_body, mag_body, gyr_body) = run_walk_phases(
         field,
-        motion.position_m,
-        pose.body_nav,
-        f_nav,
-        person.hard_iron_body,
+        person,
+        route,
+        cell_length_m,
         rate_hz=rate_hz,
         acc_noise=acc_noise,
         mag_noise_au=mag_noise_au,
         gyr_noise=gyr_noise,
+        stand_s=stand_s,
+        end_stand_s=end_stand_s,
         rng=rng,
+        hard_iron_body=person.hard_iron_body,
     )
     truth = WalkTruth(
         time_s=motion.time_s.copy(),
@@ -131,6 +128,73 @@ def simulate_walk(
     )
 
 
+class WalkPath(Protocol):
+    """A 2-D path for :func:`run_walk_phases` (a floor walk, :mod:`sessions.sim.floor_walk`)."""
+
+    leg_x_m: list[tuple[float, float]]  # each leg's (start, end) along the path, m, increasing
+    leg_heading_rad: list[tuple[float, float]]  # the path's heading at each leg's start and end
+
+    def bends_and_tangent(self, tl: Timeline, position_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per sample: the heading turned along bends so far (rad, (N,)), and the path's unit tangent
+        (floor frame, (N, 3))."""
+        ...
+
+
+def run_walk_phases(
+    field: FieldAlongPath,
+    person: Person,
+    route: list[tuple[int, int]],
+    cell_length_m: float,
+    *,
+    rate_hz: float,
+    acc_noise: float,
+    mag_noise_au: float,
+    gyr_noise: float,
+    stand_s: float,
+    end_stand_s: float,
+    rng: np.random.Generator,
+    hard_iron_body: np.ndarray,
+    path: WalkPath | None = None,
+) -> tuple[Timeline, Trajectory, Strikes, Attitude, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The phases 1–6 in order from the one stream ``rng``: (timeline, trajectory, strikes, attitude,
+    (acc, mag, gyr)).  ``path`` None: along the corridor (x = position in metres, nav x); otherwise
+    along a 2-D path whose arc length is the position and whose frame is nav (``route`` then only
+    counts the legs)."""
+    a_v = float(pendulum(person.step_length_m, 1.0 / person.cadence_hz, person.leg_m)[0])
+    tl = build_timeline(
+        person,
+        route,
+        cell_length_m,
+        rate_hz,
+        stand_s,
+        end_stand_s,
+        rng,
+        leg_x_m=None if path is None else path.leg_x_m,
+        leg_heading_rad=None if path is None else path.leg_heading_rad,
+    )
+    motion = trajectory(tl, rate_hz)
+    strikes = strike_truth(tl, motion.position_m, person, rng)
+    env = envelope(tl, strikes, a_v, motion.time_s)
+    bends, tangent = (None, None) if path is None else path.bends_and_tangent(tl, motion.position_m)
+    pose = attitude(tl, motion.time_s, motion.phase, env, person, heading_extra=bends)
+    f_nav = specific_force_nav(
+        motion, pose, env, strikes, vertical_acc=a_v, rate_hz=rate_hz, forward_path_nav=tangent
+    )
+    readings = sensor_readings(
+        field,
+        motion.position_m,
+        pose.body_nav,
+        f_nav,
+        hard_iron_body,
+        rate_hz=rate_hz,
+        acc_noise=acc_noise,
+        mag_noise_au=mag_noise_au,
+        gyr_noise=gyr_noise,
+        rng=rng,
+    )
+    return tl, motion, strikes, pose, readings
+
+
 def _check_walk_options(
     field: CorridorField,
     person: Person,
@@ -148,6 +212,11 @@ def _check_walk_options(
         raise ValueError(f"standing times must be >= 0, got {stand_s} and {end_stand_s}")
     n_cells = int(np.floor(field.length_m / cell_length_m + 1e-9))
     check_route(route, n_cells, cell_length_m)
+    check_person(person)
+
+
+def check_person(person: Person) -> None:
+    """ValueError for a person whose mean step peaks too close to gravity for eq. (10)."""
     a_mean = float(pendulum(person.step_length_m, 1.0 / person.cadence_hz, person.leg_m)[0])
     need = GRAVITY + a_mean + MIN_SHOCK
     typical_peak = person.step_length_m / person.alpha
@@ -159,4 +228,4 @@ def _check_walk_options(
         )
 
 
-__all__ = ["MIN_RATE_HZ", "simulate_walk"]
+__all__ = ["MIN_RATE_HZ", "WalkPath", "check_person", "run_walk_phases", "simulate_walk"]
