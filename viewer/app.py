@@ -170,7 +170,7 @@ class SurveyErrorPage:
             self.notice.content = f"**⚠ {name!r} is not a session file in {self.folder}**"
             return
         try:
-            model.load_survey_checked(listed[name])
+            model.load_floor_checked(listed[name])  # a corridor or a floor
         except ViewerError as exc:
             self.notice.content = f"**⚠ {exc}**"
             log.error("%s", exc)
@@ -189,20 +189,33 @@ def build_page(
     settings: LocalizerSettings | None = None,
     on_state: Any = None,
 ) -> ViewerState | None:
-    """The viewer state on ``server``, or the error page (and None) when the survey is bad."""
-    from .scene import ViewerState
+    """The viewer state on ``server`` — a corridor's page, or a floor's for a floor survey of several
+    corridors (:mod:`viewer.floor_page`) — or the error page (and None) when the survey is bad.
 
-    def make(path: Path) -> ViewerState:
-        state = ViewerState(server, path, walk_paths, folder=folder, settings=settings)
+    A survey of the other kind opened from the page's file picker replaces the page by a new one of its
+    kind, with the same walks and settings (``on_state`` is called with each page made)."""
+    from .floor_page import page_class
+
+    def make(path: Path, walks: list[Path], page_settings: LocalizerSettings | None) -> ViewerState:
+        state = page_class(path)(server, path, walks, folder=folder, settings=page_settings)
+
+        def replace(new_path: Path) -> None:
+            page_class(new_path)  # a bad file: ViewerError, and this page stays
+            state.close()
+            server.gui.reset()
+            server.scene.reset()
+            make(new_path, [e.path for e in state.walks], state.settings)
+
+        state.replace_page = replace
         if on_state is not None:
             on_state(state)
         return state
 
     try:
-        return make(survey_path)
+        return make(survey_path, walk_paths, settings)
     except ViewerError as exc:
         log.error("%s", exc)
-        SurveyErrorPage(server, str(exc), folder, make)
+        SurveyErrorPage(server, str(exc), folder, lambda path: make(path, walk_paths, settings))
         return None
 
 
@@ -225,15 +238,19 @@ def run_view(
     stop = stop or threading.Event()
     server = start_server(host, port)
     followers: list[Follower] = []
+    pages: list[ViewerState] = []
 
     def on_state(state: ViewerState) -> None:
+        pages.append(state)  # the last is the page shown (another replaces it: see build_page)
+        for old in followers:
+            old.stop()
         if follow_path is not None:
             f = Follower(state, Path(follow_path))
             f.start()
             followers.append(f)
 
     walk_paths = [Path(w) for w in walks]
-    state = build_page(
+    build_page(
         server,
         Path(survey),
         walk_paths,
@@ -254,8 +271,8 @@ def run_view(
     finally:
         for f in followers:
             f.stop()
-        if state is not None:
-            state.close()
+        if pages:
+            pages[-1].close()
         server.stop()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

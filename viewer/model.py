@@ -10,13 +10,14 @@ from __future__ import annotations
 import logging
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sessions import Survey, Walk
+from sessions import Floor, Survey, Walk
 
 from .errors import ViewerError
 
@@ -111,12 +112,19 @@ def signature_au(survey: Survey) -> tuple[np.ndarray, np.ndarray, float]:
     scale : float
         What the survey's values were divided by (1 for a.u., 49 for µT, 49 000 for nT).
     """
-    from localizer.units import UT_PER_AU
-
     if survey.unit == "a.u.":
         return survey.signature_nav, survey.std_nav, 1.0
-    scale = UT_PER_AU * (1e3 if survey.unit == "nT" else 1.0)
+    scale = unit_scale(survey.unit)
     return survey.signature_nav / scale, survey.std_nav / scale, scale
+
+
+def unit_scale(unit: str) -> float:
+    """What a field in ``unit`` is divided by to be in a.u.: 1 for a.u., 49 for µT, 49 000 for nT."""
+    from localizer.units import UT_PER_AU
+
+    if unit == "a.u.":
+        return 1.0
+    return UT_PER_AU * (1e3 if unit == "nT" else 1.0)
 
 
 @dataclass
@@ -165,6 +173,25 @@ def load_survey_checked(path: Path) -> Survey:
         raise ViewerError(text if str(path) in text else f"{path}: cannot read the survey: {text}") from None
 
 
+def load_floor_checked(path: Path) -> Floor:
+    """Read a survey file as a floor (a single-corridor survey is a floor of one corridor) or raise
+    :class:`ViewerError` with the file and the reason."""
+    from sessions import load_floor
+    from sessions.errors import MaglocError
+
+    try:
+        return load_floor(path)
+    except (MaglocError, OSError, ValueError, KeyError) as exc:
+        text = str(exc)
+        raise ViewerError(text if str(path) in text else f"{path}: cannot read the survey: {text}") from None
+
+
+def is_floor(path: Path) -> bool:
+    """Whether ``path`` is a floor survey of more than one corridor (shown by the floor page); a
+    single-corridor survey (either format version) is not.  Raises :class:`ViewerError` for a bad file."""
+    return len(load_floor_checked(path).corridors) > 1
+
+
 def localize_entry(survey: Survey, survey_name: str, entry: WalkEntry, settings: LocalizerSettings) -> None:
     """Run the localizer (and the evaluation when the walk has truth) on ``entry`` in place."""
     from localizer.estimator import localize
@@ -183,6 +210,27 @@ def localize_entry(survey: Survey, survey_name: str, entry: WalkEntry, settings:
     entry.loc = loc
     if entry.walk.truth is not None:
         entry.evaluation = evaluate(entry.walk, loc, entry.name)
+
+
+def localize_floor_entry(
+    floor: Floor, survey_name: str, entry: WalkEntry, settings: LocalizerSettings
+) -> None:
+    """Localize ``entry`` on ``floor`` (:func:`localizer.floor_localize.localize_floor`) in place; what
+    goes wrong is the entry's ``error``."""
+    from sessions.errors import MaglocError
+
+    entry.loc = entry.evaluation = None
+    if entry.walk is None:
+        return
+    from localizer.floor_localize import localize_floor
+
+    try:
+        loc = localize_floor(floor, entry.walk, settings, survey_name=survey_name, walk_name=entry.name)
+    except (MaglocError, ValueError) as exc:
+        entry.error = f"the localizer failed: {exc}"
+        return
+    entry.error = ""
+    entry.loc = loc
 
 
 # ------------------------------------------------------------------------------------------ positions
@@ -208,29 +256,48 @@ def estimated_position_m(loc: Localization, times_s: np.ndarray) -> np.ndarray:
         Metres from the edge of cell 1.
     """
     times_s = np.asarray(times_s, dtype=np.float64)
+
+    def place(s: SegmentResult) -> tuple[float, float] | None:
+        if not s.located or s.start_m is None or s.end_m is None:
+            return None
+        return float(s.start_m), float(s.end_m)
+
+    knots_t, knots_x = position_knots(loc, place)
+    if not knots_t:
+        return np.full(times_s.shape, np.nan)
+    return np.interp(times_s, np.array(knots_t), np.array(knots_x))
+
+
+def position_knots(
+    loc: Localization, place: Callable[[SegmentResult], tuple[float, float] | None]
+) -> tuple[list[float], list[float]]:
+    """Times (s) and positions of the walker's position knots: for each segment that ``place`` puts
+    somewhere (its start and end position, in any 1-D unit of length), its start, a knot at each of its
+    steps in proportion to the step lengths taken (eq. (10)), and its end.  Interpolating them linearly
+    in time is :func:`estimated_position_m` (``place`` = start_m, end_m along the corridor)."""
     knots_t: list[float] = []
     knots_x: list[float] = []
     steps = loc.steps
     for s in loc.segments:
-        if not s.located or s.start_m is None or s.end_m is None:
+        where = place(s)
+        if where is None:
             continue
+        start, end = where
         inside = (steps.peak_time_s > s.t_start_s) & (steps.peak_time_s <= s.t_end_s)
         lengths = np.asarray(steps.peak_norm)[inside]
         times = np.asarray(steps.peak_time_s)[inside]
         total = float(lengths.sum())
         knots_t.append(float(s.t_start_s))
-        knots_x.append(float(s.start_m))
+        knots_x.append(float(start))
         if total > 0:
             frac = np.cumsum(lengths) / total
             for t, f in zip(times, frac, strict=True):
                 if knots_t[-1] < t < s.t_end_s:
                     knots_t.append(float(t))
-                    knots_x.append(float(s.start_m + f * (s.end_m - s.start_m)))
+                    knots_x.append(float(start + f * (end - start)))
         knots_t.append(max(float(s.t_end_s), knots_t[-1] + 1e-6))
-        knots_x.append(float(s.end_m))
-    if not knots_t:
-        return np.full(times_s.shape, np.nan)
-    return np.interp(times_s, np.array(knots_t), np.array(knots_x))
+        knots_x.append(float(end))
+    return knots_t, knots_x
 
 
 def true_position_m(walk: Walk, times_s: np.ndarray) -> np.ndarray | None:

@@ -27,6 +27,7 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -89,7 +90,10 @@ class ViewerState:
         """A passing state shown above the errors (e.g. the live follower's), replaced, not kept."""
         self.settings = settings or LocalizerSettings.belt()
         self.survey_path = Path(survey_path)
-        self.survey: Survey = model.load_survey_checked(self.survey_path)
+        self.survey: Survey = self._load_survey(self.survey_path)
+        self.replace_page: Callable[[Path], object] | None = None
+        """Set by :func:`viewer.app.build_page`: opens a survey of the other kind (a floor on a corridor's
+        page, a corridor on a floor's) as a new page in this one's place."""
         self.walks: list[model.WalkEntry] = []
         self.selected_walk = 0
         self.selected_segment: int | None = None
@@ -101,11 +105,10 @@ class ViewerState:
         self.title_md: viser.GuiMarkdownHandle = gui.add_markdown(self._title_text())
         self.notice_md: viser.GuiMarkdownHandle = gui.add_markdown("")
         self.walk_panel = WalkPanel(gui, on_walk=self.select_walk, on_segment=self.select_segment)
-        self.timeline = Timeline(
-            server, self.walker, self.lock, entry=self.entry, cell_length_m=lambda: self.grid_cell_length_m
-        )
+        self.timeline = self._make_timeline()
+        self._add_survey_panel()
         self.signature_panel = SignaturePanel(
-            gui, self.survey, self.signature.flags, on_camera=self.set_camera
+            gui, self.survey, self._survey_flags(), on_camera=self.set_camera
         )
         self.convergence = ConvergencePanel(gui)
         self.rerun_form = RerunForm(gui, page_settings=lambda: self.settings, on_rerun=self.rerun)
@@ -121,6 +124,45 @@ class ViewerState:
             self.add_walk_path(Path(p), refresh=False)
         self.selected_walk = self.first_good_walk()
         self.refresh()
+
+    # -- what a floor's page (viewer.floor_page.FloorViewerState) does its own way -----------------------
+
+    def _load_survey(self, path: Path) -> Survey:
+        """Read the survey at ``path`` (ViewerError when it cannot be read)."""
+        return model.load_survey_checked(path)
+
+    def _make_timeline(self) -> Timeline:
+        return Timeline(
+            self.server,
+            self.walker,
+            self.lock,
+            entry=self.entry,
+            cell_length_m=lambda: self.grid_cell_length_m,
+        )
+
+    def _add_survey_panel(self) -> None:
+        """A panel above *Signature* (none on a corridor's page)."""
+
+    def _survey_flags(self) -> list[model.CellFlag]:
+        """The flagged cells the *Signature* panel lists."""
+        return self.signature.flags
+
+    def _localize(self, entry: model.WalkEntry) -> None:
+        """Localize ``entry`` in place with the page's settings."""
+        model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
+
+    def _other_kind(self, path: Path) -> bool:
+        """Whether ``path`` is a survey this page cannot show (a floor of several corridors)."""
+        return model.is_floor(path)
+
+    def _draw_scene(self) -> None:
+        """Redraw the 3-D layers that depend on the walks (inside the redraw's batch)."""
+        self.signature.draw_cells(self.n_grid_cells, self.grid_cell_length_m)
+        self.segments.draw(self.walks)
+
+    def _after_batch(self) -> None:
+        """What a redraw makes after its batch (the clickable bars: see there)."""
+        self.segments.draw_pick_bars()
 
     def _build_layers(self) -> None:
         """The 3-D layers for the survey (again after :meth:`set_survey` cleared the scene)."""
@@ -253,7 +295,7 @@ class ViewerState:
             else:
                 entry = model.load_walk_entry(path)
             if not entry.error:
-                model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
+                self._localize(entry)
             if entry.error:
                 log.log(logging.DEBUG if live else logging.ERROR, "%s", entry.message)
             existing = [i for i, e in enumerate(self.walks) if e.path == entry.path]
@@ -278,7 +320,7 @@ class ViewerState:
         with self.lock:
             entry = self.walks[index]
             entry.walk, entry.error = walk, ""
-            model.localize_entry(self.survey, self.survey_path.name, entry, self.settings)
+            self._localize(entry)
             self.refresh(keep_time=True)
 
     @property
@@ -293,7 +335,7 @@ class ViewerState:
             self.settings = settings
             for e in self.walks:
                 if e.walk is not None:
-                    model.localize_entry(self.survey, self.survey_path.name, e, settings)
+                    self._localize(e)
             self.last_run_s = time.monotonic() - t0
             self.refresh(keep_time=True)
             # whatever the form said before (an invalid value, a profile picked) no longer holds
@@ -303,8 +345,12 @@ class ViewerState:
             return self.last_run_s
 
     def set_survey(self, path: Path) -> None:
-        """Replace the survey (rebuilds the scene) and re-localize every walk on it."""
+        """Replace the survey (rebuilds the scene) and re-localize every walk on it; a survey of the other
+        kind (a floor of several corridors) replaces the page (:attr:`replace_page`)."""
         with self.lock:
+            if self.replace_page is not None and self._other_kind(Path(path)):
+                self.replace_page(Path(path))
+                return
             survey = model.load_survey_checked(path)
             with self.server.atomic():
                 self.survey, self.survey_path = survey, Path(path)
@@ -315,7 +361,7 @@ class ViewerState:
                 self.signature_panel.show(survey, self.signature.flags)
             for e in self.walks:
                 if e.walk is not None:
-                    model.localize_entry(survey, path.name, e, self.settings)
+                    self._localize(e)
             self.refresh()
 
     # ------------------------------------------------------------------------------------------ redraw
@@ -324,15 +370,14 @@ class ViewerState:
         """Redraw everything that depends on the walks and their localization."""
         with self.lock:
             with self.server.atomic():
-                self.signature.draw_cells(self.n_grid_cells, self.grid_cell_length_m)
-                self.segments.draw(self.walks)
+                self._draw_scene()
                 self._frame_initial_camera()
                 if self.selected_walk >= len(self.walks):
                     self.selected_walk = self.first_good_walk()
                 self.walk_panel.show_walks([e.name for e in self.walks], self.selected_walk)
                 self.notice_md.content = self._notice_text()
                 self._show_walk(keep_time=keep_time)
-            self.segments.draw_pick_bars()  # after the batch (see there)
+            self._after_batch()  # after the batch (see there)
 
     def _show_walk(self, *, keep_time: bool) -> None:
         """The selected walk on the panels and the timeline, and its selected segment (if it still has it)."""

@@ -195,6 +195,12 @@ class Timeline:
         return est, (float(tru[0]) if tru is not None else None)
 
     def _draw(self, e: model.WalkEntry | None) -> None:
+        self.md.content = self._draw_walker()
+        if e is not None and e.walk is not None:
+            self._draw_traces(e)
+
+    def _draw_walker(self) -> str:
+        """Put the walker (and the truth) where they are at the time; returns the line under the slider."""
         est, tru = self.walker_position_m()
         self.walker.show(est, tru)
         G = self._cell_length_m()
@@ -205,9 +211,7 @@ class Timeline:
             parts.append("no estimate yet")
         if tru is not None:
             parts.append(f"truth {tru:.1f} m (cell {int(tru // G) + 1})")
-        self.md.content = " · ".join(parts)
-        if e is not None and e.walk is not None:
-            self._draw_traces(e)
+        return " · ".join(parts)
 
     def _draw_traces(self, e: model.WalkEntry) -> None:
         from localizer.steps import acc_norm
