@@ -129,6 +129,11 @@ class MtiEmulator:
         return self.device.world.x
 
     @property
+    def walk(self) -> Any:
+        """The walk the walker streams (``sessions.Walk`` with its truth), once simulated (else None)."""
+        return self.device.world.walk
+
+    @property
     def bar_corridor(self) -> str:
         """On a floor, the name of the corridor the bar stands on ("" for one corridor)."""
         world = self.device.world

@@ -22,6 +22,7 @@ import numpy as np
 from .emulator_settings import EmulatorError
 
 if TYPE_CHECKING:
+    from sessions import Walk
     from sessions.floor import Floor
     from sessions.sim.floor_field import FieldOnFloor
 
@@ -67,6 +68,7 @@ class World:
         self._carry_corridors = (self.corridor, self.corridor)  # on a floor: (from, to)
         self._walk_arrays: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.walking = False
+        self.walk: Walk | None = None  # the last walk simulated (its truth: where the walker was)
         self.walk_index = 0
         self.walk_done = False
         self._ahead: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # generated, not yet taken
@@ -250,15 +252,23 @@ class World:
             if s.hard_iron is not None:
                 person = replace(person, hard_iron_body=np.asarray(s.hard_iron, dtype=np.float64))
             try:
-                route = syn.parse_route(s.route or f"1-{s.cells}")
-                walk = syn.simulate_walk(
-                    self.field,
-                    person,
-                    route=route,
-                    cell_length_m=s.cell_length_m,
-                    rate_hz=rate_hz,
-                    seed=s.person_seed,
-                )
+                if self.floor is not None:
+                    from sessions.sim.floor_walk import simulate_floor_walk
+
+                    walk = simulate_floor_walk(
+                        self.floor, s.route, person, s.person_seed, field=self.field, rate_hz=rate_hz
+                    )
+                else:
+                    route = syn.parse_route(s.route or f"1-{s.cells}")
+                    walk = syn.simulate_walk(
+                        self.field,
+                        person,
+                        route=route,
+                        cell_length_m=s.cell_length_m,
+                        rate_hz=rate_hz,
+                        seed=s.person_seed,
+                    )
+                self.walk = walk
             except ValueError as exc:
                 raise EmulatorError(f"cannot simulate the walk {s.route!r}: {exc}") from None
             gyr = walk.gyr_body if walk.gyr_body is not None else np.zeros_like(walk.acc_body)

@@ -372,7 +372,7 @@ def _survey_floor(args: argparse.Namespace) -> int:
 
     from sessions.floor import JUNCTION_TOLERANCE_M
     from sessions.floor_geojson import read_corridor_lines
-    from sessions.floor_writer import FloorSurveyWriter, n_cells_along
+    from sessions.floor_writer import FloorSurveyWriter, n_cells_along, resumable_floor
     from sessions.import_cli import floor_summary
     from sessions.outputs import check_output, warn_cell_length
     from sessions.survey_import import MAX_CELLS
@@ -402,6 +402,7 @@ def _survey_floor(args: argparse.Namespace) -> int:
                 f"{args.cell_length:g} m, more than {MAX_CELLS}"
             )
     check_output(args.out, (args.floor,), overwrite=True)  # an existing floor survey is resumed
+    resumable_floor(args.out, cell_length_m=args.cell_length, lines=lines)  # another layout: refused now
     name = args.name or Path(args.floor).stem
     driver, info = _connect(args)
     missing: dict[str, list[int]] = {}

@@ -3,6 +3,7 @@
 Public face::
 
     n_cells_along(polyline_xy, cell_length_m) -> int       # cells a line holds: ceil(length / G)
+    resumable_floor(path, cell_length_m=G, lines=[...]) -> Floor | None   # SessionError: another layout
     FloorSurveyWriter(path, name=..., cell_length_m=G, lines=[CorridorLine, ...])
         .missing(i) -> [cells], .write_cell(i, cell, mean_floor, std_floor, count), .floor(), .close()
 
@@ -16,6 +17,7 @@ lines, G) resumes it; any other layout is refused with one :class:`SessionError`
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -43,6 +45,65 @@ def n_cells_along(polyline_xy: np.ndarray, cell_length_m: float) -> int:
 def _describe(names: Sequence[str], cells: Sequence[int], cell_length_m: float) -> str:
     parts = ", ".join(f"{n} ({c})" for n, c in zip(names, cells, strict=True))
     return f"{len(names)} corridor(s) {parts} of {cell_length_m:g} m cells"
+
+
+def _blank_floor(
+    name: str, cell_length_m: float, lines: Sequence[CorridorLine], junction_tolerance_m: float
+) -> Floor:
+    """The floor of ``lines`` with every cell missing (NaN, count 0)."""
+    if not lines:
+        raise ValueError("a floor survey needs at least one corridor")
+    cells = [n_cells_along(line.xy, cell_length_m) for line in lines]
+    return Floor(
+        name=name,
+        cell_length_m=cell_length_m,
+        corridors=tuple(
+            Corridor(line.name, line.xy, np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros(n))
+            for line, n in zip(lines, cells, strict=True)
+        ),
+        junctions=tuple(find_junctions([np.asarray(x.xy) for x in lines], junction_tolerance_m)),
+    )
+
+
+def resumable_floor(
+    path: str | os.PathLike[str], *, cell_length_m: float, lines: Sequence[CorridorLine]
+) -> Floor | None:
+    """The floor survey at ``path`` if it can be resumed with this layout, None when there is no file.
+
+    Raises
+    ------
+    SessionError
+        The file is not a readable floor survey, or holds another layout (corridor names in order, their
+        lines within 1 µm, G): one line saying both layouts.
+    """
+    path = Path(path)
+    if not path.exists():
+        return None
+    existing = load_floor(path)
+    wanted = _blank_floor("", cell_length_m, lines, JUNCTION_TOLERANCE_M)
+    have = [c.name for c in existing.corridors]
+    want = [c.name for c in wanted.corridors]
+    same_g = bool(np.isclose(existing.cell_length_m, cell_length_m))
+    same = (
+        have == want
+        and same_g
+        and all(
+            a.polyline_xy.shape == b.polyline_xy.shape
+            and np.allclose(a.polyline_xy, b.polyline_xy, rtol=0.0, atol=_LINE_ATOL_M)
+            and a.n_cells == b.n_cells
+            for a, b in zip(existing.corridors, wanted.corridors, strict=True)
+        )
+    )
+    if not same:
+        raise SessionError(
+            path,
+            "holds a floor of "
+            + _describe(have, [c.n_cells for c in existing.corridors], existing.cell_length_m)
+            + "; cannot resume it as "
+            + _describe(want, [c.n_cells for c in wanted.corridors], cell_length_m)
+            + (" (same names, other lines)" if have == want and same_g else ""),
+        )
+    return existing
 
 
 class FloorSurveyWriter:
@@ -84,59 +145,18 @@ class FloorSurveyWriter:
         junction_tolerance_m: float = JUNCTION_TOLERANCE_M,
     ) -> None:
         self.path = Path(path)
-        if not lines:
-            raise ValueError("a floor survey needs at least one corridor")
-        cells = [n_cells_along(line.xy, cell_length_m) for line in lines]
-        blank = Floor(
-            name=name,
-            cell_length_m=cell_length_m,
-            corridors=tuple(
-                Corridor(line.name, line.xy, np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros(n))
-                for line, n in zip(lines, cells, strict=True)
-            ),
-            junctions=tuple(find_junctions([np.asarray(x.xy) for x in lines], junction_tolerance_m)),
-            unit=unit,
-            device=device,
-            metadata=dict(metadata or {}),
-        )
-        if self.path.exists():
-            existing = load_floor(self.path)
-            self._check_layout(existing, blank)
+        existing = resumable_floor(self.path, cell_length_m=cell_length_m, lines=lines)
+        if existing is not None:
             _save_floor(existing, self.path, WORKING_LIBVER)  # a finished file is in LIBVER
             self._floor = existing
         else:
-            _save_floor(blank, self.path, WORKING_LIBVER)
-            self._floor = blank
+            self._floor = _blank_floor(name, cell_length_m, lines, junction_tolerance_m)
+            self._floor = dataclasses.replace(
+                self._floor, unit=unit, device=device, metadata=dict(metadata or {})
+            )
+            _save_floor(self._floor, self.path, WORKING_LIBVER)
         self._file = h5py.File(self.path, "r+")
         self._keys = sorted(self._file["corridors"].keys())
-
-    def _check_layout(self, existing: Floor, wanted: Floor) -> None:
-        have = [c.name for c in existing.corridors]
-        want = [c.name for c in wanted.corridors]
-        same = (
-            have == want
-            and np.isclose(existing.cell_length_m, wanted.cell_length_m)
-            and all(
-                a.polyline_xy.shape == b.polyline_xy.shape
-                and np.allclose(a.polyline_xy, b.polyline_xy, rtol=0.0, atol=_LINE_ATOL_M)
-                and a.n_cells == b.n_cells
-                for a, b in zip(existing.corridors, wanted.corridors, strict=True)
-            )
-        )
-        if not same:
-            g = wanted.cell_length_m
-            raise SessionError(
-                self.path,
-                "holds a floor of "
-                + _describe(have, [c.n_cells for c in existing.corridors], existing.cell_length_m)
-                + "; cannot resume it as "
-                + _describe(want, [c.n_cells for c in wanted.corridors], g)
-                + (
-                    " (same names, other lines)"
-                    if have == want and np.isclose(existing.cell_length_m, g)
-                    else ""
-                ),
-            )
 
     # -- what is there --------------------------------------------------------------------------------
 
@@ -197,4 +217,4 @@ class FloorSurveyWriter:
         self.close()
 
 
-__all__ = ["FloorSurveyWriter", "n_cells_along"]
+__all__ = ["FloorSurveyWriter", "n_cells_along", "resumable_floor"]
