@@ -169,7 +169,9 @@ def floor_corridor_lines(floor: Floor) -> list[CorridorLine]:
 def write_corridor_lines(lines: Sequence[CorridorLine], path: str | os.PathLike[str]) -> Path:
     """Write ``lines`` as GeoJSON to ``path`` (readable back by :func:`read_corridor_lines`)."""
     target = Path(path)
-    text = json.dumps(corridor_lines_document(lines), indent=1) + "\n"
+    features = corridor_lines_document(lines)["features"]
+    body = ",\n".join(" " + json.dumps(f, ensure_ascii=False) for f in features)  # type: ignore[union-attr]
+    text = '{"type": "FeatureCollection", "features": [\n' + body + "\n]}\n"
     try:
         target.write_text(text, encoding="utf-8")
     except OSError as exc:
