@@ -187,7 +187,7 @@ def _floor_survey(args: argparse.Namespace) -> int:
     from . import save_floor
     from .errors import SessionError
     from .outputs import check_output, warn_cell_length
-    from .sim.floor_field import grid_field_from_csv, make_floor_field
+    from .sim.floor_field import FieldOnFloor, grid_field_from_csv, make_floor_field
     from .sim.floor_layouts import LAYOUTS, layout_lines, simulate_floor_survey
 
     if args.cells is not None:
@@ -224,6 +224,7 @@ def _floor_survey(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise OptionError(f"--floor {args.floor}: {exc}") from None
     total = sum(float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum()) for line in layout.lines)
+    field: FieldOnFloor
     try:
         if args.field_grid is not None:
             field = grid_field_from_csv(args.field_grid, unit=args.grid_unit)
@@ -351,7 +352,7 @@ def _floor_walk(args: argparse.Namespace) -> int:
         raise SessionError(args.out, str(exc)) from None
     save_walk(walk, args.out)
     truth = walk.truth
-    assert truth is not None and truth.floor_xy is not None
+    assert truth is not None and truth.floor_xy is not None and truth.hard_iron_body is not None
     turn = np.asarray(truth.step_is_turn, dtype=bool)
     distance = float(np.sum(np.linalg.norm(np.diff(truth.floor_xy, axis=0), axis=1)))
     h = ", ".join(f"{v:.3f}" for v in truth.hard_iron_body)

@@ -49,7 +49,8 @@ CHECK_POINTS = 5
 class FieldOnFloor(Protocol):
     """Anything that gives the field at floor positions (:class:`FloorField`, :class:`GridField`)."""
 
-    unit: str
+    @property
+    def unit(self) -> str: ...
 
     def field_floor(self, xy: np.ndarray) -> np.ndarray: ...
 
@@ -367,7 +368,7 @@ def make_floor_field(
     dip_pos, dip_mom, door_c, door_h, door_w, door_v = [], [], [], [], [], []
     for _ in range(n_sharp):
         along_total = rng.uniform(0.0, total)
-        k = int(min(np.searchsorted(np.cumsum(lengths), along_total, side="right"), len(arrays) - 1))
+        k = min(int(np.searchsorted(np.cumsum(lengths), along_total, side="right")), len(arrays) - 1)
         s = along_total - float(np.sum(lengths[:k]))
         point, heading = _point_heading(arrays[k], s)
         if rng.uniform() < EXTINGUISHER_PROBABILITY:
@@ -437,7 +438,7 @@ class GridField:
     _interp: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
+        from scipy.spatial import Delaunay, cKDTree
 
         p = check_xy(self.points_xy)
         v = np.asarray(self.values_floor, dtype=np.float64)
@@ -445,21 +446,52 @@ class GridField:
             raise ValueError(f"a grid needs >= 3 points with 3 values each, got {p.shape} and {v.shape}")
         object.__setattr__(self, "points_xy", p)
         object.__setattr__(self, "values_floor", v)
-        object.__setattr__(self, "_interp", (LinearNDInterpolator(p, v), NearestNDInterpolator(p, v)))
+        tri = Delaunay(p)
+        centroids = p[tri.simplices].mean(axis=1)
+        object.__setattr__(self, "_interp", (tri, cKDTree(centroids), cKDTree(p)))
+
+    def _weights(self, q: np.ndarray, corners: np.ndarray) -> np.ndarray:
+        """Barycentric weights (..., 3) of points ``q`` (..., 2) in triangles ``corners`` (..., 3)."""
+        a, b, c = (self.points_xy[corners[..., m]] for m in range(3))
+
+        def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+        area = cross(b - a, c - a)
+        area = np.where(np.abs(area) > 1e-12, area, np.nan)
+        wb, wc = cross(q - a, c - a) / area, cross(b - a, q - a) / area
+        return np.stack([1.0 - wb - wc, wb, wc], axis=-1)
 
     def field_floor(self, xy: np.ndarray) -> np.ndarray:
-        """The interpolated field at floor positions (N, 2) → (N, 3), floor frame, ``unit``."""
+        """The interpolated field at floor positions (N, 2) → (N, 3), floor frame, ``unit``.
+
+        Barycentric on the Delaunay triangle holding each point (looked for first among the 12 whose
+        centroids are nearest, then by scipy's search); the nearest grid point outside the hull."""
         p = check_xy(xy)
-        linear, nearest = self._interp
-        out = np.asarray(linear(p), dtype=np.float64).reshape(-1, 3)
-        outside = ~np.all(np.isfinite(out), axis=1)
-        if np.any(outside):
-            out[outside] = np.asarray(nearest(p[outside])).reshape(-1, 3)
+        tri, centroid_tree, point_tree = self._interp
+        n = p.shape[0]
+        k = min(12, tri.simplices.shape[0])
+        near = centroid_tree.query(p, k=k)[1].reshape(n, k)
+        w = self._weights(p[:, None, :], tri.simplices[near])  # (N, k, 3)
+        holds = np.all(w >= -1e-9, axis=2)
+        first = np.argmax(holds, axis=1)
+        rows = np.arange(n)
+        simplex = np.where(holds.any(axis=1), near[rows, first], -1)
+        weights = w[rows, first]
+        missing = np.flatnonzero(simplex < 0)
+        if missing.size:  # a large triangle (across a courtyard) or outside the hull
+            simplex[missing] = tri.find_simplex(p[missing])
+            weights[missing] = self._weights(p[missing], tri.simplices[simplex[missing]])
+        out = np.empty((n, 3))
+        found = simplex >= 0
+        out[found] = np.einsum("nk,nkj->nj", weights[found], self.values_floor[tri.simplices[simplex[found]]])
+        if not np.all(found):
+            out[~found] = self.values_floor[point_tree.query(p[~found])[1]]
         return out
 
     def to_json(self) -> str:
         """JSON with the grid itself (so a survey file rebuilds the field without the CSV) and checks."""
-        xy = self.points_xy[np.linspace(0, self.points_xy.shape[0] - 1, CHECK_POINTS).astype(int)] + 0.1
+        xy = self.points_xy[np.linspace(0, self.points_xy.shape[0] - 1, CHECK_POINTS).astype(int)]
         return json.dumps(
             {
                 "generator": GRID_GENERATOR,

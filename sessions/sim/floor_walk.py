@@ -186,6 +186,11 @@ def _cell_leg(c: int, s0: float, s1: float, g: float, n: int) -> tuple[int, int]
     return int(np.clip(a, 1, n)), int(np.clip(b, 1, n))
 
 
+def _nearest_two(ahead: list[tuple[int, float]], s: float) -> list[tuple[int, float]]:
+    """The (up to) two junctions of ``ahead`` nearest to ``s``."""
+    return sorted(ahead, key=lambda kt: abs(kt[1] - s))[:2]
+
+
 def _try_route(
     floor: Floor,
     rng: np.random.Generator,
@@ -230,9 +235,7 @@ def _try_route(
                 room2 = span[c2] - s2 if d2 > 0 else s2
                 last = turn + 1 == n_junctions
                 if (last and room2 >= min_leg_m) or (not last and ahead):
-                    choices.append(
-                        (c2, s2, d2, sorted(ahead, key=lambda kt, s2=s2: abs(kt[1] - s2))[:2], room2)
-                    )
+                    choices.append((c2, s2, d2, _nearest_two(ahead, s2), room2))
         if not choices:
             return None
         c, s_start, d, ahead, room2 = choices[int(rng.integers(len(choices)))]
@@ -415,8 +418,7 @@ def simulate_floor_walk(
         raise ValueError("the route has no legs")
     if not (rate_hz >= MIN_RATE_HZ):
         raise ValueError(f"rate must be at least {MIN_RATE_HZ} Hz, got {rate_hz}")
-    if field is None:
-        field = floor_field_from_survey(floor)
+    world: FieldOnFloor = floor_field_from_survey(floor) if field is None else field
     scale = unit_scale(floor.unit)
     if handheld:
         r_mount, mounting = handheld_mount(rng_for(seed, TAG_HANDHELD))
@@ -432,7 +434,7 @@ def simulate_floor_walk(
     hard_iron = person.hard_iron_body * scale
     rng = rng_for(seed, TAG_WALK)
     tl, motion, strikes, pose, (acc_body, mag_body, gyr_body) = run_walk_phases(
-        _FieldAlongFloorPath(field, path),
+        _FieldAlongFloorPath(world, path),
         person,
         counting,
         g,
