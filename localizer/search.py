@@ -308,7 +308,8 @@ class _Costs:
     over_missing: np.ndarray | None  # (R, P) windows with a point on a missing cell; None: no cell missing
 
 
-_CANDIDATES_PER_CHUNK = 1 << 17  # rows × start positions per batch: bounds memory for very long corridors
+_CANDIDATES_PER_CHUNK = 1 << 17  # rows × start positions per matrix product: bounds memory for long corridors
+_ELEMENTWISE_CHUNK = 1 << 13  # rows × start positions per piece of the closed forms: 64 kB arrays
 _CACHED_WINDOWS = 1 << 21  # largest gathered-window array kept on a Signature (floats)
 _GAP_SQ_MIN = 1e-6  # (σ₂ + σ̃₃)² / σ₁² below which the closed-form gate is not trusted (error ~1e-10 above)
 _DET_SQ_MIN = 1e-12  # (det S)² / σ₁⁶ below which the sign of det S is rounding noise
@@ -332,22 +333,25 @@ def _closed_form_settles(terms: TraceTerms, up: np.ndarray, gamma1: float) -> np
 
 
 def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
-    """The signature under every window: Zf[j, k, p − p0] = (z_x, z_y, z_z, |z|²)[j] at fine index p + k·u,
-    shape (4, n_max, p1 − p0), zero past the corridor's end.  Cached on the signature when the windows of
-    all start positions are asked for (the same signature is searched for every segment of a walk)."""
+    """The signature under every window: Zf[k, j, p − p0] = (z_x, z_y, z_z, |z|²)[j] at fine index p + k·u,
+    shape (n_max, 4, p1 − p0), zero past the corridor's end — point-major, so that one matrix product
+    (:func:`_costs`) takes all of them.  Cached on the signature when the windows of all start positions
+    are asked for (the same signature is searched for every segment of a walk)."""
     u = sig.subcell
     L = sig.z_nav.shape[0]
     whole = p0 == 0 and p1 == L
     cached = sig._cache.get("windows")
-    if whole and cached is not None and cached.shape[1] >= n_max:
-        return cached[:, :n_max]
+    if whole and cached is not None and cached.shape[0] >= n_max:
+        return cached[:n_max]
     # Missing cells (NaN) are zeroed here, so that a padded point of weight 0 adds nothing; the windows
     # over a missing cell are ruled out by `_over_missing` instead.
     z_pad = np.vstack([np.nan_to_num(sig.z_nav), np.zeros(((n_max - 1) * u + 1, 3))])
     z4 = np.empty((4, z_pad.shape[0]))
     z4[:3] = z_pad.T
     z4[3] = (z_pad * z_pad).sum(axis=1)
-    Zf = z4[:, np.arange(p0, p1)[None, :] + (np.arange(n_max) * u)[:, None]]
+    Zf = np.ascontiguousarray(
+        z4[:, np.arange(p0, p1)[None, :] + (np.arange(n_max) * u)[:, None]].transpose(1, 0, 2)
+    )
     if whole and Zf.size <= _CACHED_WINDOWS:
         sig._cache["windows"] = Zf
     return Zf
@@ -366,32 +370,42 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
     Yt = (Y - y_bar[:, None, :]) * layout.real
     Ywr = Yt * wv
     e_y = (Ywr * Yt).sum(axis=(1, 2))[:, None]
-    # Component-major rows (x, y, z, 1) of wᵢ ỹᵢ and wᵢ: one batched product with the windows gives, for
+    # Component-major rows (x, y, z, 1) of wᵢ ỹᵢ and wᵢ: one matrix product with the windows gives, for
     # every candidate, S = Σ wᵢ ỹᵢ zᵢᵀ (Lemma 1; z needs no centring as Σ wᵢ ỹᵢ = 0), z̄ and mean |z|².
-    Q = np.empty((4, 1, R, n_max))
-    Q[:3, 0] = Ywr.transpose(2, 0, 1)
-    Q[3, 0] = w
+    # (One 2-D product, (4R × n) · (n × 4P): numpy's broadcast batched matmul does not reach BLAS.)
+    Q = np.empty((4, R, n_max))
+    Q[:3] = Ywr.transpose(2, 0, 1)
+    Q[3] = w
+    Q2 = Q.reshape(4 * R, n_max)
     f = np.empty((R, P))
     gate = fit == Fit.FULL
     cos_up = np.empty((R, P)) if gate else None
     sure = np.empty((R, P), dtype=bool) if gate else None
     chunk = max(1, _CANDIDATES_PER_CHUNK // R)
+    sub = max(1, _ELEMENTWISE_CHUNK // R)
     for p0 in range(0, P, chunk):
         p1 = min(P, p0 + chunk)
-        M = Q @ _windows(sig, n_max, p0, p1)[None]  # (4, 4, R, Pc): M[i, j] = Σ wᵢ (ỹᵢ, 1)[i] (z, |z|²)[j]
-        *s_rows, (zb0, zb1, zb2, zsq) = (list(m) for m in M)
-        s = [x for row in s_rows for x in row[:3]]
-        e_z = zsq - (zb0 * zb0 + zb1 * zb1 + zb2 * zb2)
-        if gate:
-            terms = singular_trace_terms(s)
-            cost = np.maximum(e_y + e_z - 2.0 * terms.trace, 0.0)  # eq. (9)'s minimum (kabsch_cost)
-            up = axis_cosine(s, terms, bz)  # cos θ = b_zᵀ C e_z of eq. (6)
-            cos_up[:, p0:p1] = up  # type: ignore[index]
-            sure[:, p0:p1] = _closed_form_settles(terms, up, gamma1)  # type: ignore[index]
-        else:  # yaw_fit_cost, component-major: tr(R_z(ψ)ᵀ S) is at most |(S_xx + S_yy, S_yx − S_xy)| + S_zz
-            rot = np.hypot(s[0] + s[4], s[3] - s[1])
-            cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
-        f[:, p0:p1] = cost
+        Zf = _windows(sig, n_max, p0, p1)
+        M = (Q2 @ Zf.reshape(n_max, -1)).reshape(
+            4, R, 4, p1 - p0
+        )  # M[i, :, j] = Σ wᵢ (ỹᵢ, 1)[i] (z, |z|²)[j]
+        # the hundred-odd elementwise operations below run on pieces small enough to stay in the cache
+        for q0 in range(p0, p1, sub):
+            q1 = min(p1, q0 + sub)
+            piece = M[:, :, :, q0 - p0 : q1 - p0]
+            *s_rows, (zb0, zb1, zb2, zsq) = ([m[:, j] for j in range(4)] for m in piece)
+            s = [x for row in s_rows for x in row[:3]]
+            e_z = zsq - (zb0 * zb0 + zb1 * zb1 + zb2 * zb2)
+            if gate:
+                terms = singular_trace_terms(s)
+                cost = np.maximum(e_y + e_z - 2.0 * terms.trace, 0.0)  # eq. (9)'s minimum (kabsch_cost)
+                up = axis_cosine(s, terms, bz)  # cos θ = b_zᵀ C e_z of eq. (6)
+                cos_up[:, q0:q1] = up  # type: ignore[index]
+                sure[:, q0:q1] = _closed_form_settles(terms, up, gamma1)  # type: ignore[index]
+            else:  # yaw_fit_cost, component-major: tr(R_z(ψ)ᵀ S) ≤ |(S_xx + S_yy, S_yx − S_xy)| + S_zz
+                rot = np.hypot(s[0] + s[4], s[3] - s[1])
+                cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
+            f[:, q0:q1] = cost
     np.copyto(f, np.inf, where=_past_the_end(tuple(layout.n), u, L))
     across = _across_parts(sig, layout.n)
     if across is not None:
