@@ -360,7 +360,11 @@ def test_cli_floor_survey_and_walks(tmp_path, magloc, capsys):
         ("walk", ["--route", "random:2", "--min-leg", "900"], "no route through 2 junctions"),
         ("survey", ["--floor", "grid", "--cells", "5"], "--cells is for a single corridor"),
         ("survey", ["--floor", "grid", "--rows", "0"], "--rows must be at least 1"),
-        ("survey", ["--floor", "loop", "--rows", "3"], "--floor loop: a loop has no rows"),
+        (
+            "survey",
+            ["--floor", "loop", "--rows", "3"],
+            "--floor loop: a loop has no --rows (its sides are --row-cells and --col-cells)",
+        ),
         ("survey", ["--floor", "nowhere.geojson"], "nowhere.geojson"),
         ("survey", ["--rows", "3"], "--rows needs --floor"),
         ("survey", ["--floor", "grid", "--grid-unit", "uT"], "--grid-unit needs --field-grid"),

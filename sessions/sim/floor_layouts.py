@@ -113,7 +113,8 @@ def layout_lines(layout: str, cell_length_m: float, **sizes: int) -> LayoutLines
     if layout == "loop":
         extra = sorted(set(given) - {"row_cells", "col_cells"})
         if extra:
-            raise ValueError(f"a loop has no {', '.join(extra)} (it has row_cells and col_cells)")
+            named = ", ".join("--" + e.replace("_", "-") for e in extra)
+            raise ValueError(f"a loop has no {named} (its sides are --row-cells and --col-cells)")
         return loop_lines(
             cell_length_m, long_cells=given.get("row_cells", 40), short_cells=given.get("col_cells", 20)
         )
