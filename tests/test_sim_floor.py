@@ -82,6 +82,30 @@ def test_bump_weight_vanishes_at_its_reach():
     np.testing.assert_allclose(single.evaluate(centre[None, :]), keep[5, 5][None, :], rtol=1e-12)
 
 
+def test_tiled_evaluation_equals_the_plain_sums_over_every_term():
+    """Bumps, dipoles and doors are each evaluated tile by tile against what can reach the tile; the
+    oracle sums every term for every point."""
+    from sessions.sim.floor_field import _dipoles_dense, _doors_dense, dipoles_at, doors_at
+
+    lines = layout_lines("grid", G).lines
+    field = make_floor_field(lines, seed=5, sharp_per_m=0.3)
+    xy = np.random.default_rng(1).uniform([-10, -10], [100, 55], (700, 2))
+    for grid in field.bumps:
+        c, sig, amp = grid.centres.reshape(-1, 2), grid.sigmas.ravel(), grid.amplitudes.reshape(-1, 3)
+        r2 = ((xy[:, None, :] - c[None]) ** 2).sum(-1) / sig**2
+        cut = np.exp(-0.5 * BUMP_REACH_SIGMAS**2)
+        weight = np.where(r2 < BUMP_REACH_SIGMAS**2, (np.exp(-0.5 * r2) - cut) / (1 - cut), 0.0)
+        np.testing.assert_allclose(grid.evaluate(xy), weight @ amp, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        dipoles_at(xy, field.dipole_position, field.dipole_moment),
+        _dipoles_dense(xy, field.dipole_position, field.dipole_moment),
+        rtol=0,
+        atol=1e-15,
+    )
+    doors = (field.door_centre, field.door_heading_rad, field.door_width_m, field.door_vector)
+    np.testing.assert_allclose(doors_at(xy, *doors), _doors_dense(xy, *doors), rtol=0, atol=1e-15)
+
+
 def test_field_along_a_corridor_has_the_corridor_simulators_statistics():
     """Anomaly sd per axis and autocorrelation at 0.5 / 1 / 2 m on a 1500 m line, as the corridor's."""
     length = 1500.0

@@ -91,15 +91,9 @@ class _BumpGrid:
             return out
         reach = BUMP_REACH_SIGMAS * float(self.sigmas.max())
         floor_value = np.exp(-0.5 * BUMP_REACH_SIGMAS**2)
-        tile = np.floor((xy - self.origin[None, :]) / tile_m).astype(np.int64)
-        keys, inverse = np.unique(tile, axis=0, return_inverse=True)
-        inverse = inverse.ravel()
-        order = np.argsort(inverse, kind="stable")
-        bounds = np.searchsorted(inverse[order], np.arange(keys.shape[0] + 1))
-        for t in range(keys.shape[0]):
-            rows = order[bounds[t] : bounds[t + 1]]
-            lo = keys[t] * tile_m - reach
-            hi = (keys[t] + 1) * tile_m + reach
+        for rows, corner in tiles(xy - self.origin[None, :], tile_m):
+            lo = corner - reach
+            hi = corner + tile_m + reach
             ix0, iy0 = np.maximum(np.floor(lo / self.spacing).astype(np.int64) - 1, 0)
             ix1, iy1 = np.ceil(hi / self.spacing).astype(np.int64) + 2
             ix1, iy1 = min(int(ix1), nx), min(int(iy1), ny)
@@ -122,6 +116,17 @@ class _BumpGrid:
                 np.maximum(e, 0.0, out=e)  # r >= 3 sigma: exp(-r²/2σ²) <= floor_value
                 out[r] = e @ amp
         return out
+
+
+def tiles(xy: np.ndarray, size_m: float):  # type: ignore[no-untyped-def]
+    """Group points (N, 2) in square tiles of ``size_m``: yields (row indices, the tile's lower corner)."""
+    tile = np.floor(xy / size_m).astype(np.int64)
+    keys, inverse = np.unique(tile, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.searchsorted(inverse[order], np.arange(keys.shape[0] + 1))
+    for t in range(keys.shape[0]):
+        yield order[bounds[t] : bounds[t + 1]], keys[t] * size_m
 
 
 def _draw_bumps(
@@ -149,38 +154,77 @@ def _draw_bumps(
 # ------------------------------------------------------------------------------------------ sharp terms
 
 
-def dipoles_at(xy: np.ndarray, position: np.ndarray, moment: np.ndarray, chunk: int = 4096) -> np.ndarray:
-    """Σ_i (3 (m_i·r̂) r̂ − m_i)/|r|³ at (x, y, 0) for dipoles at ``position`` (S, 3), moments (S, 3)."""
+DIPOLE_TAPER_M = (6.0, 8.0)
+"""A dipole's field is tapered to zero between 6 and 8 m (½(1 + cos) in distance; about 1e-5 a.u. at 6 m),
+so each point only sees the dipoles within 8 m and the field stays continuous."""
+SHARP_TILE_M = 8.0
+
+
+def _dipoles_dense(p: np.ndarray, position: np.ndarray, moment: np.ndarray) -> np.ndarray:
+    r = np.concatenate([p, np.zeros((p.shape[0], 1))], axis=1)[:, None, :] - position[None, :, :]
+    dist = np.linalg.norm(r, axis=2)
+    rhat = r / dist[..., None]
+    along = np.einsum("nsj,sj->ns", rhat, moment)
+    t0, t1 = DIPOLE_TAPER_M
+    taper = np.where(
+        dist <= t0, 1.0, np.where(dist >= t1, 0.0, 0.5 * (1.0 + np.cos(np.pi * (dist - t0) / (t1 - t0))))
+    )
+    return np.einsum("nsj,ns->nj", 3.0 * along[..., None] * rhat - moment[None, :, :], taper * dist**-3)
+
+
+def dipoles_at(xy: np.ndarray, position: np.ndarray, moment: np.ndarray, chunk: int = 2048) -> np.ndarray:
+    """Σ_i taper(|r|) (3 (m_i·r̂) r̂ − m_i)/|r|³ at (x, y, 0) for dipoles at ``position`` (S, 3) with
+    moments (S, 3); each tile of points against the dipoles within reach of it."""
     out = np.zeros((xy.shape[0], 3))
-    if position.shape[0] == 0:
+    if position.shape[0] == 0 or xy.shape[0] == 0:
         return out
-    for start in range(0, xy.shape[0], chunk):
-        p = xy[start : start + chunk]
-        r = np.concatenate([p, np.zeros((p.shape[0], 1))], axis=1)[:, None, :] - position[None, :, :]
-        dist = np.linalg.norm(r, axis=2)
-        rhat = r / dist[..., None]
-        along = np.einsum("nsj,sj->ns", rhat, moment)
-        out[start : start + chunk] = np.einsum(
-            "nsj,ns->nj", 3.0 * along[..., None] * rhat - moment[None, :, :], dist**-3
+    reach = DIPOLE_TAPER_M[1]
+    for rows, corner in tiles(xy, SHARP_TILE_M):
+        near = np.all(
+            (position[:, :2] >= corner - reach) & (position[:, :2] <= corner + SHARP_TILE_M + reach), axis=1
         )
+        if not np.any(near):
+            continue
+        for start in range(0, rows.size, chunk):
+            r = rows[start : start + chunk]
+            out[r] = _dipoles_dense(xy[r], position[near], moment[near])
     return out
+
+
+def _doors_dense(
+    xy: np.ndarray, centre: np.ndarray, heading: np.ndarray, width: np.ndarray, vector: np.ndarray
+) -> np.ndarray:
+    d = xy[:, None, :] - centre[None, :, :]  # (N, R, 2)
+    ch, sh = np.cos(heading)[None, :], np.sin(heading)[None, :]
+    u = d[..., 0] * ch + d[..., 1] * sh
+    s = -d[..., 0] * sh + d[..., 1] * ch
+    half = 0.5 * width[None, :]
+    along = 0.5 * (np.tanh((u + half) / DOOR_EDGE_M) - np.tanh((u - half) / DOOR_EDGE_M))
+    across = 0.5 * (
+        np.tanh((s + DOOR_HALF_WIDTH_M) / DOOR_SIDE_EDGE_M)
+        - np.tanh((s - DOOR_HALF_WIDTH_M) / DOOR_SIDE_EDGE_M)
+    )
+    return (along * across) @ vector
 
 
 def doors_at(
     xy: np.ndarray, centre: np.ndarray, heading: np.ndarray, width: np.ndarray, vector: np.ndarray
 ) -> np.ndarray:
-    """Σ_i Δ_i · P(along) · P(across): a plateau of width w along the corridor and ±1 m across it."""
+    """Σ_i Δ_i · P(along) · P(across): a plateau of width w along the corridor and ±1 m across it.
+
+    Each tile of points against the doors within 10 m of it: farther, the point is more than 7 m from the
+    door along or across its corridor, where both tanh edges are exactly 1.0 in float64 (tanh x == 1
+    for x > 19.1) and the plateau exactly 0, so this is the sum over all doors."""
     out = np.zeros((xy.shape[0], 3))
-    for c, h, w, v in zip(centre, heading, width, vector, strict=True):
-        d = xy - c[None, :]
-        u = d[:, 0] * np.cos(h) + d[:, 1] * np.sin(h)
-        s = -d[:, 0] * np.sin(h) + d[:, 1] * np.cos(h)
-        along = 0.5 * (np.tanh((u + 0.5 * w) / DOOR_EDGE_M) - np.tanh((u - 0.5 * w) / DOOR_EDGE_M))
-        across = 0.5 * (
-            np.tanh((s + DOOR_HALF_WIDTH_M) / DOOR_SIDE_EDGE_M)
-            - np.tanh((s - DOOR_HALF_WIDTH_M) / DOOR_SIDE_EDGE_M)
-        )
-        out += (along * across)[:, None] * v[None, :]
+    if centre.shape[0] == 0 or xy.shape[0] == 0:
+        return out
+    reach = 10.0
+    for rows, corner in tiles(xy, SHARP_TILE_M):
+        near = np.all((centre >= corner - reach) & (centre <= corner + SHARP_TILE_M + reach), axis=1)
+        if np.any(near):
+            for start in range(0, rows.size, 2048):
+                r = rows[start : start + 2048]
+                out[r] = _doors_dense(xy[r], centre[near], heading[near], width[near], vector[near])
     return out
 
 
