@@ -136,10 +136,11 @@ def _connect(floor: Floor, legs: list[tuple[int, int, int, str]], snap_cells: fl
     for (c, a, b, item), (s0, s1) in zip(legs, ends, strict=True):
         line_end = floor.corridors[c].line_length_m
         s0, s1 = float(np.clip(s0, 0.0, line_end)), float(np.clip(s1, 0.0, line_end))
-        if (s1 - s0) * (b - a) < 0.5 * floor.cell_length_m:
+        walked = (s1 - s0) * (1.0 if b > a else -1.0)
+        if walked < 0.5 * floor.cell_length_m:
+            how = f"{-walked:.2f} m backwards" if walked < 0 else f"only {walked:.2f} m"
             raise ValueError(
-                f"route leg {item}: between its junctions it walks {abs(s1 - s0):.2f} m "
-                f"{'backwards' if (s1 - s0) * (b - a) < 0 else ''}; give it more cells".replace("  ", " ")
+                f"route leg {item}: between the junctions it turns at it walks {how}; give it more cells"
             )
         out.append(FloorLeg(corridor=c, first_cell=a, last_cell=b, start_m=s0, end_m=s1))
     return out
