@@ -413,3 +413,42 @@ def test_default_bind_is_loopback_only(sessions: Path) -> None:
                 pass
     finally:
         view.stop()
+
+
+def test_a_floor_page_loads_and_shows_its_corridors(browser: Any, tmp_path: Path) -> None:
+    """``magloc view FLOOR.h5``: the floor's page (its title, the *Floor* panel with every corridor in its
+    picker), the plan drawn (not blank); a screenshot in test-artifacts/viewer-floor.png."""
+    pytest.importorskip("PIL", reason="Pillow is needed to read canvas screenshots")
+    from sessions import save_floor
+    from viewer.floor_bench import loop_floor
+
+    floor = loop_floor()
+    save_floor(floor, tmp_path / "loop.h5")
+    view = ViewProcess([str(tmp_path / "loop.h5"), "--folder", str(tmp_path)])
+    page = None
+    try:
+        page = _open(browser, view.port, f"{len(floor.corridors)} corridors")
+        assert page.get_by_text("floor", exact=True).count() >= 1
+        page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+        corridor = page.get_by_role("combobox", name="Corridor")
+        assert corridor.input_value() == floor.names[0]
+        text = page.locator("body").inner_text()
+        assert f"corridor 1 of {len(floor.corridors)}" in text, text[:2000]
+        time.sleep(3.0)  # let SwiftShader draw the plan
+        from PIL import Image
+
+        ARTIFACTS.mkdir(exist_ok=True)
+        shot = ARTIFACTS / "viewer-floor.png"
+        page.screenshot(path=str(shot), timeout=180000)  # the page, not the canvas: no wait for "stable"
+        box = page.locator("canvas").first.bounding_box()
+        image = np.asarray(Image.open(shot).convert("RGB"), dtype=np.int16)
+        image = image[
+            int(box["y"]) : int(box["y"] + box["height"]), int(box["x"]) : int(box["x"] + 0.7 * box["width"])
+        ]
+        colours = np.unique(image.reshape(-1, 3) // 16, axis=0).shape[0]
+        assert image.std() > 5.0 and colours >= 6, (image.std(), colours)
+        assert view.alive()
+    finally:
+        if page is not None:
+            page.close()
+        view.stop()

@@ -8,6 +8,7 @@ import contextlib
 import dataclasses
 from collections.abc import Iterator
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -110,19 +111,22 @@ def test_one_node_per_layer_whatever_the_number_of_corridors() -> None:
 def test_cells_stand_where_floor_xy_puts_them(folder: Path) -> None:
     with _page(folder / "loop.h5") as st:
         floor = st.floor
-        positions = np.asarray(st.floor_layer.cells.batched_positions)
+        tiles = np.asarray(st.floor_layer.cells.vertices).reshape(-1, 4, 3).mean(axis=1)  # tile centres
         expected = np.concatenate(
             [floor.xy(i, c.cell_centres_s(floor.cell_length_m)) for i, c in enumerate(floor.corridors)]
         )
-        assert positions.shape == (floor.n_cells, 3)
-        np.testing.assert_allclose(positions[:, :2], expected, atol=1e-5)
+        assert tiles.shape == (floor.n_cells, 3)
+        np.testing.assert_allclose(tiles[:, :2], expected, atol=1e-4)
         # one arrow per surveyed cell, from above its cell, along the floor-frame signature
-        arrows = np.asarray(st.floor_layer.arrows.points)
+        arrows = st.floor_layer.arrow_segments
         assert arrows.shape == (floor.n_cells, 2, 3)
         np.testing.assert_allclose(arrows[:, 0, :2], expected, atol=1e-5)
         z = np.concatenate([c.signature_floor for c in floor.corridors])
         tip = (arrows[:, 1] - arrows[:, 0]) / st.floor_layer.arrow_m_per_au
         np.testing.assert_allclose(tip, z, atol=1e-4)
+        # the arrows' mesh: each arrow's tip (its 7th and 14th vertex) where the arrow ends
+        v = np.asarray(st.floor_layer.arrows.vertices).reshape(-1, 14, 3)
+        np.testing.assert_allclose(v[:, 6], arrows[:, 1], atol=1e-4)
         jxy = np.asarray(st.floor_layer.junctions.points)[:, :2]
         np.testing.assert_allclose(jxy, floor_model.junction_points(floor), atol=1e-3)
         assert len(floor.junctions) >= 5  # four corners and the middle corridor's two ends
@@ -150,9 +154,16 @@ def test_picking_a_corridor_shows_its_signature(folder: Path) -> None:
         assert st.corridor == 2 and st.survey.corridor == "north"
         assert st.floor_panel.dropdown.value == "north"
         assert "north" in st.floor_panel.corridor_md.content
-        colors = np.asarray(st.floor_layer.cells.batched_colors)
-        mine = st.floor_layer.cells_data.corridor == 2
-        assert not np.array_equal(colors[mine][1:], colors[~mine][1 : mine.sum()])
+        tinted = np.asarray(st.floor_layer.selected_cells.vertices).reshape(-1, 4, 3).mean(axis=1)[:, :2]
+        north = st.floor.corridors[2]
+        np.testing.assert_allclose(tinted, north.xy_at(north.cell_centres_s(G)), atol=1e-4)
+        # a click's ray on a cell of another corridor selects that one
+        south = st.floor.corridors[0]
+        target = np.append(south.xy_at(5.5 * G), 0.0)
+        origin = target + [3.0, -4.0, 20.0]
+        event = SimpleNamespace(ray_origin=tuple(origin), ray_direction=tuple((target - origin) / 20.0))
+        st.floor_layer._clicked(event, st.select_corridor)  # type: ignore[arg-type]
+        assert st.corridor == 0 and st.floor_panel.dropdown.value == "south"
 
 
 def test_a_walk_on_the_floor_draws_its_segments_route_and_turns(

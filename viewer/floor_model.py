@@ -112,9 +112,76 @@ def arrow_m_per_au(z_au: np.ndarray, em_m: float, cell_length_m: float) -> float
 
 
 def tile_wxyz(heading_rad: np.ndarray) -> np.ndarray:
-    """Quaternions (N, 4), w x y z, turning +x to each heading about +z."""
+    """Quaternions (N, 4), w x y z, turning +x to each heading about +z (the segments' pick bars)."""
     h = np.asarray(heading_rad, dtype=np.float64) / 2
     return np.stack([np.cos(h), np.zeros_like(h), np.zeros_like(h), np.sin(h)], axis=1)
+
+
+def tile_mesh(xy: np.ndarray, heading_rad: np.ndarray, length_m: float, width_m: float, z_m: float = 0.0
+              ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """One mesh of flat tiles: a ``length_m`` × ``width_m`` rectangle centred at each of ``xy`` (N, 2),
+    its length along ``heading_rad`` (N,), at height ``z_m``.
+
+    Returns vertices (4 N, 3) float32 (tile k's are 4k … 4k + 3) and triangles (2 N, 3) uint32.  One
+    plain mesh draws far faster than as many instances of a batched one (measured in Chromium's software
+    renderer: 10 000 tiles at 22 frames/s against 1.5–2.6), hence meshes, not instances, on a floor."""
+    h = np.asarray(heading_rad, dtype=np.float64)
+    along = np.column_stack([np.cos(h), np.sin(h)]) * (length_m / 2)
+    across = np.column_stack([-np.sin(h), np.cos(h)]) * (width_m / 2)
+    corners = [xy - along - across, xy + along - across, xy + along + across, xy - along + across]
+    v2 = np.stack(corners, axis=1).reshape(-1, 2)
+    vertices = np.column_stack([v2, np.full(len(v2), z_m)]).astype(np.float32)
+    base = (np.arange(len(xy)) * 4)[:, None]
+    faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]]).astype(np.uint32)
+    return vertices, faces
+
+
+def arrow_mesh(segments: np.ndarray, shaft_m: float, head_m: float, head_length_m: float
+               ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """One mesh of arrows (N, 2, 3) from start to tip, each drawn as two flat arrows crossed at right
+    angles along it (a shaft ``shaft_m`` wide, a head ``head_m`` wide and at most ``head_length_m`` long
+    — half the arrow when shorter): visible from any side, 6 triangles an arrow.
+
+    Returns vertices (14 N, 3) float32 and triangles (6 N, 3) uint32."""
+    a, b = segments[:, 0].astype(np.float64), segments[:, 1].astype(np.float64)
+    d = b - a
+    length = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    u = d / length
+    helper = np.where(np.abs(u[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    p1 = np.cross(u, helper)
+    p1 /= np.linalg.norm(p1, axis=1, keepdims=True)
+    p2 = np.cross(u, p1)
+    head = np.minimum(head_length_m, 0.5 * length)
+    neck = b - head * u
+    verts = []
+    for p in (p1, p2):
+        s, hw = 0.5 * shaft_m * p, 0.5 * head_m * p
+        verts += [a - s, a + s, neck + s, neck - s, neck - hw, neck + hw, b]
+    vertices = np.stack(verts, axis=1).reshape(-1, 3).astype(np.float32)
+    base = (np.arange(len(a)) * 14)[:, None]
+    tri = []
+    for o in (0, 7):
+        tri += [base + [o, o + 1, o + 2], base + [o, o + 2, o + 3], base + [o + 4, o + 5, o + 6]]
+    return vertices, np.concatenate(tri).astype(np.uint32)
+
+
+def cell_hit(cells: FloorCells, origin: np.ndarray, direction: np.ndarray, half_width_m: float,
+             cell_length_m: float) -> int | None:  # fmt: skip
+    """The cell (index into ``cells``) whose tile a ray from ``origin`` along ``direction`` (a click)
+    meets on the floor (z = 0), or None."""
+    o, d = np.asarray(origin, dtype=np.float64), np.asarray(direction, dtype=np.float64)
+    if abs(d[2]) < 1e-12 or -o[2] / d[2] < 0:
+        return None
+    hit = (o + (-o[2] / d[2]) * d)[:2]
+    rel = hit - cells.xy
+    h = cells.heading_rad
+    along = rel[:, 0] * np.cos(h) + rel[:, 1] * np.sin(h)
+    across = -rel[:, 0] * np.sin(h) + rel[:, 1] * np.cos(h)
+    inside = (np.abs(along) <= cell_length_m / 2) & (np.abs(across) <= half_width_m)
+    if not inside.any():
+        return None
+    candidates = np.flatnonzero(inside)
+    return int(candidates[np.argmin(np.hypot(along, across)[candidates])])
 
 
 def cell_flags(floor: Floor) -> list[list[model.CellFlag]]:

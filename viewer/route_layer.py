@@ -17,7 +17,7 @@ import numpy as np
 
 from sessions.floor import rotation_z
 
-from . import floor_model, model
+from . import floor_model, layout, model
 from .floor_model import LANE_OFFSET_M
 from .segments import LEFT_RGB, RIGHT_RGB
 from .selection import HIGHLIGHT_RGB, MEASURED_RGB, selection_caption
@@ -33,10 +33,11 @@ if TYPE_CHECKING:
     from .model import WalkEntry
 
 ROUTE_RGB = (110, 40, 150)
-"""The reconstructed route (purple) and its turns."""
+"""The reconstructed route (purple) and its turns; the true path (green) is drawn wider below it, so
+that where the two agree the route is a purple line with green edges."""
 SEGMENT_Z_M = 0.04
 ROUTE_Z_M = 0.08
-TRUTH_Z_M = 0.06
+TRUTH_Z_M = 0.02
 PICK_WIDTH_M = 0.45 * CORRIDOR_WIDTH_M
 """The clickable bar over a segment's line: as wide as its half of the corridor."""
 PICK_OPACITY = 0.35
@@ -86,7 +87,7 @@ class RouteLayer:
             "/route/turns",
             np.zeros((1, 3)),
             ROUTE_RGB,
-            point_size=0.8 * CORRIDOR_WIDTH_M,
+            point_size=0.45 * CORRIDOR_WIDTH_M,
             point_shape="diamond",
             visible=False,
         )
@@ -94,7 +95,7 @@ class RouteLayer:
             "/route/truth",
             hidden_segment(),
             TRUTH_RGB,
-            thickness=2.0,
+            thickness=7.0,
             thickness_units="screen",
             visible=False,
         )
@@ -142,6 +143,8 @@ class RouteLayer:
             visible=False,
         )
         self._extent = np.zeros((0, 3))
+        lines = np.concatenate([c.polyline_xy for c in floor.corridors])
+        self._middle = 0.5 * (lines.min(axis=0) + lines.max(axis=0))
 
     # ------------------------------------------------------------------------------------------ a walk
 
@@ -259,7 +262,14 @@ class RouteLayer:
         heading = float(c.heading_at(mid))
         normal = np.array([-np.sin(heading), np.cos(heading)])
         text = f"{c.name} · " + selection_caption(seg, gamma4)
-        where = c.xy_at(mid) - (CORRIDOR_WIDTH_M / 2 + 1.2 * self.em_m) * normal
+        # beside the segment, on the side of the floor's middle (a corridor on the floor's edge keeps its
+        # caption over the floor, inside the first view)
+        here = c.xy_at(mid)
+        if float(np.dot(self._middle - here, normal)) < 0:
+            normal = -normal
+        w, _ = layout.label_size_m(text, self.em_m)
+        reach = CORRIDOR_WIDTH_M / 2 + self.em_m + 0.5 * (abs(normal[0]) * w + abs(normal[1]) * self.em_m)
+        where = here + reach * normal
         self.caption.text = text
         self.caption.position = (float(where[0]), float(where[1]), 0.0)
         self.caption.visible = True

@@ -30,6 +30,8 @@ def segment_option(loc: Localization | None, index: int | None) -> str:
     for s in loc.segments:
         if s.index == index:
             where = f"cells {s.start_cell}→{s.end_cell} {s.direction}" if s.located else "?"
+            if s.located and s.corridor_name is not None:  # on a floor
+                where = f"{s.corridor_name} {where}"
             return f"{s.index}: {where}"
     return NO_SEGMENT
 
@@ -70,6 +72,8 @@ def segments_table(loc: Localization | None) -> str:
     """A markdown table of every segment: cells, direction, distance, g, P."""
     if loc is None:
         return ""
+    if loc.floor is not None:
+        return _floor_segments_table(loc)
     rows = ["| # | cells | dir | dist m | g | P |", "|---|---|---|---|---|---|"]
     for s in loc.segments:
         cells = f"{s.start_cell}→{s.end_cell}" if s.located else "?"
@@ -77,6 +81,33 @@ def segments_table(loc: Localization | None) -> str:
         P = "—" if s.P is None else f"{s.P:.2f}"
         rows.append(f"| {s.index} | {cells} | {s.direction or '—'} | {s.distance_m:.1f} | {g} | {P} |")
     return "\n".join(rows)
+
+
+def _floor_segments_table(loc: Localization) -> str:
+    """The table on a floor: the corridor column first, and the route's legs above it."""
+    rows = ["| # | corridor | cells | dir | dist m | g | P |", "|---|---|---|---|---|---|---|"]
+    for s in loc.segments:
+        cells = f"{s.start_cell}→{s.end_cell}" if s.located else "?"
+        g = "—" if s.g is None else f"{s.g:.2f}"
+        P = "—" if s.P is None else f"{s.P:.2f}"
+        name = s.corridor_name or "—"
+        rows.append(
+            f"| {s.index} | {name} | {cells} | {s.direction or '—'} | {s.distance_m:.1f} | {g} | {P} |"
+        )
+    return route_text(loc) + "\n\n" + "\n".join(rows)
+
+
+def route_text(loc: Localization) -> str:
+    """The walk's route on a floor, leg by leg: ``route: south right 2.0→35.0 m (1, 2) → east …``."""
+    if not loc.route:
+        return "**route**: nothing located"
+    legs = [
+        f"{leg.name} {leg.direction} {leg.from_m:.1f}→{leg.to_m:.1f} m "
+        f"(segment{'s' if len(leg.segments) > 1 else ''} "
+        f"{', '.join(str(loc.segments[i].index) for i in leg.segments)})"
+        for leg in loc.route
+    ]
+    return f"**route** ({len(legs)} leg{'s' if len(legs) > 1 else ''}): " + " → ".join(legs)
 
 
 class WalkPanel:
