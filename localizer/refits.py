@@ -8,12 +8,13 @@ import math
 
 import numpy as np
 
+from . import alpha_refit
 from .placement import Prior, run_search
 from .prepare import PreparedWalk
 from .results import EstimatorState, SegmentResult
 from .search import Direction, Signature, rotation_about
 from .segments import span
-from .settings import LocalizerSettings
+from .settings import AlphaRefit, LocalizerSettings
 
 
 def joint_hard_iron(
@@ -123,7 +124,10 @@ def run_alpha(
 ) -> tuple[float | None, float]:
     """α from runs of consecutive fixes in one direction, each re-matched as one long segment (eq. (21)
     over the run's steps, α on a grid of Δα/10 within ±20 % of α̂, a prior at the run's first start).
-    Returns (length-weighted mean α or None, total run length in metres)."""
+    Returns (length-weighted mean α or None, total run length in metres).  ``alpha_refit`` other than
+    ``straight`` forms the runs through turns instead (:func:`localizer.alpha_refit.run_alpha_routed`)."""
+    if s.refinement.alpha_refit != AlphaRefit.STRAIGHT:
+        return alpha_refit.run_alpha_routed(results, prep, sig, s, state, min_length_m)
     runs: list[list[int]] = []
     for i, r in enumerate(results):
         prev = results[i - 1] if i else None

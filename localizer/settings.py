@@ -104,6 +104,19 @@ class DistanceAlpha(StrEnum):
     """The last estimate, applied to every segment of the replayed walk."""
 
 
+class AlphaRefit(StrEnum):
+    """Which runs of fixes ``run_alpha`` matches again (``localizer.alpha_refit``)."""
+
+    STRAIGHT = "straight"
+    """Consecutive fixes in one direction with no turn between them (a turn ends a run)."""
+    THROUGH_TURNS = "through-turns"
+    """Consecutive fixes in one direction on one corridor; a turn that keeps the direction (a route
+    map's corner) does not end a run."""
+    THROUGH_TURNS_TRACK = "through-turns+track"
+    """As through-turns; when no run is long enough, α by least squares from the fixes' starts along
+    the track (``alpha_refit.track_alpha``)."""
+
+
 def knob(default: Any, help: str, *, alias: str | None = None) -> Any:
     """A settings field with its help text (the one source of ``--help``, the docs and the viewer)."""
     return field(default=default, metadata={"help": help, "alias": alias})
@@ -421,6 +434,12 @@ class RefinementSettings:
         "After the last segment, re-match every run of consecutive fixes in one direction as one long "
         "segment; the final α is the length-weighted mean of the runs' α* (before baseline_alpha).",
     )
+    alpha_refit: AlphaRefit = knob(
+        AlphaRefit.STRAIGHT,
+        "With run_alpha: which runs are matched again: straight (a turn ends a run), through-turns (only a "
+        "change of direction or corridor does: a route map's corners), through-turns+track (and, when no "
+        "run is long enough, α by least squares from the located starts along the track).",
+    )
     joint_hard_iron: bool = knob(
         False, "After the last segment, re-fit one rotation and one hard-iron offset to all located segments."
     )
@@ -605,6 +624,9 @@ class LocalizerSettings:
             distance_alpha=DistanceAlpha.FINAL,
             baseline_alpha=False,
             run_alpha=True,
+            # chosen by `magloc experiment realdata` (the walks' distance errors, KAIST + IPIN; the same
+            # in every leave-one-dataset-out fold), docs/algorithm.md "How settings were chosen"
+            alpha_refit=AlphaRefit.THROUGH_TURNS_TRACK,
             joint_hard_iron=True,
             join_doubtful_g=1.1,
             # chosen by `magloc experiment realdata` (KAIST + IPIN 2023 routes; the same in every

@@ -58,6 +58,11 @@ CANDIDATES = _candidates()
 """The settings the leave-one-dataset-out run chooses among (overrides of the hand-held profile with
 ~10 m segments): 2 × 2 × 2 values of γ4, ``direction_margin`` and ``pause_cut_s``."""
 
+ALPHA_REFITS = ("straight", "through-turns", "through-turns+track")
+"""The α refits (``RefinementSettings.alpha_refit``) the leave-one-dataset-out run chooses among, after the
+placement candidate, by the walks' distance errors (the refit moves no start, so the placement score cannot
+tell them apart); the first is the refit as it was before them."""
+
 IPIN_PHONES = {21: ("SM-G930F", (1, 2), (3, 4))}
 """Which repetitions each phone walked (README of the data): trial → (phone of the first pair, first pair,
 second pair)."""
@@ -161,6 +166,18 @@ def _totals(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return t
 
 
+def _distance_score(by_mode: dict[str, list[dict[str, Any]]], keep: set[str]) -> tuple[int, float]:
+    """What the choice of the α refit maximises over the walks of ``keep`` (both modes): the number within
+    2 % of their distance, then the smaller mean |distance error|."""
+    errs = [
+        abs(float(r["distance_error_pct"]))
+        for rs in by_mode.values()
+        for r in rs
+        if r["dataset"] in keep and r["distance_error_pct"] is not None
+    ]
+    return (sum(e <= 2.0 for e in errs), -float(np.mean(errs)) if errs else 0.0)
+
+
 def _score(by_mode: dict[str, dict[str, Any]]) -> float:
     """What the choice maximises: the mean of the two modes' within-2 m rates (of located segments), less
     5 points per wrong direction (a wrong direction must cost more than a '?')."""
@@ -206,20 +223,50 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
             ):
                 rows[(cname, mode)] = [_run_case(c, s) for c in cases]
     modes = ("independent", "tracking")
+    # the α refit (RefinementSettings.alpha_refit) runs after every segment is placed: it changes no start
+    # or direction, only α̂ and so each walk's distance, so it is chosen (per fold, after the placement
+    # candidate) by the walks' distance errors on the other datasets, among ALPHA_REFITS
+    alpha_options = (
+        (candidates["as given"].refinement.alpha_refit.value,) if settings is not None else ALPHA_REFITS
+    )
+    by_alpha: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = {}
 
-    def totals(cname: str, mode: str, keep: set[str]) -> dict[str, Any]:
-        return _totals([r for r in rows[(cname, mode)] if r["dataset"] in keep])
+    def alpha_rows(cname: str, option: str) -> dict[str, list[dict[str, Any]]]:
+        if (cname, option) not in by_alpha:
+            base = candidates[cname]
+            if option == base.refinement.alpha_refit.value:
+                by_alpha[(cname, option)] = {m: rows[(cname, m)] for m in modes}
+            else:
+                with quiet("localizer.estimator"):
+                    by_alpha[(cname, option)] = {
+                        m: [
+                            _run_case(c, base.replace(track=m == "tracking", alpha_refit=option))
+                            for c in cases
+                        ]
+                        for m in modes
+                    }
+        return by_alpha[(cname, option)]
+
+    def totals(cname: str, mode: str, keep: set[str], option: str | None = None) -> dict[str, Any]:
+        got = rows[(cname, mode)] if option is None else alpha_rows(cname, option)[mode]
+        return _totals([r for r in got if r["dataset"] in keep])
 
     def score(cname: str, keep: set[str]) -> float:
         return _score({m: totals(cname, m, keep) for m in modes})
 
+    def alpha_choice(cname: str, keep: set[str]) -> str:
+        return max(alpha_options, key=lambda o: _distance_score(alpha_rows(cname, o), keep))
+
     everything = set(datasets)
     in_sample = max(candidates, key=lambda c: score(c, everything))
+    alpha_in = alpha_choice(in_sample, everything)
     lines = [
         "Real recordings, ~10 m segments (segment_length_m 10), profile handheld; truth: KAIST walks' ends "
         "(interpolated in step count), IPIN landmark fixes (interpolated in time)"
         + ("" if folder is not None else "; the IPIN walks are not here (../shared/data), KAIST only"),
         f"candidates: {', '.join(candidates)}; in-sample choice (best on all datasets): {in_sample}",
+        f"alpha refit (chosen after the candidate, by the walks' distance errors): "
+        f"{', '.join(alpha_options)}; in-sample choice: {alpha_in}",
         HEADER,
     ]
     per_dataset: list[dict[str, Any]] = []
@@ -227,20 +274,34 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
     for d in datasets:
         others = everything - {d}
         chosen = max(candidates, key=lambda c: score(c, others)) if others else in_sample
-        entry: dict[str, Any] = {"dataset": d, "out_of_sample_choice": chosen, "in_sample_choice": in_sample}
+        alpha_out = alpha_choice(chosen, others) if others else alpha_in
+        entry: dict[str, Any] = {
+            "dataset": d,
+            "out_of_sample_choice": chosen,
+            "in_sample_choice": in_sample,
+            "out_of_sample_alpha_refit": alpha_out,
+            "in_sample_alpha_refit": alpha_in,
+        }
         for mode in modes:
-            entry[f"{mode}_out_of_sample"] = totals(chosen, mode, {d})
-            entry[f"{mode}_in_sample"] = totals(in_sample, mode, {d})
-            lines.append(_line(f"{d} {mode[:5]}, out ({chosen})", entry[f"{mode}_out_of_sample"]))
-            lines.append(_line(f"{d} {mode[:5]}, in ({in_sample})", entry[f"{mode}_in_sample"]))
+            entry[f"{mode}_out_of_sample"] = totals(chosen, mode, {d}, alpha_out)
+            entry[f"{mode}_in_sample"] = totals(in_sample, mode, {d}, alpha_in)
+            lines.append(
+                _line(f"{d} {mode[:5]}, out ({chosen}; {alpha_out})", entry[f"{mode}_out_of_sample"])
+            )
+            lines.append(_line(f"{d} {mode[:5]}, in ({in_sample}; {alpha_in})", entry[f"{mode}_in_sample"]))
         o_ind, o_trk = entry["independent_out_of_sample"], entry["tracking_out_of_sample"]
         entry["tracking_not_worse"] = o_trk["within_2_m"] >= o_ind["within_2_m"]
         per_dataset.append(entry)
-        out_rows[d] = {m: [r for r in rows[(chosen, m)] if r["dataset"] == d] for m in modes}
+        out_rows[d] = {m: [r for r in alpha_rows(chosen, alpha_out)[m] if r["dataset"] == d] for m in modes}
     for mode in modes:
         pooled = _totals([r for d in datasets for r in out_rows[d][mode]])
         lines.append(_line(f"all {mode}, out of sample", pooled))
-        lines.append(_line(f"all {mode}, in sample ({in_sample})", totals(in_sample, mode, everything)))
+        lines.append(
+            _line(
+                f"all {mode}, in sample ({in_sample}; {alpha_in})",
+                totals(in_sample, mode, everything, alpha_in),
+            )
+        )
     worse = [e["dataset"] for e in per_dataset if not e["tracking_not_worse"]]
     lines.append(
         "targets (out of sample): >= 90 % of located starts within 2 m with tracking, >= 85 % without; "
@@ -254,8 +315,8 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
     with quiet("localizer.estimator"):
         offset_cases = _uncalibrated(cases)
         for mode in modes:
-            s = candidates[in_sample].replace(track=mode == "tracking")
-            calibrated = totals(in_sample, mode, everything)
+            s = candidates[in_sample].replace(track=mode == "tracking", alpha_refit=alpha_in)
+            calibrated = totals(in_sample, mode, everything, alpha_in)
             t = _totals([_run_case(c, s) for c in offset_cases])
             uncalibrated[mode] = {"calibrated": calibrated, "uncalibrated": t}
             lines.append(_line(f"all {mode}, uncalibrated (+50-300 µT)", t))
@@ -269,7 +330,12 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
             "datasets": per_dataset,
             "candidates": {k: v.to_json() for k, v in candidates.items()},
             "in_sample_choice": in_sample,
+            "alpha_refits": list(alpha_options),
+            "in_sample_alpha_refit": alpha_in,
             "runs": {f"{c} / {m}": r for (c, m), r in rows.items()},
+            "alpha_refit_runs": {
+                f"{c} / {o} / {m}": r for (c, o), by in by_alpha.items() for m, r in by.items()
+            },
             "ipin": str(folder) if folder is not None else None,
             "uncalibrated": uncalibrated,
         },

@@ -1,0 +1,212 @@
+"""α over the whole walk from the chain of located segments (magloc, not in the paper).
+
+The paper's α̂ (eq. (22)) is a confidence-weighted mean of each segment's own α*, found over ~10 m: on
+the IPIN walks those scatter by about ±15 % about the α of the landmark legs and lean low (many at the
+grid's floor α_min), and a walk's distance, α̂ · Σ y_a,max, inherits the error.
+``refits.run_alpha`` already matches runs of consecutive fixes again as one long segment, but ends a run
+at every turn: on a route map (``magloc map``) the route's corners are turns that keep the walking
+direction along the route, so every run there is one segment long and the refit never happens.
+
+This module refits α once the walk is located and tracked:
+
+- :func:`route_runs`: runs of consecutive fixes walked in one direction on one corridor; with
+  ``through_turns`` a turn inside a run does not end it (a turn-round shows as the next fix's direction,
+  a change of corridor as its corridor).
+- :func:`run_alpha_through_turns`: each such run of at least 20 m matched again as one segment (eq. (21)
+  over the run's steps, α every Δα/10 within ±20 % of α̂, a prior at the run's first start), the
+  length-weighted mean of the runs' α* — ``refits.run_alpha`` over these runs, less an end segment that
+  may hold the turn-round.
+- :func:`track_alpha`: a least-squares α from the track: the start of fix k lies at
+  ``x₀,run + s α c_k`` (c_k the Σ y_a,max walked before it, s = ±1 the direction), one intercept per
+  run, one slope for all; fixes more than ``tolerance_m`` off the line are dropped and the fit redone.
+
+:func:`run_alpha_routed` is what ``refits.run_alpha`` hands over to when ``RefinementSettings.alpha_refit``
+is not ``straight``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .placement import Method, Prior, run_search
+from .prepare import PreparedWalk
+from .results import EstimatorState, SegmentResult
+from .search import Signature
+from .segments import span
+from .settings import AlphaRefit, LocalizerSettings
+
+MIN_RUN_M = 20.0
+"""The shortest run used, metres: ``refits.run_alpha``'s and ``refits.baseline_alpha``'s 20 m."""
+
+
+def _is_fix(r: SegmentResult) -> bool:
+    """A located segment whose start the field placed (not dead reckoning from its neighbour)."""
+    return (
+        r.located
+        and r.match is not None
+        and r.start_m is not None
+        and r.direction is not None
+        and r.method != Method.TRACK_CONTINUITY
+    )
+
+
+def route_runs(results: list[SegmentResult], *, through_turns: bool) -> list[list[int]]:
+    """Indices of runs of consecutive fixes (no '?' between) walked in one direction on one corridor.
+
+    Without ``through_turns`` a fix that holds a turn ends its run (``refits.run_alpha``'s rule)."""
+    runs: list[list[int]] = []
+    for i, r in enumerate(results):
+        if not _is_fix(r):
+            continue
+        prev = results[i - 1] if i else None
+        joins = (
+            prev is not None
+            and runs
+            and runs[-1][-1] == i - 1
+            and prev.direction == r.direction
+            and prev.corridor == r.corridor
+            and (through_turns or not prev.direction_change)
+        )
+        if joins:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return runs
+
+
+def _fix_before(results: list[SegmentResult], i: int) -> int | None:
+    """The last fix before segment i, or None."""
+    return next((j for j in range(i - 1, -1, -1) if _is_fix(results[j])), None)
+
+
+def _fix_after(results: list[SegmentResult], i: int) -> int | None:
+    return next((j for j in range(i + 1, len(results)) if _is_fix(results[j])), None)
+
+
+def _turns_on_the_spot(prep: PreparedWalk, i: int) -> bool:
+    """Segment i holds steps turned on the spot (``Steps.turning``, a heading change above
+    ``turn_step_deg`` within one step)."""
+    turning = prep.steps.turning
+    seg = prep.segments[i]
+    return turning is not None and bool(turning[seg.first_step : seg.stop_step].any())
+
+
+def run_alpha_through_turns(
+    results: list[SegmentResult],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    min_length_m: float = MIN_RUN_M,
+) -> tuple[float | None, float]:
+    """Each run of :func:`route_runs` (through turns) of at least ``min_length_m`` matched again as one
+    segment; returns (the length-weighted mean α* or None, the runs' total length in metres).
+
+    A run's first segment is left out when it holds steps turned on the spot and a fix precedes the run,
+    and its last one likewise when a fix follows: the turn may be the turn-round between them, where
+    the field is sampled turned and, at a corridor's end, the search places the walker up to half a cell
+    short (on simulated round trips such runs made α̂ 1-4 % low).  A turn inside a run stays in it."""
+    step = s.matching.alpha_step / 10.0
+    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
+    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
+    if alphas.size == 0:
+        return None, 0.0
+    num = den = 0.0
+    for run in route_runs(results, through_turns=True):
+        before, after = _fix_before(results, run[0]), _fix_after(results, run[-1])
+        if before is not None and _turns_on_the_spot(prep, run[0]):
+            run = run[1:]  # the walk turned round into this run: it starts after the turn-round
+        if run and after is not None and _turns_on_the_spot(prep, run[-1]):
+            run = run[:-1]  # ... or out of it
+        if not run:
+            continue
+        first = results[run[0]]
+        if len(run) < 2 or first.start_m is None or first.direction is None:
+            continue
+        seg = span(prep.steps, prep.segments[run[0]], prep.segments[run[-1]])
+        length = seg.length_m(state.alpha_hat)
+        if length < min_length_m:
+            continue
+        bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
+        m = run_search(
+            sig, prep, seg, alphas, bz, s, (first.direction,), Prior(first.start_m, s.tracking.track_sigma_m)
+        )
+        if m is None or m.g > s.matching.gamma4:
+            continue
+        num += m.alpha * length
+        den += length
+    if den <= 0:
+        return None, 0.0
+    return num / den, den
+
+
+def track_alpha(
+    results: list[SegmentResult],
+    alpha_hat: float,
+    *,
+    tolerance_m: float = 2.0,
+    min_length_m: float = MIN_RUN_M,
+) -> tuple[float | None, float]:
+    """α by least squares from the starts of the fixes along runs (see the module docstring).
+
+    A run here may have '?' segments inside it (the fixes on either side keep one direction on one
+    corridor).  Returns (α or None, the runs' total length in metres); None when the runs add up to less
+    than ``min_length_m`` or the fit lands outside 0.5–1.5 α̂ (a wrong fix the trimming did not catch)."""
+    cum = np.concatenate([[0.0], np.cumsum([r.peak_sum for r in results])])
+    runs: list[list[tuple[float, float]]] = []
+    key: tuple[object, object] | None = None
+    for i, r in enumerate(results):
+        if not _is_fix(r):
+            continue
+        k = (r.direction, r.corridor)
+        if k != key:
+            runs.append([])
+            key = k
+        assert r.direction is not None and r.start_m is not None  # a fix
+        runs[-1].append((float(cum[i]), r.direction.sign * float(r.start_m)))
+    runs = [run for run in runs if len(run) >= 2]
+    alpha: float | None = None
+    for _ in range(4):
+        if not runs:
+            return None, 0.0
+        num = den = 0.0
+        for run in runs:
+            c, x = np.array(run).T
+            num += float(np.sum((c - c.mean()) * (x - x.mean())))
+            den += float(np.sum((c - c.mean()) ** 2))
+        if den <= 0:
+            return None, 0.0
+        alpha = num / den
+        kept = []
+        for run in runs:
+            c, x = np.array(run).T
+            resid = x - x.mean() - alpha * (c - c.mean())
+            good = [p for p, e in zip(run, resid, strict=True) if abs(e) <= tolerance_m]
+            if len(good) >= 2:
+                kept.append(good)
+        if kept == runs:
+            break
+        runs = kept
+    if alpha is None or not runs or not (0.5 * alpha_hat < alpha < 1.5 * alpha_hat):
+        return None, 0.0
+    length = float(sum(alpha * (run[-1][0] - run[0][0]) for run in runs))
+    if length < min_length_m:
+        return None, 0.0
+    return alpha, length
+
+
+def run_alpha_routed(
+    results: list[SegmentResult],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    min_length_m: float = MIN_RUN_M,
+) -> tuple[float | None, float]:
+    """``refits.run_alpha`` when ``RefinementSettings.alpha_refit`` is not ``straight``: the runs through
+    turns matched again, and with ``through-turns+track`` the track's least-squares α when no run is long
+    enough.  Returns (α or None, metres it rests on)."""
+    found = run_alpha_through_turns(results, prep, sig, s, state, min_length_m)
+    if found[0] is None and s.refinement.alpha_refit == AlphaRefit.THROUGH_TURNS_TRACK:
+        found = track_alpha(results, state.alpha_hat, min_length_m=min_length_m)
+    return found
