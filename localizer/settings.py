@@ -203,6 +203,30 @@ class StepSettings:
         "keeps gravity's direction, a phone waved about (a compass calibration) does not. Chosen on the "
         "IPIN walks' first minute (below 0.6 while waved) and the simulated walkers (above 0.97).",
     )
+    step_min_motion: float = knob(
+        0.0,
+        "Minimum motion ratio at a step (localizer.steps.motion_ratio: the RMS of the 0.2 s low-passed, "
+        "gravity-removed acceleration vector over ±0.5 s against what the walk's own noise leaves): a "
+        "walker's trunk moves, a noise peak while standing does not. 0 = off (the default until it is "
+        "checked on real walks: with 3 it changed the IPIN walks' distances, docs/algorithm.md 'Steps'); "
+        "3 chosen on the simulated walkers (standing 0.7-2.9, walking strikes above 3.8 in 99 %).",
+    )
+    step_track_k: float | None = knob(
+        None,
+        "Steps by cadence: where the next step is due (one local step period on from a found step, "
+        "±step_track_window of it) the highest peak that rises this many sd of the smoothed norm's noise "
+        "is a step, if the sensor is steady and moving. None = off (the default, as step_min_motion); 2 "
+        "chosen on the simulated slow and impaired walkers (heel strikes 3-4 sd above the hand-held noise).",
+    )
+    step_track_window: float = knob(
+        0.3, "Half-width of the window where a step is due, in local step periods (the cadence varies 4-8 %)."
+    )
+    step_min_window_fill: float = knob(
+        0.0,
+        "The periodicity of a window cut by the walk's start or end counts only if it keeps this share of "
+        "its pairs (a few pairs correlate by chance: noise peaks in a recording's last second passed). "
+        "0 = off (the default, as step_min_motion); 0.75 chosen on the simulated walkers.",
+    )
     step_min_interval_s: float = knob(0.3, "Minimum time between two steps, s.")
     step_max_interval_s: float = knob(
         2.0, "A longer pause between peaks ends the walking bout (the next step starts a new segment), s."
@@ -237,9 +261,13 @@ class StepSettings:
             "turn_step_deg",
             "step_max_period_s",
             "step_context_s",
+            "step_track_k",
+            "step_track_window",
         )
         _non_negative(
             self,
+            "step_min_motion",
+            "step_min_window_fill",
             "standstill_s",
             "step_min_prominence",
             "smooth_steps",

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
+from scipy.ndimage import percentile_filter, uniform_filter1d
 from scipy.signal import find_peaks
 
 from .settings import LocalizerSettings
@@ -63,9 +63,10 @@ def _window_sum(x: np.ndarray, half: int) -> np.ndarray:
     return c[np.minimum(i + half + 1, n)] - c[np.maximum(i - half, 0)]
 
 
-def _periodicity(x: np.ndarray, half: int, lags: range, at: np.ndarray) -> np.ndarray:
+def _periodicity(x: np.ndarray, half: int, lags: range, at: np.ndarray, min_fill: float = 0.0) -> np.ndarray:
     """At each sample index in ``at``, the largest normalised autocorrelation of ``x`` over the window of
-    ±``half`` samples around it, at any lag in ``lags`` (x is zero-mean locally); −1 where no lag fits.
+    ±``half`` samples around it, at any lag in ``lags`` (x is zero-mean locally); −1 where no lag fits
+    or the window, cut by the walk's ends, holds fewer than ``min_fill`` of its pairs.
 
     The pairs (i, i + lag) are centred at i + lag / 2; their windowed sums come from one cumulative sum per
     lag, read only where asked (a walk's candidates, not every sample)."""
@@ -87,8 +88,102 @@ def _periodicity(x: np.ndarray, half: int, lags: range, at: np.ndarray) -> np.nd
             c = np.concatenate([[0.0], np.cumsum(prod)])
             sums.append(c[hi] - c[lo])
         r = sums[0] / np.sqrt(np.maximum(sums[1] * sums[2], 1e-300))
+        if min_fill > 0:
+            r = np.where(hi - lo >= min_fill * (2 * half + 1), r, -1.0)
         best[ok] = np.maximum(best[ok], r)
     return best
+
+
+def motion_ratio(acc: np.ndarray, dt: float) -> np.ndarray:
+    """Per sample, how much the sensor moves beyond its noise: the RMS over ±0.5 s of the acceleration
+    vector low-passed over 0.2 s less its mean over ±1 s (gravity and slow attitude changes), divided by
+    the RMS that white noise of the walk's own level would leave after that low-pass (per-axis noise from
+    the robust sd of sample-to-sample differences).  About 1 while standing still, 4-30 while walking: the
+    trunk sways, rises and falls at step and stride frequency even when the heel strikes are soft."""
+    lp_w = max(1, int(round(0.2 / dt)))
+    low = uniform_filter1d(acc, lp_w, axis=0, mode="nearest")
+    base = uniform_filter1d(acc, 2 * int(round(1.0 / dt)) + 1, axis=0, mode="nearest")
+    power = uniform_filter1d(np.sum((low - base) ** 2, axis=1), 2 * int(round(0.5 / dt)) + 1, mode="nearest")
+    per_axis = 1.4826 * np.median(np.abs(np.diff(acc, axis=0)), axis=0) / np.sqrt(2.0)
+    white = float(np.sqrt(np.sum(per_axis**2) / lp_w))
+    return np.sqrt(np.maximum(power, 0.0)) / max(white, 1e-9)
+
+
+def _track(
+    time_s: np.ndarray,
+    steps: np.ndarray,
+    weak: np.ndarray,
+    strong: np.ndarray,
+    moving: np.ndarray,
+    smooth: np.ndarray,
+    cap_s: float,
+    window: float,
+) -> np.ndarray:
+    """The steps the thresholds missed, found by the walk's own cadence (``docs/algorithm.md``, "Steps").
+
+    From every found step whose neighbour lies more than 1.5 local periods P away (or that is the walk's
+    first or last), one period on (or back) the highest candidate within ±``window`` · P of the predicted
+    time is a step, and so on from it, until the neighbour is reached or no candidate is there.  Between
+    two found steps with the sensor moving all the way (``moving``) the walker walks on, and ``weak``
+    candidates count; towards a pause or the walk's ends only ``strong`` ones (the height rule without the
+    periodicity test: the motion window reaches a second into the standing).  P is the 35th percentile
+    of the step intervals (up to ``cap_s``) within six intervals either side: a low percentile, so that
+    intervals with a missed step do not lengthen it.  Returns the sample indices of the steps added
+    (sorted, none within P / 2 of a found step or of each other)."""
+    n = steps.size
+    if n < 3 or weak.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    st = time_s[steps]
+    iv = np.diff(st)
+    capped = np.where(iv <= cap_s, iv, np.nan)
+    if np.all(np.isnan(capped)):
+        return np.zeros(0, dtype=np.int64)
+    fill = float(np.nanmedian(capped))
+    period_iv = percentile_filter(np.where(np.isnan(capped), fill, capped), 35, size=13, mode="nearest")
+    period = np.empty(n)  # at each step: the period of the intervals on either side
+    period[0], period[-1] = period_iv[0], period_iv[-1]
+    period[1:-1] = np.minimum(period_iv[:-1], period_iv[1:])
+    still = np.concatenate([[0], np.cumsum(~moving)])
+    added: list[int] = []
+    for q in range(n):
+        p = float(period[q])
+        for sign in (1, -1):
+            nb = q + sign
+            limit = st[nb] if 0 <= nb < n else (time_s[-1] if sign > 0 else time_s[0])
+            if abs(limit - st[q]) <= 1.5 * p:
+                continue
+            walking = 0 <= nb < n and still[max(steps[q], steps[nb]) + 1] == still[min(steps[q], steps[nb])]
+            low = weak if walking else strong
+            lt = time_s[low]
+            t0 = st[q]
+            while True:
+                expect = t0 + sign * p
+                if sign * (limit - expect) < 0.5 * p:
+                    break
+                a, b = np.searchsorted(lt, [expect - window * p, expect + window * p])
+                if b <= a:
+                    break
+                best = int(low[a + int(np.argmax(smooth[low[a:b]]))])
+                if sign * (time_s[best] - t0) < 0.5 * p:
+                    break
+                added.append(best)
+                t0 = float(time_s[best])
+    if not added:
+        return np.zeros(0, dtype=np.int64)
+    # keep P / 2 from the found steps and from each other (forward and backward tracks of one gap meet)
+    out = np.unique(np.array(added, dtype=np.int64))
+    at = np.clip(np.searchsorted(st, time_s[out]), 0, n - 1)
+    p_at = period[at]
+    gap = np.minimum(np.abs(time_s[out] - st[np.maximum(at - 1, 0)]), np.abs(st[at] - time_s[out]))
+    out, p_at = out[gap >= 0.5 * p_at], p_at[gap >= 0.5 * p_at]
+    keep: list[int] = []
+    for k, idx in enumerate(out):
+        if keep and time_s[idx] - time_s[keep[-1]] < 0.5 * p_at[k]:
+            if smooth[idx] > smooth[keep[-1]]:
+                keep[-1] = int(idx)
+            continue
+        keep.append(int(idx))
+    return np.array(keep, dtype=np.int64)
 
 
 def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSettings) -> Steps:
@@ -101,7 +196,10 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
     ``step_min_prominence``).  It is a step if, within ``step_context_s`` of it, the signal repeats itself
     (autocorrelation ≥ ``step_min_periodicity`` at a step-like lag), the sensor keeps gravity's direction
     (``step_min_steadiness``), and it rises at least ``step_rel_height`` of the median rise of the
-    steps around it.  The step's index and y_a,max,j are the unsmoothed maximum near the smoothed peak.
+    steps around it.  Optional (off by default): the sensor must move (``step_min_motion``,
+    :func:`motion_ratio`), and weak peaks where the walk's own cadence says a step is due are steps too
+    (``step_track_k``, :func:`_track`).  The step's index and y_a,max,j are the unsmoothed maximum near the
+    smoothed peak.
     NaN samples are ignored (treated as gravity).
     """
     cfg = settings.steps
@@ -136,14 +234,17 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
     half = max(1, int(round(cfg.step_context_s / dt)))
     x = smooth - uniform_filter1d(smooth, 2 * half + 1, mode="nearest")
     lags = range(max(1, distance), max(distance + 1, int(round(cfg.step_max_period_s / dt)) + 1))
-    periodic = _periodicity(x, half, lags, cand) >= cfg.step_min_periodicity
+    periodic = _periodicity(x, half, lags, cand, cfg.step_min_window_fill) >= cfg.step_min_periodicity
     # steadiness: gravity keeps its direction in the sensor frame
     acc_f = np.where(finite[:, None], acc, 0.0)
     one_s = max(1, int(round(1.0 / dt)))
     mean_vec = _window_sum(acc_f, one_s)
     mean_norm = _window_sum(np.where(finite, acc_norm(acc_f), gravity), one_s)
     steady = (np.linalg.norm(mean_vec, axis=1) / np.maximum(mean_norm, 1e-9))[cand] >= cfg.step_min_steadiness
-    keep = periodic & steady
+    # motion: the trunk moves beyond the sensor's noise (no step while standing, however a noise peak
+    # happens to fall)
+    moving = motion_ratio(acc_f, dt) >= cfg.step_min_motion if cfg.step_min_motion > 0 else np.ones(n, bool)
+    keep = periodic & steady & moving[cand]
     # relative height among the kept steps nearby
     rise = smooth[cand] - gravity
     t_c = time_s[cand]
@@ -153,6 +254,18 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
         near = kept[np.abs(t_c[kept] - t_c[i]) <= cfg.step_context_s]
         rel_ok[i] = rise[i] >= cfg.step_rel_height * float(np.median(rise[near]))
     cand = cand[keep & rel_ok]
+    # the walk's own cadence: weak peaks where the next step is due (steady, moving)
+    if cfg.step_track_k is not None and cand.size > 2:
+        tk = cfg.step_track_k * noise
+        weak, _ = find_peaks(smooth, height=gravity + tk, prominence=tk)
+        steady_all = np.linalg.norm(mean_vec, axis=1) / np.maximum(mean_norm, 1e-9) >= cfg.step_min_steadiness
+        weak = weak[steady_all[weak] & moving[weak]]
+        strong = weak[(smooth[weak] - gravity >= threshold) & (smooth[weak] >= cfg.step_min_peak)]
+        extra = _track(
+            time_s, cand, weak, strong, moving, smooth, cfg.step_max_interval_s, cfg.step_track_window
+        )
+        if extra.size:
+            cand = np.union1d(cand, extra)
     # the heel strike: the unsmoothed maximum within the smoothing window around the smoothed peak
     reach = width // 2 + 1
     peaks = np.empty_like(cand)

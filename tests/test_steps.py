@@ -53,6 +53,9 @@ def _walker(gait: str, seed: int, acc_noise: float) -> Walk:
 # timing error of at most 0.01 s; at the hand-held noise (0.25 m/s²) up to half of the impaired walkers
 # (5 of 10) lose more than 5 % of their softest steps.  Asserted: the issue's targets (5 %, 0.15 s, no
 # standing steps) in at least 9 of 10 seeds per gait on the belt, 5 of 10 hand-held (not met there).
+# With the cadence rules on (tests/test_steps_gaits.py; these walks' legs are only 10 cells, so a leg's
+# soft first and last steps and the turning steps weigh twice as much) hand-held slow and impaired were
+# 5/10 and 6/10 within 5 % (-3.1 to -8.2 %), every other gait and mount 10/10, no step while standing.
 @pytest.mark.parametrize("gait", GAITS)
 @pytest.mark.parametrize(("profile", "acc_noise", "need"), [("belt", 0.15, 9), ("handheld", 0.25, 5)])
 def test_steps_of_every_walker_over_a_seed_range(
