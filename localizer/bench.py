@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .search import prepare_signature, search
+from .search import floor_signature, prepare_signature, search
 from .settings import LocalizerSettings
 
 
@@ -152,10 +152,81 @@ def bench_hour_walk(duration_s: float = 3600.0) -> dict[str, float]:
     }
 
 
+def _batched_svd_search(z: np.ndarray, part: np.ndarray, ys: list[np.ndarray]) -> float:
+    """The plain batched-numpy search the issue measures against: every window's centred points gathered,
+    S by one einsum, one ``np.linalg.svd`` per candidate over the stacked 3×3 matrices (Lemma 1), the
+    windows across a corridor's end left out.  Returns the least cost."""
+    best = np.inf
+    for y in ys:
+        n = len(y)
+        W = np.lib.stride_tricks.sliding_window_view(z, (n, 3))[:, 0]  # (P, n, 3)
+        inside = part[: len(W)] == part[n - 1 :]
+        Wc = W - W.mean(axis=1, keepdims=True)
+        e_z = np.einsum("pni,pni->p", Wc, Wc) / n
+        for yy in (y, y[::-1]):
+            yc = yy - yy.mean(axis=0)
+            S = np.einsum("ni,pnj->pij", yc, Wc) / n
+            U, sv, Vt = np.linalg.svd(S)
+            d = np.sign(np.linalg.det(U @ Vt))
+            cost = (yc * yc).sum() / n + e_z - 2.0 * (sv[:, 0] + sv[:, 1] + d * sv[:, 2])
+            best = min(best, float(np.min(np.where(inside, cost, np.inf))))
+    return best
+
+
+def _floor_world(n_corridors: int, n_cells: int, rng: np.random.Generator) -> tuple[Any, list[np.ndarray]]:
+    zs = [_smooth_signature(n_cells, rng) for _ in range(n_corridors)]
+    sig = floor_signature(zs, 1.495, 1, 0.5, tuple(() for _ in range(n_corridors)))
+    return sig, zs
+
+
+def bench_floor_search(
+    seconds: float = 1.0, sizes: tuple[tuple[int, int], ...] = ((6, 70), (50, 200))
+) -> dict:
+    """One segment (11 α × 2 directions, ~15 points) searched on floors of ``n_corridors × n_cells`` in one
+    batch, against :func:`_batched_svd_search` in the same run: candidates per second of both, their
+    ratio, and the time per segment for each size (its growth with the floor's total length)."""
+    out: dict[str, float] = {}
+    settings = LocalizerSettings.paper()
+    alphas = np.array(settings.alpha_grid())
+    bz = Rotation.from_euler("zyx", [40, 5, -3], degrees=True).as_matrix() @ np.array([0.0, 0.0, 1.0])
+    for n_c, n_cells in sizes:
+        rng = np.random.default_rng(13)
+        sig, zs = _floor_world(n_c, n_cells, rng)
+        ys = _segment_points(zs[n_c // 3], n_cells // 4, alphas, 0.042, rng)
+        n_cand = sum(2 * (sig.z_nav.shape[0] - len(y) + 1) for y in ys)
+        m = search(sig, ys, alphas, bz, settings.matching)  # warm-up (and the windows' cache)
+        found = m is not None and int(sig.part[m.first_index]) == n_c // 3  # type: ignore[index]
+        reps, t0 = 0, time.perf_counter()
+        while True:
+            search(sig, ys, alphas, bz, settings.matching)
+            reps += 1
+            if time.perf_counter() - t0 >= seconds:
+                break
+        fast_s = (time.perf_counter() - t0) / reps
+        reps, t0 = 0, time.perf_counter()
+        while True:
+            _batched_svd_search(sig.z_nav, sig.part, ys)  # type: ignore[arg-type]
+            reps += 1
+            if time.perf_counter() - t0 >= seconds / 2:
+                break
+        slow_s = (time.perf_counter() - t0) / reps
+        key = f"floor_{n_c}x{n_cells}"
+        out[f"{key}_cells"] = float(n_c * n_cells)
+        out[f"{key}_segment_ms"] = 1000.0 * fast_s
+        out[f"{key}_candidates_per_s"] = n_cand / fast_s
+        out[f"{key}_batched_svd_candidates_per_s"] = n_cand / slow_s
+        out[f"{key}_ratio"] = slow_s / fast_s
+        out[f"{key}_found"] = float(found)
+    return out
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     """The localizer's benchmarks (``magloc bench`` adds the Xbus decoder's: magloc_app.bench)."""
     out: dict[str, Any] = {}
     out.update(bench_search(0.3 if quick else 2.0))
+    out.update(
+        bench_floor_search(0.3 if quick else 2.0, ((6, 70), (10, 100)) if quick else ((6, 70), (50, 200)))
+    )
     out.update(bench_long_corridor(2000 if quick else 20_000))
     out.update(bench_hour_walk(300.0 if quick else 3600.0))
     return out

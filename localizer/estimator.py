@@ -121,12 +121,15 @@ def run_walk(
             if tracking.track_lost(placed, free, prior, s.tracking.track_lost_margin):
                 placed = replace(free, track_lost=True)
                 state.initialized = False  # the fixes before were wrong: start again from this one (5.1)
+            elif tracking.own_fix_better(placed, free, prior, s.tracking.track_lost_margin):
+                placed = free
         if placed.located and placed.match is not None:
             if not state.initialized:
                 for i in pending_alpha:
                     results[i] = _with_distance(results[i], placed.match.alpha)
                 pending_alpha.clear()
             _fuse(state, placed.match, bz)
+            _heading(state, placed.match, sig, prep, seg)
         elif state.initialized:
             state.since_fix_m += seg.length_m(state.alpha_hat)
         results.append(_segment_result(seg, prep, sig, s, state, placed, bz, scale))
@@ -186,6 +189,17 @@ def _fuse(state: EstimatorState, match: Match, bz: np.ndarray) -> None:
     state.C_right = C_right
     state.last_end_m = match.end_m
     state.since_fix_m = 0.0
+
+
+def _heading(state: EstimatorState, match: Match, sig: Signature, prep: PreparedWalk, seg: Segment) -> None:
+    """On a floor: the walker's heading on the plan in a located segment, and the gyroscope's then."""
+    graph = sig.graph
+    if graph is None or graph.heading_rad is None or prep.heading_rad is None:
+        return
+    left = match.direction == Direction.LEFT
+    state.heading_rad = float(graph.heading_rad[match.first_index]) + (math.pi if left else 0.0)
+    mid = 0.5 * (seg.t_start_s + seg.t_end_s)
+    state.gyro_heading_rad = float(np.interp(mid, prep.time_s, prep.heading_rad))
 
 
 def _segment_result(

@@ -18,6 +18,7 @@ route is the sequence of (corridor, direction, from–to) legs of its located se
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
@@ -47,6 +48,15 @@ def floor_links(floor: Floor) -> tuple[tuple[tuple[float, int, float], ...], ...
     return tuple(tuple(sorted(x)) for x in links)
 
 
+def floor_heading(floor: Floor) -> Callable[[int, np.ndarray], np.ndarray]:
+    """(corridor, metres along it) → the corridor's heading on the plan there (rad)."""
+
+    def heading(c: int, s: np.ndarray) -> np.ndarray:
+        return np.asarray(floor.corridors[c].heading_at(s), dtype=np.float64)
+
+    return heading
+
+
 def localize_floor(
     floor: Floor,
     walk: Walk,
@@ -70,7 +80,9 @@ def localize_floor(
     z_by = [sv.signature_nav / survey_scale for sv in surveys]
     if all(np.all(~np.isfinite(z)) for z in z_by):
         raise LocalizerError("the floor has no surveyed cell")
-    sig = floor_signature(z_by, G, s.matching.subcell, s.matching.edge_cells, floor_links(floor))
+    sig = floor_signature(
+        z_by, G, s.matching.subcell, s.matching.edge_cells, floor_links(floor), floor_heading(floor)
+    )
     with np.errstate(all="ignore"):
         z_means = np.array(
             [np.nanmean(z, axis=0) if np.isfinite(z).any() else np.full(3, np.nan) for z in z_by]

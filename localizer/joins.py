@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .placement import Context, Placement, Prior, place, run_search
+from .placement import Context, Placement, Prior, corridor_of, place, run_search
 from .search import Match, Signature
 from .segments import Cut, Segment, span
 
@@ -61,9 +61,14 @@ def joined(
     if fix is None or joint.reason is not None or (match is not None and fix.g >= match.g):
         return None
     start = fix.start_m if forward else fix.end_m - fix.direction.sign * seg.length_m(fix.alpha)
-    own = run_search(
-        ctx.sig, ctx.prep, seg, np.array([fix.alpha]), bz, s, (fix.direction,), Prior(start, 0.25)
-    )
+    corridor = corridor_of(ctx.sig, fix)
+    if corridor is not None and ctx.sig.graph is not None:  # a floor: dead reckoning stays on the corridor
+        offset = float(ctx.sig.graph.offset_m[corridor])
+        start = offset + min(max(start - offset, 0.0), float(ctx.sig.graph.length_m[corridor]))
+    near = Prior(start, 0.25, corridor=corridor)  # on the joined fix's corridor
+    own = run_search(ctx.sig, ctx.prep, seg, np.array([fix.alpha]), bz, s, (fix.direction,), near)
+    if own is not None and abs(own.start_m - start) > s.tracking.track_sigma_m:
+        own = None  # its few points fit anywhere (the prior is as weak as their fit is loose): read it off
     if own is None:  # a single point: nothing to fit, so the joined fix's point at its place stands for it
         own = _one_point(ctx.sig, fix, start, seg.length_m(fix.alpha), 0 if forward else -1)
     # its own points place it; α, C and h are the joined fix's (far better determined over the join)

@@ -46,6 +46,9 @@ class Prior(NamedTuple):
     mu: float
     sigma: float
     at: Literal["start", "end"] = "start"
+    corridor: int | None = None
+    """On a floor: the corridor μ is on (μ dead-reckoned from a fix may lie just past its corridor's end,
+    where the global line is already the next corridor's); None: the corridor at μ."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,18 +143,50 @@ def _track_prior(sig: Signature, track: Prior) -> np.ndarray:
     x = sig.position_m(np.arange(sig.z_nav.shape[0]))
     if sig.graph is None or sig.part is None:
         return ((x - track.mu) / track.sigma) ** 2
-    corridor, along = floor_position(sig, track.mu)
+    corridor, along = floor_position(sig, track.mu, track.corridor)
     return (sig.graph.distance_m(sig, corridor, along) / track.sigma) ** 2
 
 
-def floor_position(sig: Signature, x_m: float) -> tuple[int, float]:
-    """A global position on a floor signature's line as (corridor, metres along it)."""
+def floor_position(sig: Signature, x_m: float, corridor: int | None = None) -> tuple[int, float]:
+    """A global position on a floor signature's line as (corridor, metres along it); on ``corridor``
+    when given (clamped to its ends)."""
     assert sig.graph is not None and sig.part is not None
-    k = int(
-        np.clip(round(float((x_m / sig.cell_length_m - 0.5) * sig.subcell + sig.lead)), 0, len(sig.part) - 1)
-    )
-    c = int(sig.part[k])
-    return c, float(x_m - sig.graph.offset_m[c])
+    if corridor is None:
+        k = round(float((x_m / sig.cell_length_m - 0.5) * sig.subcell + sig.lead))
+        corridor = int(sig.part[int(np.clip(k, 0, len(sig.part) - 1))])
+    along = float(np.clip(x_m - sig.graph.offset_m[corridor], 0.0, sig.graph.length_m[corridor]))
+    return corridor, along
+
+
+def corridor_of(sig: Signature, match: Match) -> int | None:
+    """On a floor: the corridor a match lies on (None for a single corridor)."""
+    return None if sig.part is None else int(sig.part[match.first_index])
+
+
+FLOOR_HEADING_TOLERANCE_DEG = 45.0
+"""On a floor, how far (degrees) a segment's heading on the plan may be from the heading the gyroscope
+carries over from the last fix (:func:`heading_allowed`): half the right angle between the corridors of
+an orthogonal floor.  Chosen on the simulated floors of ``magloc experiment floor``."""
+
+
+def heading_allowed(ctx: Context, seg: Segment) -> np.ndarray | None:
+    """On a floor: the (first index, RIGHT/LEFT) pairs whose heading on the plan is within
+    :data:`FLOOR_HEADING_TOLERANCE_DEG` of the last fix's heading turned by what the gyroscope turned
+    since (the walker turned at a junction onto a corridor at that angle); None without a gyroscope, a
+    fix with a known heading or corridor headings."""
+    state, graph, heading = ctx.state, ctx.sig.graph, ctx.prep.heading_rad
+    if graph is None or graph.heading_rad is None or heading is None or state.heading_rad is None:
+        return None
+    assert state.gyro_heading_rad is not None
+    mid = 0.5 * (seg.t_start_s + seg.t_end_s)
+    turned = float(np.interp(mid, ctx.prep.time_s, heading)) - state.gyro_heading_rad
+    expected = state.heading_rad + turned
+    tol = math.radians(FLOOR_HEADING_TOLERANCE_DEG)
+    out = np.empty((len(graph.heading_rad), 2), dtype=bool)
+    for k, offset in enumerate((0.0, math.pi)):  # walking right, walking left
+        diff = np.angle(np.exp(1j * (graph.heading_rad + offset - expected)))
+        out[:, k] = np.abs(diff) <= tol
+    return out
 
 
 def floor_directions(
@@ -246,8 +281,17 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
         y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
         if sig.part is not None:  # a floor: each corridor's direction from its own mean signature
             allowed = floor_directions(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
+            turned = heading_allowed(ctx, seg)  # and the heading the gyroscope carries over
+            mean_field = allowed
+            if turned is not None:
+                both = turned if allowed is None else turned & allowed[sig.part]
+                allowed = both if both.any() else turned
             method = Method.FALLBACK if allowed is None else Method.DIRECTION
             match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, allowed)  # (21) or (14)
+            if turned is not None and (match is None or match.g > ms.gamma4):
+                # the heading carried over may be wrong (a wrong fix before): the mean field's test alone
+                method = Method.FALLBACK if mean_field is None else Method.DIRECTION
+                match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, mean_field)
         else:
             direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
             if direction is not None:

@@ -79,6 +79,9 @@ class PreparedWalk:
     levelled: bool
     hard_iron_body: np.ndarray | None = None
     """The body-frame offset removed before levelling (a.u.; ``estimate_hard_iron``), or None."""
+    heading_rad: np.ndarray | None = None
+    """The gyroscope's heading about the up axis at each sample (rad, counter-clockwise seen from above,
+    from 0 at the first sample), or None without a gyroscope."""
 
 
 def prepare_walk(
@@ -143,7 +146,19 @@ def prepare_walk(
             raw_peak_norm=steps.peak_norm,
         )
     segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
-    return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled, hard_iron)
+    heading = None if walk.gyr_body is None else _heading_about_up(t, acc, walk.gyr_body)
+    return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled, hard_iron, heading)
+
+
+def _heading_about_up(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray, window_s: float = 1.0) -> np.ndarray:
+    """The heading (rad) integrated from the gyroscope's rate about the up direction of each moment (the
+    accelerometer averaged over ``window_s``), so that it holds however the sensor is held."""
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.01
+    width = max(1, int(round(window_s / dt)))
+    up = uniform_filter1d(acc, width, axis=0, mode="nearest")
+    up /= np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
+    rate = np.einsum("ni,ni->n", np.nan_to_num(gyr), up)
+    return np.cumsum(rate * np.diff(t, prepend=t[0]))
 
 
 def segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) -> np.ndarray:

@@ -32,6 +32,10 @@ class EstimatorState:
     last_end_m: float | None = None
     """Tracking: where the last located segment ended, and the distance walked since."""
     since_fix_m: float = 0.0
+    heading_rad: float | None = None
+    """On a floor: the walker's heading on the plan in the last located segment (its corridor's heading,
+    + π walking left), and the gyroscope's heading then (:func:`localizer.placement.heading_allowed`)."""
+    gyro_heading_rad: float | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -98,6 +98,8 @@ class FloorGraph:
     offset_m: np.ndarray
     length_m: np.ndarray
     links: tuple[tuple[tuple[float, int, float], ...], ...]
+    heading_rad: np.ndarray | None = None
+    """(L,) the heading on the plan (rad) of walking right at each fine sample, or None (unknown)."""
 
     def distance_m(self, sig: Signature, corridor: int, s_m: float) -> np.ndarray:
         """Walking distance (m) from metres ``s_m`` along ``corridor`` to every fine sample of the signature:
@@ -117,9 +119,11 @@ def floor_signature(
     subcell: int,
     edge_cells: float,
     links: tuple[tuple[tuple[float, int, float], ...], ...],
+    heading_of: Callable[[int, np.ndarray], np.ndarray] | None = None,
 ) -> Signature:
     """The corridors' per-cell signatures (each (N_c, 3), corridor frame) prepared like
-    :func:`prepare_signature` and laid back to back on one line, with each fine sample's corridor."""
+    :func:`prepare_signature` and laid back to back on one line, with each fine sample's corridor;
+    ``heading_of(c, s)``: corridor c's heading on the plan at metres ``s`` along it."""
     parts = [prepare_signature(z, cell_length_m, subcell, edge_cells) for z in z_by_corridor]
     u = parts[0].subcell
     lead = parts[0].lead
@@ -134,7 +138,14 @@ def floor_signature(
     z = np.vstack([p.z_nav for p in parts])
     part = np.repeat(np.arange(len(parts)), sizes)
     part.setflags(write=False)
-    return Signature(z, cell_length_m, u, int(sum(p.n_cells for p in parts)), lead, part, graph)
+    sig = Signature(z, cell_length_m, u, int(sum(p.n_cells for p in parts)), lead, part, graph)
+    if heading_of is not None:
+        along = sig.position_m(np.arange(len(part))) - offset[part]
+        heading = np.empty(len(part))
+        for c in range(len(parts)):
+            heading[part == c] = heading_of(c, along[part == c])
+        object.__setattr__(graph, "heading_rad", heading)
+    return sig
 
 
 def _across_parts(sig: Signature, n_points: np.ndarray) -> np.ndarray | None:
@@ -531,8 +542,9 @@ def search(
     prior_independence : float
         Fraction of the segment's points counted as independent when the prior meets the cost
         (``TrackingSettings.track_independence``).
-    allowed : ndarray of bool, shape (n_corridors, len(directions)), optional
-        On a floor: which (corridor, direction) pairs may be matched (the floor's direction test).
+    allowed : ndarray of bool, shape (n_corridors, len(directions)) or (L, len(directions)), optional
+        On a floor: which (corridor, direction) pairs — or (first index, direction) pairs — may be matched
+        (the floor's direction test).
     """
     lengths = [len(y) for y in y_by_alpha]
     if min(lengths) < 2:
@@ -548,7 +560,8 @@ def search(
         costs = _masked_costs(sig, Y, layout, costs, settings.fit, bz, settings.mask_min_surveyed)
     f = costs.f
     if allowed is not None and sig.part is not None:
-        ok = np.asarray(allowed, dtype=bool)[sig.part]  # (L, n_directions)
+        allowed = np.asarray(allowed, dtype=bool)
+        ok = allowed if allowed.shape[0] == len(sig.part) else allowed[sig.part]  # (L, n_directions)
         f = np.where(ok[:, [directions.index(d) for _, d in rows]].T, f, np.inf)
     if prior is not None:
         # Tracking: f is a mean squared residual whose value at the truth is ~3σ² (σ = per-axis noise),

@@ -35,6 +35,18 @@ def track_lost(tracked: Placement, free: Placement, prior: Prior, margin: float)
     return abs(f.start_m - t.start_m) > 3.0 * prior.sigma and f.g + margin < t.g
 
 
+def own_fix_better(tracked: Placement, free: Placement, prior: Prior, margin: float) -> bool:
+    """The segment's own fix agrees with the prediction (within 3 σ, the same direction) and is clearly
+    the more confident (g lower by ``margin``): the prior only pulled the fit off the field's best, so the
+    own fix is taken (the track is kept; the pulled fit would bring a wrong ĥ into eq. (22))."""
+    if not (free.located and tracked.located and free.match is not None and tracked.match is not None):
+        return False
+    t, f = tracked.match, free.match
+    return (
+        f.direction == t.direction and abs(f.start_m - t.start_m) <= 3.0 * prior.sigma and f.g + margin < t.g
+    )
+
+
 def backward_pass(
     results: list[SegmentResult],
     prep: PreparedWalk,

@@ -8,7 +8,7 @@ from ..errors import LocalizerError
 from ..settings import LocalizerSettings
 from .common import ExperimentResult
 
-EXPERIMENTS = ("table3", "table4", "table6", "kaist", "missing", "realdata", "steps")
+EXPERIMENTS = ("table3", "table4", "table6", "kaist", "missing", "realdata", "steps", "floor")
 """What ``magloc experiment`` runs."""
 
 OWN_SETTINGS = ("table6",)
@@ -56,6 +56,10 @@ def run(
         from .steps import steps_experiment
 
         return steps_experiment(settings if settings_given else None, seed, runs=min(runs, 8))
+    if name == "floor":
+        from .floor import floor_experiment
+
+        return floor_experiment(data, settings if settings_given else None, seed)
     raise LocalizerError(f"unknown experiment {name!r}; expected one of {', '.join(EXPERIMENTS)}")
 
 
