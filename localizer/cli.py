@@ -225,7 +225,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from sessions import load_walk
 
     from .evaluation import evaluate
-    from .floor_evaluation import evaluate_floor
+    from .floor_evaluation import FloorWalkEvaluation, evaluate_floor
     from .report import evaluation_table, floor_evaluation_table
 
     settings = settings_from_args(args)
@@ -242,7 +242,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                 f"--walk-corridor: no corridor {args.walk_corridor!r} on {args.survey} "
                 f"(it has {', '.join(survey.names)})"
             )
-    evaluations = []
+    evaluations: list[Any] = []
     for path in args.walks:
         walk = load_walk(path)
         with _naming(path):
@@ -255,7 +255,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         print_json({"walks": [e.to_json() for e in evaluations]})
     else:
         for ev in evaluations:
-            print(floor_evaluation_table(ev) if hasattr(ev, "true_route") else evaluation_table(ev))
+            floor = isinstance(ev, FloorWalkEvaluation)
+            print(floor_evaluation_table(ev) if floor else evaluation_table(ev))
     return 0
 
 

@@ -72,7 +72,7 @@ def localize(
 def run_walk(
     sig: Signature,
     z_mean: np.ndarray,
-    field_shape: np.ndarray,
+    field_shape: tuple[float, float],
     walk: Walk,
     s: LocalizerSettings,
     scale: float,

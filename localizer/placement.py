@@ -237,8 +237,8 @@ def _doubtful_direction(
     other = Direction.LEFT if match.direction == Direction.RIGHT else Direction.RIGHT
     alpha = np.array([match.alpha])
     same_corridor = None
-    if ctx.sig.part is not None:  # on a floor: the other way along the same corridor
-        same_corridor = np.zeros((len(ctx.sig.graph.length_m), 1), dtype=bool)  # type: ignore[union-attr]
+    if ctx.sig.part is not None and ctx.sig.graph is not None:  # a floor: the other way, same corridor
+        same_corridor = np.zeros((len(ctx.sig.graph.length_m), 1), dtype=np.bool_)
         same_corridor[int(ctx.sig.part[match.first_index]), 0] = True
     rival = run_search(
         ctx.sig,

@@ -428,8 +428,8 @@ def build_route_floor(
         fix_landmark.append(np.array(ids, dtype=np.int64))
         start += lat.size
     routes: list[_Route] = []
-    for i, ids in enumerate(fix_landmark):
-        seq = list(dict.fromkeys(ids.tolist()))  # in the order first reached
+    for i, fix_ids in enumerate(fix_landmark):
+        seq = list(dict.fromkeys(fix_ids.tolist()))  # in the order first reached
         if len(seq) < 2:
             raise LocalizerError(f"{walks[i][0]}: its fixes are all at one landmark (a route needs two)")
         for r in routes:
@@ -452,6 +452,7 @@ def build_route_floor(
         for i in r.walks:
             n, w = walks[i]
             position = np.array([at[k] for k in fix_landmark[i]])
+            assert w.truth is not None  # walks without fixes were refused above
             placed.append(
                 (n, dataclasses.replace(w, truth=dataclasses.replace(w.truth, position_m=position)))
             )

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,6 +47,7 @@ class World:
         self.settings = settings
         self.floor: Floor | None = None
         self.corridor = 0  # on a floor: the corridor the bar stands on (index)
+        self.field: Any  # a FieldOnFloor on a floor, else the corridor's CorridorField
         if settings.floor_path:
             self.floor, self.field = load_floor_world(settings.floor_path)
             self.corridor = self.corridor_index(settings.start_corridor) if settings.start_corridor else 0

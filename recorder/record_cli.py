@@ -149,9 +149,9 @@ def emulator_settings(args: argparse.Namespace):  # noqa: ANN201 - EmulatorSetti
         baud=args.baud,
         legacy=args.legacy,
         mag_max_hz=args.mag_max_hz,
-        cells=world["--cells"],
+        cells=int(world["--cells"]),
         cell_length_m=world["--cell-length"],
-        corridor_seed=world["--corridor-seed"],
+        corridor_seed=int(world["--corridor-seed"]),
         earth_magnitude=world["--earth-magnitude"],
         floor_path=args.floor or "",
         start_corridor=args.start_corridor or "",
@@ -448,8 +448,8 @@ def _survey_floor(args: argparse.Namespace) -> int:
             floor = writer.floor()
     finally:
         driver.close()
-    for line in floor_summary(floor):
-        print(f"survey: {line}", file=sys.stderr)
+    for summary in floor_summary(floor):
+        print(f"survey: {summary}", file=sys.stderr)
     n_missing = sum(len(m) for m in missing.values())
     if n_missing and not args.allow_gaps:
         raise SurveyIncomplete(

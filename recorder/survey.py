@@ -588,7 +588,7 @@ def _run(
 
     try:
         while target is not None or interactive or started_complete:
-            if cells.floor and target is not None and target[0] != introduced:
+            if isinstance(cells, _FloorCells) and target is not None and target[0] != introduced:
                 introduced = target[0]
                 print(cells.corridor_intro(target[0]), file=err, flush=True)
             if interactive:

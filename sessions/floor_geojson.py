@@ -105,6 +105,7 @@ def parse_corridor_lines(document: object, source: str | os.PathLike[str] = "") 
             raise SessionError(
                 where, f"{label}: geometry must be a LineString, got {gtype if gtype else 'none'}"
             )
+        assert isinstance(geometry, dict)  # a LineString's geometry, checked just above
         coords = geometry.get("coordinates")
         if not isinstance(coords, list):
             raise SessionError(where, f"{label}: LineString coordinates must be a list of [x, y]")
@@ -170,7 +171,8 @@ def write_corridor_lines(lines: Sequence[CorridorLine], path: str | os.PathLike[
     """Write ``lines`` as GeoJSON to ``path`` (readable back by :func:`read_corridor_lines`)."""
     target = Path(path)
     features = corridor_lines_document(lines)["features"]
-    body = ",\n".join(" " + json.dumps(f, ensure_ascii=False) for f in features)  # type: ignore[union-attr]
+    assert isinstance(features, list)
+    body = ",\n".join(" " + json.dumps(f, ensure_ascii=False) for f in features)
     text = '{"type": "FeatureCollection", "features": [\n' + body + "\n]}\n"
     try:
         target.write_text(text, encoding="utf-8")
