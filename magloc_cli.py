@@ -6,7 +6,15 @@ this module only joins them and turns every expected error into one line on stde
 
 from __future__ import annotations
 
-import argparse
+import os
+
+# magloc's matrix products are many small ones (a segment's points × a chunk of windows): OpenBLAS's
+# threads cost more than they give there — one floor search of 6 corridors took 17.8 ms with 2 threads
+# and 2.4 ms with 1 on this 2-core machine (localizer.bench.bench_floor_search, one run each). Set
+# before numpy is first imported; an OPENBLAS_NUM_THREADS given by the user wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
 import importlib
 import logging
 import sys

@@ -217,6 +217,7 @@ def bench_floor_search(
         out[f"{key}_batched_svd_candidates_per_s"] = n_cand / slow_s
         out[f"{key}_ratio"] = slow_s / fast_s
         out[f"{key}_found"] = float(found)
+        out[f"{key}_ms_per_1000_cells"] = 1000.0 * fast_s / (n_c * n_cells / 1000.0)
     return out
 
 
