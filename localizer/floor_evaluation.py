@@ -41,6 +41,8 @@ class FloorWalkEvaluation:
     turn_errors_m: list[float] = field(default_factory=list)
     """For each turn of the estimated route between two corridors the walker really turned between:
     distance (m, on the plan) from the estimated turn to the junction where the walker turned."""
+    last_fix_turn_errors_m: list[float] = field(default_factory=list)
+    """The same from where the leg's last located segment ended (the localizer's own placement)."""
     true_total_distance_m: float | None = None
     total_distance_m: float = 0.0
     alpha_hat: float | None = None
@@ -70,6 +72,7 @@ class FloorWalkEvaluation:
             "turns": len(self.turn_errors_m),
             "turns_within_2_m": sum(1 for e in self.turn_errors_m if e <= 2.0),
             "max_turn_error_m": max(self.turn_errors_m) if self.turn_errors_m else None,
+            "last_fix_turns_within_2_m": sum(1 for e in self.last_fix_turn_errors_m if e <= 2.0),
             "distance_error_pct": dist_err,
         }
 
@@ -80,6 +83,7 @@ class FloorWalkEvaluation:
             "route": self.route,
             "true_route": self.true_route,
             "turn_errors_m": self.turn_errors_m,
+            "last_fix_turn_errors_m": self.last_fix_turn_errors_m,
             "summary": self.summary(),
             "total_distance_m": self.total_distance_m,
             "true_total_distance_m": self.true_total_distance_m,
@@ -179,6 +183,7 @@ def evaluate_floor(
         route=_compress(route),
         true_route=true_route(walk, names) if have else [],
         turn_errors_m=_turn_errors(walk, loc) if have else [],
+        last_fix_turn_errors_m=_turn_errors(walk, loc, last_fix=True) if have else [],
         true_total_distance_m=true_total,
         total_distance_m=loc.total_distance_m,
         alpha_hat=loc.alpha_final if loc.state.initialized else None,
@@ -228,17 +233,18 @@ def _along_one(walk: Walk, loc: Localization, name: str, corridor: int) -> Floor
     )
 
 
-def _turn_errors(walk: Walk, loc: Localization) -> list[float]:
-    """For each pair of consecutive route legs on different corridors: the distance from the estimated
-    turn (the first leg's end) to the junction of those corridors nearest the true position at that time."""
+def _turn_errors(walk: Walk, loc: Localization, last_fix: bool = False) -> list[float]:
+    """For each pair of consecutive route legs on different corridors: the distance from the route's turn
+    (the first leg's end; ``last_fix``: where its last located segment ended, before the turn was put at
+    a junction) to the junction of those corridors nearest the true position at that time."""
     floor, truth = loc.floor, walk.truth
     assert floor is not None and truth is not None
     if truth.floor_xy is None or truth.time_s is None:
         return []
     errors: list[float] = []
     for a, b in zip(loc.route, loc.route[1:], strict=False):
-        if a.corridor == b.corridor:
-            continue
+        if a.corridor == b.corridor or not a.segments:
+            continue  # a U-turn, or an inferred leg (no time known for its turn)
         joins = [j for j in floor.junctions if j.at(a.corridor) is not None and j.at(b.corridor) is not None]
         if not joins:
             continue
@@ -250,6 +256,8 @@ def _turn_errors(walk: Walk, loc: Localization) -> list[float]:
         junction = min(joins, key=lambda j: float(np.hypot(j.xy[0] - true_xy[0], j.xy[1] - true_xy[1])))
         if math.hypot(junction.xy[0] - true_xy[0], junction.xy[1] - true_xy[1]) > 5.0:
             continue  # the walker did not turn at a junction of these two corridors then
-        est = floor.xy(a.corridor, a.to_m)
+        est = floor.xy(
+            a.corridor, a.to_m if not last_fix else (a.last_fix_m if a.last_fix_m is not None else a.to_m)
+        )
         errors.append(float(np.hypot(est[0] - junction.xy[0], est[1] - junction.xy[1])))
     return errors

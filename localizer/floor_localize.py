@@ -36,6 +36,13 @@ from .units import field_scale
 
 __all__ = ["floor_links", "localize_floor", "route_of"]
 
+VIA_TOLERANCE_M = 5.0
+VIA_TOLERANCE = 0.15
+"""A corridor no segment was located on is put into the route only where the walk between the legs
+around it matches the path over it within the larger of 5 m and 15 % (the distance walked comes from
+α̂, a few per cent off, and the unlocated segments' ends are unknown).  Chosen on the simulated floors
+of ``magloc experiment floor``."""
+
 
 def floor_links(floor: Floor) -> tuple[tuple[tuple[float, int, float], ...], ...]:
     """For each corridor, its junctions as (metres along it, other corridor, metres along the other)."""
@@ -125,7 +132,9 @@ def _on_corridor(r: SegmentResult, sig: Signature, floor: Floor) -> SegmentResul
 
 def route_of(segments: list[SegmentResult], floor: Floor) -> tuple[RouteLeg, ...]:
     """The walk's route: consecutive located segments on the same corridor in the same direction make
-    one leg, from the first one's start to the last one's end."""
+    one leg, from the first one's start to the last one's end; then each turn between two corridors is
+    put at the junction joining them (a walk turns at junctions), and a corridor no segment was located
+    on is inferred where the legs before and after it do not meet but one corridor joins them."""
     legs: list[RouteLeg] = []
     for i, r in enumerate(segments):
         if not r.located or r.corridor is None or r.direction is None:
@@ -135,14 +144,74 @@ def route_of(segments: list[SegmentResult], floor: Floor) -> tuple[RouteLeg, ...
         if last is not None and last.corridor == r.corridor and last.direction == r.direction:
             legs[-1] = dataclasses.replace(last, to_m=r.end_m, segments=last.segments + (i,))
         else:
-            legs.append(
-                RouteLeg(
-                    r.corridor,
-                    floor.corridors[r.corridor].name,
-                    Direction(r.direction),
-                    r.start_m,
-                    r.end_m,
-                    (i,),
-                )
-            )
-    return tuple(legs)
+            name = floor.corridors[r.corridor].name
+            legs.append(RouteLeg(r.corridor, name, Direction(r.direction), r.start_m, r.end_m, (i,)))
+    out: list[RouteLeg] = []
+    for k, leg in enumerate(legs):
+        leg = dataclasses.replace(leg, last_fix_m=leg.to_m)
+        if out and out[-1].end_junction is not None:  # the previous turn's junction starts this leg
+            at = floor.junctions[out[-1].end_junction].at(leg.corridor)
+            if at is not None:
+                leg = dataclasses.replace(leg, from_m=at)
+        nxt = legs[k + 1] if k + 1 < len(legs) else None
+        if nxt is None or nxt.corridor == leg.corridor:
+            out.append(leg)
+            continue
+        j = _joining(floor, leg.corridor, leg.to_m, nxt.corridor, nxt.from_m)
+        if j is not None:
+            at = floor.junctions[j].at(leg.corridor)
+            assert at is not None
+            out.append(dataclasses.replace(leg, to_m=at, end_junction=j))
+            continue
+        walked = sum(r.distance_m for r in segments[leg.segments[-1] + 1 : nxt.segments[0]])
+        via = _via(floor, leg, nxt, walked)
+        if via is None:
+            out.append(leg)
+            continue
+        c, j1, j2 = via
+        a1, a2 = floor.junctions[j1].at(leg.corridor), floor.junctions[j1].at(c)
+        b1 = floor.junctions[j2].at(c)
+        assert a1 is not None and a2 is not None and b1 is not None
+        out.append(dataclasses.replace(leg, to_m=a1, end_junction=j1))
+        way = Direction.RIGHT if b1 >= a2 else Direction.LEFT
+        out.append(RouteLeg(c, floor.corridors[c].name, way, a2, b1, (), j2, None, True))
+    return tuple(out)
+
+
+def _joining(floor: Floor, a: int, a_at: float | None, b: int, b_at: float | None) -> int | None:
+    """The junction joining corridors a and b nearest to the walker's end on a and start on b (a place
+    given as None does not count)."""
+    best, best_d = None, np.inf
+    for k, j in enumerate(floor.junctions):
+        sa, sb = j.at(a), j.at(b)
+        if sa is None or sb is None:
+            continue
+        d = (0.0 if a_at is None else abs(sa - a_at)) + (0.0 if b_at is None else abs(sb - b_at))
+        if d < best_d:
+            best, best_d = k, d
+    return best
+
+
+def _via(floor: Floor, leg: RouteLeg, nxt: RouteLeg, walked_m: float) -> tuple[int, int, int] | None:
+    """A corridor c joining ``leg``'s corridor (junction j1) and ``nxt``'s (junction j2) over which the
+    walk from ``leg``'s last fix to ``nxt``'s first is ``walked_m`` long within ``VIA_TOLERANCE`` (the
+    closest such one), as (c, j1, j2); None if no corridor fits."""
+    best, best_d = None, np.inf
+    for c in range(len(floor.corridors)):
+        if c in (leg.corridor, nxt.corridor):
+            continue
+        for j1, ja in enumerate(floor.junctions):
+            s1, c1 = ja.at(leg.corridor), ja.at(c)
+            if s1 is None or c1 is None:
+                continue
+            for j2, jb in enumerate(floor.junctions):
+                c2, s2 = jb.at(c), jb.at(nxt.corridor)
+                if j2 == j1 or c2 is None or s2 is None:
+                    continue
+                path = abs(s1 - leg.to_m) + abs(c2 - c1) + abs(s2 - nxt.from_m)
+                d = abs(path - walked_m)
+                if d < best_d:
+                    best, best_d = (c, j1, j2), d
+    if best is None or best_d > max(VIA_TOLERANCE_M, VIA_TOLERANCE * walked_m):
+        return None
+    return best

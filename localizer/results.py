@@ -101,6 +101,13 @@ class RouteLeg:
     from_m: float
     to_m: float
     segments: tuple[int, ...]
+    end_junction: int | None = None
+    """The junction the walker turned at after this leg (its ``to_m`` is then that junction's place on the
+    corridor), or None (the walk's last leg, or no junction joins the next leg's corridor)."""
+    last_fix_m: float | None = None
+    """Where the leg's last located segment ended (before the turn was put at its junction)."""
+    inferred: bool = False
+    """No segment was located on it: the corridor joining the legs before and after it."""
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -110,6 +117,9 @@ class RouteLeg:
             "from_m": self.from_m,
             "to_m": self.to_m,
             "segments": list(self.segments),
+            "end_junction": self.end_junction,
+            "last_fix_m": self.last_fix_m,
+            "inferred": self.inferred,
         }
 
 

@@ -172,3 +172,87 @@ def test_kaist_walks_on_the_whole_floor_as_on_their_corridor(kaist, track) -> No
     assert all(s.direction == s.true_direction for s in located)
     within = [s for s in segs if s.start_error_m is not None and abs(s.start_error_m) <= 2.0]
     assert len(within) >= (0.95 if track else 0.85) * len(segs)
+
+
+def test_route_turns_at_junctions_and_infers_a_corridor_with_no_fix() -> None:
+    """A turn between two corridors is put at the junction joining them; a corridor walked without a
+    located segment is inferred where it alone joins the legs around it at the distance walked — and not
+    where the distance does not fit."""
+
+    def seg(
+        i: int, c: int | None, d: Direction | None, a: float, b: float, dist: float = 10.0
+    ) -> SegmentResult:
+        located = c is not None
+        return SegmentResult(
+            i,
+            0,
+            1,
+            10,
+            dist,
+            located,
+            None,
+            None,
+            a if located else None,
+            b if located else None,
+            d,
+            None,
+            0.04,
+            None,
+            np.zeros(3),
+            None,
+            None,
+            None,
+            False,
+            None,
+            None,
+            0.0,  # type: ignore[arg-type]
+            corridor=c,
+            corridor_name=None if c is None else f"c{c}",
+        )
+
+    rng = np.random.default_rng(6)
+    # c0 along x (0..30), c1 along y from c0's 30 m (0..20), c2 along x back from c1's 20 m end (0..30)
+    corridors = [
+        Corridor(
+            "c0", np.array([[0.0, 0.0], [30.0, 0.0]]), _smooth_field(rng, 30), np.zeros((30, 3)), np.ones(30)
+        ),
+        Corridor(
+            "c1",
+            np.array([[30.0, 0.0], [30.0, 20.0]]),
+            _smooth_field(rng, 20),
+            np.zeros((20, 3)),
+            np.ones(20),
+        ),
+        Corridor(
+            "c2",
+            np.array([[30.0, 20.0], [0.0, 20.0]]),
+            _smooth_field(rng, 30),
+            np.zeros((30, 3)),
+            np.ones(30),
+        ),
+    ]
+    fl = Floor("u", 1.0, tuple(corridors)).with_junctions()
+    assert len(fl.junctions) == 2
+    turned = route_of([seg(1, 0, Direction.RIGHT, 18.0, 28.5), seg(2, 1, Direction.RIGHT, 1.0, 11.0)], fl)
+    assert [(leg.name, leg.to_m, leg.last_fix_m) for leg in turned][0] == ("c0", 30.0, 28.5)
+    assert turned[1].from_m == 0.0 and turned[0].end_junction is not None
+    # c0 -> (c1 unlocated, 20 m) -> c2: inferred from the distance walked between the fixes
+    legs = route_of(
+        [
+            seg(1, 0, Direction.RIGHT, 18.0, 28.0),
+            seg(2, None, None, 0, 0, 22.0),
+            seg(3, 2, Direction.RIGHT, 1.0, 11.0),
+        ],
+        fl,
+    )
+    assert [(leg.name, leg.inferred) for leg in legs] == [("c0", False), ("c1", True), ("c2", False)]
+    assert (legs[1].from_m, legs[1].to_m, legs[1].direction) == (0.0, 20.0, Direction.RIGHT)
+    far = route_of(
+        [
+            seg(1, 0, Direction.RIGHT, 18.0, 28.0),
+            seg(2, None, None, 0, 0, 60.0),
+            seg(3, 2, Direction.RIGHT, 1.0, 11.0),
+        ],
+        fl,
+    )
+    assert [leg.name for leg in far] == ["c0", "c2"]

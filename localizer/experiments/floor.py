@@ -50,6 +50,7 @@ class _Tally:
     routes_right: int = 0
     turns: int = 0
     turns_within_2m: int = 0
+    last_fix_turns_within_2m: int = 0
     distance_errors: list[float] = field(default_factory=list)
     seconds: float = 0.0
 
@@ -63,6 +64,7 @@ class _Tally:
         self.routes_right += int(sm["route_right"])
         self.turns += sm["turns"]
         self.turns_within_2m += sm["turns_within_2_m"]
+        self.last_fix_turns_within_2m += sm["last_fix_turns_within_2_m"]
         if sm["distance_error_pct"] is not None:
             self.distance_errors.append(float(sm["distance_error_pct"]))
 
@@ -78,6 +80,7 @@ class _Tally:
             "routes_right": self.routes_right,
             "turns": self.turns,
             "turns_within_2_m": self.turns_within_2m,
+            "last_fix_turns_within_2_m": self.last_fix_turns_within_2m,
             "max_abs_distance_error_pct": max((abs(e) for e in self.distance_errors), default=math.nan),
             "seconds": self.seconds,
         }
