@@ -342,6 +342,11 @@ class MtiDriver:
         skipped = 0
         while True:
             frames = self._frames()
+            if not frames and time.monotonic() >= deadline:
+                # The line went quiet with a candidate frame still incomplete: a frame whose tail was
+                # lost (a buffer overflowed while nobody read) swallows the reply behind it, and a device
+                # in Config sends nothing more to complete it. Give that candidate up and look again.
+                frames = self._splitter.close()
             for i, frame in enumerate(frames):
                 if frame.mid in mids:
                     self._pending = frames[i + 1 :] + self._pending

@@ -27,6 +27,7 @@ import termios
 import threading
 import time
 import tty
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,7 @@ __all__ = [
     "MtiDevice",
     "MtiEmulator",
     "OutputPlan",
+    "OutputQueue",
     "State",
     "World",
     "plan_output",
@@ -57,7 +59,91 @@ log = logging.getLogger(__name__)
 _BAUD_TERMIOS = {rate: getattr(termios, f"B{rate}") for rate in BAUD_CODES if hasattr(termios, f"B{rate}")}
 _TERMIOS_BAUD = {v: k for k, v in _BAUD_TERMIOS.items()}
 _MAX_PENDING_OUTPUT = 65536
-"""Bytes queued for a host that does not read; newer output is dropped, like a UART nobody listens to."""
+"""Bytes of data messages queued for a host that does not read; newer ones are dropped (whole), like a
+UART nobody listens to."""
+_MAX_PENDING_REPLIES = 4 * _MAX_PENDING_OUTPUT
+"""Replies are queued behind the data however full the queue is, up to this (a host that floods requests
+and never reads)."""
+_WRITE_CHUNK = 65536
+
+
+class OutputQueue:
+    """What the device has sent that the host side of the pty has not taken yet: whole frames, in order.
+
+    A UART has no backpressure, a pseudo-terminal does: when the host stops reading, the pty fills and the
+    frames wait here. The queue keeps frame boundaries: a data message that does not fit under ``limit``
+    bytes is dropped whole (never cut, so no half frame ever swallows what follows it); a reply to a
+    request is queued behind the data however full it is (up to ``reply_limit``), so the device answers
+    GoToConfig once its output has drained. Only the first frame can be partly written.
+
+    ``drop_data()`` forgets the data messages not yet started: the survey bar was moved, and a real MTi's
+    output path holds milliseconds, not the half second these bytes can be, so nothing measured before
+    the move may reach the host after it (see ``MtiEmulator.move_to_x``).
+    """
+
+    def __init__(self, limit: int = _MAX_PENDING_OUTPUT, reply_limit: int = _MAX_PENDING_REPLIES) -> None:
+        self.limit = int(limit)
+        self.reply_limit = int(reply_limit)
+        self._frames: deque[tuple[bytes, bool]] = deque()  # (bytes, is a data message)
+        self._head = 0  # bytes of the first frame already written
+        self._size = 0  # bytes not yet written
+
+    def __len__(self) -> int:
+        """Bytes queued and not yet written."""
+        return self._size
+
+    def put(self, frame: bytes, *, data: bool) -> bool:
+        """Queue ``frame`` (``data``: a data message, or the junk of a fault; else a reply); False when
+        it was dropped for want of room."""
+        if self._size + len(frame) > (self.limit if data else self.reply_limit):
+            return False
+        self._frames.append((frame, data))
+        self._size += len(frame)
+        return True
+
+    def chunk(self, max_bytes: int = _WRITE_CHUNK) -> bytes:
+        """The next bytes to write (at most ``max_bytes``, at least the rest of the first frame)."""
+        parts: list[bytes] = []
+        total = 0
+        for i, (frame, _) in enumerate(self._frames):
+            part = frame[self._head :] if i == 0 else frame
+            if parts and total + len(part) > max_bytes:
+                break
+            parts.append(part)
+            total += len(part)
+        return b"".join(parts)
+
+    def written(self, n: int) -> None:
+        """``n`` bytes of :meth:`chunk` were written."""
+        self._size -= n
+        while n > 0:
+            frame, _ = self._frames[0]
+            rest = len(frame) - self._head
+            if n < rest:
+                self._head += n
+                return
+            n -= rest
+            self._frames.popleft()
+            self._head = 0
+
+    def drop_data(self) -> int:
+        """Forget the data messages not yet started (a frame partly written stays whole); returns the
+        bytes dropped."""
+        keep: deque[tuple[bytes, bool]] = deque()
+        dropped = 0
+        for i, (frame, data) in enumerate(self._frames):
+            if data and not (i == 0 and self._head > 0):
+                dropped += len(frame)
+            else:
+                keep.append((frame, data))
+        self._frames = keep
+        self._size -= dropped
+        return dropped
+
+    def clear(self) -> None:
+        """Forget everything queued (no host any more)."""
+        self._frames.clear()
+        self._head = self._size = 0
 
 
 class MtiEmulator:
@@ -87,7 +173,7 @@ class MtiEmulator:
         self._master = -1
         self._slave = -1
         self.slave_path = ""
-        self._out = bytearray()
+        self._out = OutputQueue()
         self._control = Path(control) if control is not None else None
         self._control_sig: tuple[int, int] | None = None
         self._control_fd = -1
@@ -123,6 +209,11 @@ class MtiEmulator:
     def floor(self) -> Any:
         """The floor survey the world was built from (``sessions.Floor``), or None for one corridor."""
         return self.device.world.floor
+
+    @property
+    def pending_output(self) -> int:
+        """Bytes sent that the pty has not taken yet (the host is not reading fast enough)."""
+        return len(self._out)
 
     @property
     def bar_x_m(self) -> float:
@@ -230,6 +321,11 @@ class MtiEmulator:
             else:
                 world.move_to_x(float(x_m), self.device.rate_hz, world.corridor_index(corridor))
                 self.device.stats.moves += 1
+            # The data messages still queued were measured at the old place. A real bar takes a second
+            # or more to carry and a real MTi's output path holds milliseconds, so by the time the bar
+            # rests at the new place none of them is still on its way; here the pty can hold them back
+            # for half a second (the host's discard flushes only the pty), so they go now.
+            self.device.stats.output_dropped_bytes += self._out.drop_data()
         self._event(f"bar moving to x={x_m:.3f} m" + (f" along corridor {corridor}" if corridor else ""))
 
     # --- main loop
@@ -261,9 +357,9 @@ class MtiEmulator:
             if self._control_fd >= 0 and self._control_fd in readable:
                 self._read_control_fifo()
             self._poll_control_file()
-            with self._lock:
-                self._send(device.stream(time.monotonic()))
-            self._flush_out()
+            with self._lock:  # a move (another thread) edits the queue too
+                self._send(device.stream(time.monotonic()), data=True)
+                self._flush_out()
 
     def _event(self, text: str) -> None:
         log.info("emulator: %s", text)
@@ -295,22 +391,22 @@ class MtiEmulator:
         with self._lock:
             self._send(self.device.receive(data, time.monotonic()))
 
-    def _send(self, frames: list[bytes]) -> None:
+    def _send(self, frames: list[bytes], *, data: bool = False) -> None:
+        """Queue ``frames`` for the host: ``data`` for the stream (dropped whole when the queue is full),
+        else replies (queued behind it)."""
         if not frames:
             return
-        data = b"".join(frames)
-        if not self._baud_matches():
-            data = bytes(self._rng.integers(0, 256, len(data), dtype=np.uint8))
-        room = _MAX_PENDING_OUTPUT - len(self._out)
-        if len(data) > room:
-            self.device.stats.output_dropped_bytes += len(data) - max(room, 0)
-            data = data[: max(room, 0)]
-        self._out += data
+        garble = not self._baud_matches()
+        for frame in frames:
+            if garble:  # at the wrong speed the host hears noise of the same length
+                frame = bytes(self._rng.integers(0, 256, len(frame), dtype=np.uint8))
+            if not self._out.put(frame, data=data):
+                self.device.stats.output_dropped_bytes += len(frame)
 
     def _flush_out(self) -> None:
         while self._out and self._master >= 0:
             try:
-                n = os.write(self._master, self._out)
+                n = os.write(self._master, self._out.chunk())
             except BlockingIOError:
                 return
             except OSError as exc:
@@ -318,7 +414,7 @@ class MtiEmulator:
                     self._out.clear()
                     return
                 raise
-            del self._out[:n]
+            self._out.written(n)
 
     # --- control file / FIFO
 

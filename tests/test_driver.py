@@ -246,3 +246,14 @@ def test_throughput_check() -> None:
     check_throughput(100, 115_200)
     with pytest.raises(OutputConfigError, match="--baud 460800"):
         check_throughput(400, 115_200)
+
+
+def test_a_reply_behind_a_frame_cut_short_is_found() -> None:
+    """A frame whose tail was lost (a buffer overflowed) swallows the ack behind it, and a device in Config
+    sends nothing more to complete it: when the line goes quiet the driver gives the cut frame up."""
+    from recorder import codec
+
+    cut = codec.mtdata2_frame([(0x1020, 7), (0xC020, (0.1, 0.2, 0.3))])[:9]
+    with MtiDriver("loop://", timeout_s=0.2) as driver:
+        driver.serial.write(cut + codec.build_frame(MID.GOTO_CONFIG_ACK))
+        assert driver.wait_for({MID.GOTO_CONFIG_ACK}).mid == MID.GOTO_CONFIG_ACK

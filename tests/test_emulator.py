@@ -398,3 +398,110 @@ def test_pty_silent_device_says_nothing(emulator_factory) -> None:
     emu, link = emulator_factory(faults=Faults(silent=True))
     link.send(codec.goto_config())
     assert link.pump(0.2) == []
+
+
+# ---------------------------------------------------------------- the output queue ahead of the pty
+
+
+def _data_frame(counter: int) -> bytes:
+    return codec.mtdata2_frame([(0x1020, counter), (0xC020, (0.1, 0.2, 0.3))])
+
+
+def test_output_queue_keeps_frames_whole_and_replies_behind_the_data() -> None:
+    from recorder.emulator import OutputQueue
+
+    size = len(_data_frame(0))
+    queue = OutputQueue(limit=3 * size)
+    assert all(queue.put(_data_frame(k), data=True) for k in range(3))
+    assert not queue.put(_data_frame(3), data=True), "a data message that does not fit is dropped whole"
+    ack = codec.goto_config()  # any reply frame
+    assert queue.put(ack, data=False), "a reply is queued however full the queue is"
+    first = queue.chunk(size + 2)
+    assert first == _data_frame(0), "a chunk ends at a frame boundary"
+    queue.written(5)  # the pty took the first 5 bytes of frame 0
+    rest = queue.chunk()
+    splitter = codec.FrameSplitter()
+    frames = splitter.feed(first[:5] + rest)
+    assert [f.mid for f in frames] == [MID.MTDATA2] * 3 + [MID.GOTO_CONFIG]
+    assert len(queue) == len(rest)
+
+
+def test_output_queue_drop_data_keeps_the_frame_being_written_and_the_replies() -> None:
+    from recorder.emulator import OutputQueue
+
+    queue = OutputQueue()
+    for k in range(5):
+        queue.put(_data_frame(k), data=True)
+    queue.put(codec.goto_config(), data=False)
+    queue.put(_data_frame(5), data=True)
+    queue.written(7)  # frame 0 is half written
+    dropped = queue.drop_data()
+    assert dropped == 5 * len(_data_frame(0))
+    sent = _data_frame(0)[:7] + queue.chunk()
+    frames = codec.FrameSplitter().feed(sent)
+    assert [f.mid for f in frames] == [MID.MTDATA2, MID.GOTO_CONFIG]
+    assert codec.decode_mtdata2(frames[0].payload)["PacketCounter"] == 0
+    queue.drop_data()
+    assert queue.chunk() == _data_frame(0)[7:] + codec.goto_config()
+
+
+def _wait_for_backlog(emu: MtiEmulator, nbytes: int, timeout: float = 30.0) -> None:
+    """Until the emulator holds ``nbytes`` the host has not read (a condition, not a time)."""
+    end = time.monotonic() + timeout
+    while emu.pending_output < nbytes:
+        assert time.monotonic() < end, f"the emulator never queued {nbytes} bytes ({emu.pending_output})"
+        time.sleep(0.01)
+
+
+def test_pty_after_a_move_and_a_discard_every_sample_was_measured_at_the_new_place() -> None:
+    """Samples queued at the old place when the bar moves never reach the host after the move and its
+    discard: an instant move (carry 0) and an immediate Enter store the new place's field."""
+    from recorder.driver import connect
+
+    emu = MtiEmulator(EmulatorSettings(cells=10, carry_s=0.0, mag_max_hz=2000, noise_au=0.002))
+    path = emu.start()
+    try:
+        driver, _ = connect(path, baud=2_000_000, rate_hz=2000, mag_max_hz=2000)
+        try:
+            old = emu.field.field_nav(np.array([emu.bar_x_m]))[0]
+            xs = (np.arange(10) + 0.5) * emu.settings.cell_length_m
+            far = int(np.argmax(np.linalg.norm(emu.field.field_nav(xs) - old, axis=1))) + 1
+            new = emu.field.field_nav(np.array([xs[far - 1]]))[0]
+            assert np.linalg.norm(new - old) > 0.05
+            _wait_for_backlog(emu, 16384)  # the host reads nothing: old-place samples pile up
+            emu.move_to_cell(far)
+            driver.discard_input()
+            mags = []
+            for batch in driver.read_batches(batch_s=0.02):
+                mags.append(batch.mag)
+                if sum(m.shape[0] for m in mags) >= 400:
+                    break
+            mag = np.vstack(mags)
+            off = np.linalg.norm(mag - new, axis=1)
+            assert off.max() < 0.03, f"{int(np.sum(off >= 0.03))} of {mag.shape[0]} samples from elsewhere"
+        finally:
+            driver.close()
+    finally:
+        emu.stop()
+
+
+def test_pty_a_host_that_stopped_reading_reconnects() -> None:
+    """Streaming on with no reader until output is dropped, then a new host: the device still answers
+    GoToConfig (no frame cut in half swallows the ack; the ack waits behind the queued data)."""
+    from recorder.driver import connect
+
+    emu = MtiEmulator(EmulatorSettings(cells=10, mag_max_hz=2000))
+    path = emu.start()
+    try:
+        driver, _ = connect(path, baud=921_600, rate_hz=1000, mag_max_hz=1000)
+        driver.close()
+        _wait_for_backlog(emu, 65536 - 200)
+        dropped = emu.stats.output_dropped_bytes
+        end = time.monotonic() + 30.0
+        while emu.stats.output_dropped_bytes < dropped + 10_000:  # overflowing for a while
+            assert time.monotonic() < end
+            time.sleep(0.01)
+        driver, _ = connect(path, baud=921_600, rate_hz=1000, mag_max_hz=1000)
+        driver.close()
+    finally:
+        emu.stop()
