@@ -289,9 +289,13 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
             method = Method.FALLBACK if allowed is None else Method.DIRECTION
             match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, allowed)  # (21) or (14)
             if turned is not None and (match is None or match.g > ms.gamma4):
-                # the heading carried over may be wrong (a wrong fix before): the mean field's test alone
-                method = Method.FALLBACK if mean_field is None else Method.DIRECTION
-                match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, mean_field)
+                # the heading carried over may be wrong (a wrong fix before): the mean field's test alone,
+                # its fix taken only if clearly confident (g below γ4 by the lost margin), as it contradicts
+                # the gyroscope
+                rival = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, mean_field)
+                if rival is not None and rival.g + s.tracking.track_lost_margin <= ms.gamma4:
+                    method = Method.FALLBACK if mean_field is None else Method.DIRECTION
+                    match = rival
         else:
             direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
             if direction is not None:
