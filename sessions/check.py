@@ -123,7 +123,7 @@ def _check_hdf5(p: Path) -> CheckReport:
         kind = hdf5._attr_str(f.attrs.get("magloc_format", "")) if "magloc_format" in f.attrs else ""
     report.kind = kind
     if kind in ("survey", "walk") and not report.problems:
-        loader = hdf5._load_survey if kind == "survey" else hdf5._load_walk
+        loader = hdf5._load_floor if kind == "survey" else hdf5._load_walk  # a floor or one corridor
         try:
             hdf5._catching(loader, p)
             report.verified.append(f"reads as a magloc {kind}")

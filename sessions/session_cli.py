@@ -36,10 +36,41 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    from . import load_survey, load_walk, session_kind
+    from . import load_floor, load_survey, load_walk, session_kind
 
     out: dict[str, object]
-    if session_kind(args.file) == "survey":
+    if session_kind(args.file) == "survey" and len((floor := load_floor(args.file)).corridors) > 1:
+        norms = np.linalg.norm(np.vstack([c.signature_floor for c in floor.corridors]), axis=1)
+        finite = norms[np.isfinite(norms)]
+        out = {
+            "kind": "floor survey",
+            "floor": floor.name,
+            "corridors": [
+                {
+                    "name": c.name,
+                    "n_cells": c.n_cells,
+                    "line_length_m": c.line_length_m,
+                    "missing_cells": [int(i) + 1 for i in np.flatnonzero(c.count <= 0)],
+                }
+                for c in floor.corridors
+            ],
+            "junctions": [
+                {
+                    "xy": list(j.xy),
+                    "corridors": [{"name": floor.corridors[c].name, "at_m": s} for c, s in j.members],
+                }
+                for j in floor.junctions
+            ],
+            "n_cells": floor.n_cells,
+            "cell_length_m": floor.cell_length_m,
+            "length_m": floor.length_m,
+            "unit": floor.unit,
+            "device": floor.device,
+            "created": floor.created,
+            "field_norm_min": float(finite.min()) if finite.size else None,
+            "field_norm_max": float(finite.max()) if finite.size else None,
+        }
+    elif session_kind(args.file) == "survey":
         survey = load_survey(args.file)
         norms = np.linalg.norm(survey.signature_nav, axis=1)
         finite = norms[np.isfinite(norms)]
@@ -75,6 +106,17 @@ def _info(args: argparse.Namespace) -> int:
         print_json(out)
     else:
         for key, value in out.items():
+            if key == "corridors" and isinstance(value, list):
+                for c in value:
+                    gaps = f", missing cells {c['missing_cells']}" if c["missing_cells"] else ""
+                    line = f"{c['name']}: {c['n_cells']} cells, line {c['line_length_m']:.6g} m{gaps}"
+                    print(f"{'corridor':16s} {line}")
+                continue
+            if key == "junctions" and isinstance(value, list):
+                for j in value:
+                    on = ", ".join(f"{m['name']} at {m['at_m']:.6g} m" for m in j["corridors"])
+                    print(f"{'junction':16s} ({j['xy'][0]:.6g}, {j['xy'][1]:.6g}): {on}")
+                continue
             text = f"{value:.6g}" if isinstance(value, float) else value  # --json keeps full precision
             print(f"{key:16s} {text}")
     return 0
