@@ -450,7 +450,9 @@ def test_walkers_on_the_real_kaist_field(tmp_path, magloc, capsys):
         str(KAIST / "floor-grid-0.5m.csv"),
     ]
     assert magloc([*argv, "--grid-unit", "uT", "--cell-length", "1", "--samples", "20", "--out", str(f)]) == 0
-    assert "6 corridors, 184 cells of 1.0 m" in capsys.readouterr().out
+    assert (
+        "6 corridors, 189 cells of 1.0 m" in capsys.readouterr().out
+    )  # as import survey --floor counts them
     floor = load_floor(f)
     assert floor.unit == "uT" and len(floor.junctions) == 8
     assert (

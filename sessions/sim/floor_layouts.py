@@ -154,7 +154,9 @@ def simulate_floor_survey(
 ) -> Floor:
     """Survey every corridor of ``layout`` with the bar at each cell centre over ``field``.
 
-    Each corridor gets ``floor(line length / G)`` cells along its line; each cell ``samples`` readings
+    Each corridor gets ``ceil(line length / G)`` cells along its line (as ``import survey --floor`` and
+    ``survey --floor`` count them; the last may be short, its centre held at the line's end); each cell
+    ``samples`` readings
     at its centre (floor frame) with the corridor simulator's bar noise (:func:`sessions.sim.survey.
     bar_readings`; ``noise_au`` and ``drift_au`` are scaled to the field's unit by :func:`unit_scale`),
     corridor by corridor, cell by cell, from one stream ``default_rng([seed, TAG_SURVEY])``.  Junctions:
@@ -177,9 +179,7 @@ def simulate_floor_survey(
     corridors = []
     for name_c, line in zip(layout.names, layout.lines, strict=True):
         length = float(polyline_knots(line)[-1])
-        n = int(np.floor(length / cell_length_m + 1e-9))
-        if n < 1:
-            raise ValueError(f"corridor {name_c!r} is {length:.2f} m long, shorter than one cell")
+        n = max(1, int(np.ceil(length / cell_length_m - 1e-6)))  # as import and the bar survey count them
         xy = polyline_point(line, (np.arange(n) + 0.5) * cell_length_m)
         z = field.field_floor(xy)
         mean, std = np.empty((n, 3)), np.empty((n, 3))
