@@ -320,6 +320,8 @@ class _Costs:
 
 
 _CANDIDATES_PER_CHUNK = 1 << 17  # rows × start positions per matrix product: bounds memory for long corridors
+_SETTLE_BATCH = 64  # candidates whose gate (7) is decided at a time, least f first (doubling)
+_LAZY_GATE_CANDIDATES = 50_000  # above this many candidates the gate is decided only where needed
 _ELEMENTWISE_CHUNK = 1 << 13  # rows × start positions per piece of the closed forms: 64 kB arrays
 _CACHED_WINDOWS = 1 << 21  # largest gathered-window array kept on a Signature (floats)
 _GAP_SQ_MIN = 1e-6  # (σ₂ + σ̃₃)² / σ₁² below which the closed-form gate is not trusted (error ~1e-10 above)
@@ -390,8 +392,12 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
     Q2 = Q.reshape(4 * R, n_max)
     f = np.empty((R, P))
     gate = fit == Fit.FULL
-    cos_up = np.empty((R, P)) if gate else None
-    sure = np.empty((R, P), dtype=bool) if gate else None
+    # The gate (7): in closed form for every candidate (eager), or — on a large batch, where that costs
+    # more than deciding the few that could be the answer by an SVD (_first_passing) — left open: no
+    # candidate is then known to pass yet (sure False but where _masked_costs fits C itself).
+    eager = gate and R * P <= _LAZY_GATE_CANDIDATES
+    cos_up = (np.empty((R, P)) if eager else np.full((R, P), np.nan)) if gate else None
+    sure = (np.empty((R, P), dtype=bool) if eager else np.zeros((R, P), dtype=bool)) if gate else None
     chunk = max(1, _CANDIDATES_PER_CHUNK // R)
     sub = max(1, _ELEMENTWISE_CHUNK // R)
     for p0 in range(0, P, chunk):
@@ -410,9 +416,10 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
             if gate:
                 terms = singular_trace_terms(s)
                 cost = np.maximum(e_y + e_z - 2.0 * terms.trace, 0.0)  # eq. (9)'s minimum (kabsch_cost)
-                up = axis_cosine(s, terms, bz)  # cos θ = b_zᵀ C e_z of eq. (6)
-                cos_up[:, q0:q1] = up  # type: ignore[index]
-                sure[:, q0:q1] = _closed_form_settles(terms, up, gamma1)  # type: ignore[index]
+                if eager:
+                    up = axis_cosine(s, terms, bz)  # cos θ = b_zᵀ C e_z of eq. (6)
+                    cos_up[:, q0:q1] = up  # type: ignore[index]
+                    sure[:, q0:q1] = _closed_form_settles(terms, up, gamma1)  # type: ignore[index]
             else:  # yaw_fit_cost, component-major: tr(R_z(ψ)ᵀ S) ≤ |(S_xx + S_yy, S_yx − S_xy)| + S_zz
                 rot = np.hypot(s[0] + s[4], s[3] - s[1])
                 cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
@@ -632,6 +639,7 @@ def _first_passing(
     ``ok`` marks those known to pass, ``unknown`` those whose gate is still open to doubt; the doubtful
     ones that could come first are settled by ``settle(indices) -> passes`` (and marked in both arrays).
     """
+    batch = _SETTLE_BATCH
     while True:
         g = np.where(ok | unknown, f, np.inf)
         k = int(np.argmin(g))
@@ -641,6 +649,9 @@ def _first_passing(
             return k
         bound = np.min(np.where(ok, f, np.inf))
         todo = np.flatnonzero(unknown & (g <= bound) & np.isfinite(g))
+        if todo.size > batch:  # the least ones first (most searches stop at the first batch), doubling
+            todo = todo[np.argpartition(f[todo], batch)[:batch]]
+            batch *= 2
         ok[todo] = settle(todo)
         unknown[todo] = False
 

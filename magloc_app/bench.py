@@ -19,9 +19,13 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
 
 def _floor_scene(n_corridors: int, n_cells: int) -> dict[str, float]:
     """The viewer's floor scene (:mod:`viewer.floor_bench`): nodes and build time for a grid floor."""
+    import contextlib
+    import io
+
     from viewer.floor_bench import grid_floor, scene_cost
 
-    cost = scene_cost(grid_floor(n_corridors, n_cells))
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner is not a figure
+        cost = scene_cost(grid_floor(n_corridors, n_cells))
     key = f"viewer_floor_{cost.corridors}x{n_cells}"
     return {
         f"{key}_geometry_nodes": float(cost.geometry_nodes),
