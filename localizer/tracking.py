@@ -23,14 +23,20 @@ def state_prior(state: EstimatorState, results: list[SegmentResult], s: Localize
     return Prior(state.last_end_m, sigma + _unplaced_spread(results))
 
 
-def track_lost(tracked: Placement, free: Placement, prior: Prior, margin: float) -> bool:
+def track_lost(
+    tracked: Placement, free: Placement, prior: Prior, margin: float, sure_below: float | None = None
+) -> bool:
     """Tracking has lost the walker when the segment's own fix (no prior) is located and either the fix
     under the prior is not, or the two are more than 3 σ apart and the own fix is clearly the more
-    confident (g lower by ``margin``; the prior lowers g, so the field contradicts the prediction)."""
+    confident (g lower by ``margin``; the prior lowers g, so the field contradicts the prediction).
+
+    ``sure_below`` (on a floor: γ4): where the fix under the prior is not located, the own fix must also
+    be clearly confident, g at most ``sure_below − margin`` — a floor's parallel corridors offer the field
+    look-alikes far from the walker along the graph."""
     if not free.located or free.match is None:
         return False
     if not tracked.located or tracked.match is None:
-        return True
+        return sure_below is None or free.match.g + margin <= sure_below
     t, f = tracked.match, free.match
     return abs(f.start_m - t.start_m) > 3.0 * prior.sigma and f.g + margin < t.g
 
