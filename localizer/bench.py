@@ -4,6 +4,7 @@ decoder's from :mod:`magloc_app.bench`)."""
 
 from __future__ import annotations
 
+import functools
 import time
 import tracemalloc
 from typing import Any
@@ -179,12 +180,24 @@ def _floor_world(n_corridors: int, n_cells: int, rng: np.random.Generator) -> tu
     return sig, zs
 
 
+def _fastest(call: Any, seconds: float, min_calls: int = 1) -> float:
+    """The shortest of repeated calls of ``call`` over about ``seconds`` (at least ``min_calls``), s."""
+    best, start, calls = np.inf, time.perf_counter(), 0
+    while calls < min_calls or time.perf_counter() - start < seconds:
+        t0 = time.perf_counter()
+        call()
+        best = min(best, time.perf_counter() - t0)
+        calls += 1
+    return float(best)
+
+
 def bench_floor_search(
     seconds: float = 1.0, sizes: tuple[tuple[int, int], ...] = ((6, 70), (50, 200))
 ) -> dict:
     """One segment (11 α × 2 directions, ~15 points) searched on floors of ``n_corridors × n_cells`` in one
-    batch, against :func:`_batched_svd_search` in the same run: candidates per second of both, their
-    ratio, and the time per segment for each size (its growth with the floor's total length)."""
+    batch, against :func:`_batched_svd_search` in the same run: candidates per second of both (each from
+    its fastest call), their ratio, and the time per segment for each size (its growth with the floor's
+    total length)."""
     out: dict[str, float] = {}
     settings = LocalizerSettings.paper()
     alphas = np.array(settings.alpha_grid())
@@ -196,20 +209,11 @@ def bench_floor_search(
         n_cand = sum(2 * (sig.z_nav.shape[0] - len(y) + 1) for y in ys)
         m = search(sig, ys, alphas, bz, settings.matching)  # warm-up (and the windows' cache)
         found = m is not None and int(sig.part[m.first_index]) == n_c // 3  # type: ignore[index]
-        reps, t0 = 0, time.perf_counter()
-        while True:
-            search(sig, ys, alphas, bz, settings.matching)
-            reps += 1
-            if time.perf_counter() - t0 >= seconds:
-                break
-        fast_s = (time.perf_counter() - t0) / reps
-        reps, t0 = 0, time.perf_counter()
-        while True:
-            _batched_svd_search(sig.z_nav, sig.part, ys)  # type: ignore[arg-type]
-            reps += 1
-            if time.perf_counter() - t0 >= seconds / 2:
-                break
-        slow_s = (time.perf_counter() - t0) / reps
+        # each side's fastest call of several (the least disturbed by the machine's other work)
+        part = sig.part
+        assert part is not None
+        fast_s = _fastest(functools.partial(search, sig, ys, alphas, bz, settings.matching), seconds)
+        slow_s = _fastest(functools.partial(_batched_svd_search, sig.z_nav, part, ys), seconds, min_calls=3)
         key = f"floor_{n_c}x{n_cells}"
         out[f"{key}_cells"] = float(n_c * n_cells)
         out[f"{key}_segment_ms"] = 1000.0 * fast_s

@@ -75,7 +75,7 @@ class Signature:
     lead: int = 0
     part: np.ndarray | None = None
     graph: FloorGraph | None = None
-    _cache: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
+    _cache: dict[object, np.ndarray] = field(default_factory=dict, init=False, repr=False)
 
     def position_m(self, k: np.ndarray | int) -> np.ndarray:
         """Position along the corridor of fine sample k (metres from the edge of cell 1)."""
@@ -320,6 +320,7 @@ class _Costs:
 
 
 _CANDIDATES_PER_CHUNK = 1 << 17  # rows × start positions per matrix product: bounds memory for long corridors
+_WINDOW_BLOCK = 2048  # start positions per matrix product on a signature too long for one
 _SETTLE_BATCH = 64  # candidates whose gate (7) is decided at a time, least f first (doubling)
 _LAZY_GATE_CANDIDATES = 50_000  # above this many candidates the gate is decided only where needed
 _ELEMENTWISE_CHUNK = 1 << 13  # rows × start positions per piece of the closed forms: 64 kB arrays
@@ -356,6 +357,9 @@ def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
     cached = sig._cache.get("windows")
     if whole and cached is not None and cached.shape[0] >= n_max:
         return cached[:n_max]
+    block = sig._cache.get(("block", p0, p1))
+    if block is not None and block.shape[0] >= n_max:
+        return block[:n_max]  # the first axis: a contiguous slice
     # Missing cells (NaN) are zeroed here, so that a padded point of weight 0 adds nothing; the windows
     # over a missing cell are ruled out by `_over_missing` instead.
     z_pad = np.vstack([np.nan_to_num(sig.z_nav), np.zeros(((n_max - 1) * u + 1, 3))])
@@ -367,6 +371,8 @@ def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
     )
     if whole and Zf.size <= _CACHED_WINDOWS:
         sig._cache["windows"] = Zf
+    elif not whole and 4 * n_max * L <= _CACHED_WINDOWS:  # a long signature's blocks (fixed bounds)
+        sig._cache[("block", p0, p1)] = Zf
     return Zf
 
 
@@ -399,6 +405,8 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
     cos_up = (np.empty((R, P)) if eager else np.full((R, P), np.nan)) if gate else None
     sure = (np.empty((R, P), dtype=bool) if eager else np.zeros((R, P), dtype=bool)) if gate else None
     chunk = max(1, _CANDIDATES_PER_CHUNK // R)
+    if chunk < P:  # blocks of fixed bounds, so that their windows are gathered once per signature
+        chunk = _WINDOW_BLOCK
     sub = max(1, _ELEMENTWISE_CHUNK // R)
     for p0 in range(0, P, chunk):
         p1 = min(P, p0 + chunk)
@@ -639,6 +647,8 @@ def _first_passing(
     ``ok`` marks those known to pass, ``unknown`` those whose gate is still open to doubt; the doubtful
     ones that could come first are settled by ``settle(indices) -> passes`` (and marked in both arrays).
     """
+    if f.size > _LAZY_GATE_CANDIDATES:
+        return _first_passing_sorted(f, ok, unknown, settle)
     batch = _SETTLE_BATCH
     while True:
         g = np.where(ok | unknown, f, np.inf)
@@ -654,6 +664,30 @@ def _first_passing(
             batch *= 2
         ok[todo] = settle(todo)
         unknown[todo] = False
+
+
+def _first_passing_sorted(
+    f: np.ndarray, ok: np.ndarray, unknown: np.ndarray, settle: Callable[[np.ndarray], np.ndarray]
+) -> int:
+    """:func:`_first_passing` for a large batch whose gate is mostly open: the least candidates taken in
+    order of f (then index), in doubling batches, their gates settled together — one partial sort
+    instead of a pass over the whole batch per round."""
+    idx = np.flatnonzero((ok | unknown) & np.isfinite(f))
+    k = min(_SETTLE_BATCH, idx.size)
+    while k > 0:
+        least = idx if k >= idx.size else idx[np.argpartition(f[idx], k - 1)[:k]]
+        least = least[np.lexsort((least, f[least]))]  # by f, ties by index
+        doubt = least[unknown[least]]
+        if doubt.size:
+            ok[doubt] = settle(doubt)
+            unknown[doubt] = False
+        passing = least[ok[least]]
+        if passing.size:
+            return int(passing[0])
+        if k >= idx.size:
+            break
+        k = min(2 * k, idx.size)
+    return -1
 
 
 def _best_gated(
