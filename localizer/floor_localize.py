@@ -99,7 +99,77 @@ def localize_floor(
         sig, z_means, survey_field_shape(z_all), walk, s, scale, survey_name or floor.name, walk_name
     )
     segments = [_on_corridor(r, sig, floor) for r in loc.segments]
+    segments = off_the_graph(segments, floor)
     return dataclasses.replace(loc, segments=segments, floor=floor, route=route_of(segments, floor))
+
+
+def junction_distances(floor: Floor) -> np.ndarray:
+    """(J, J) walking distances between the floor's junctions along its corridors (∞ if unconnected)."""
+    n = len(floor.junctions)
+    d = np.full((n, n), np.inf)
+    np.fill_diagonal(d, 0.0)
+    for c in range(len(floor.corridors)):
+        on = floor.junctions_of(c)
+        for (a, sa), (b, sb) in zip(on, on[1:], strict=False):
+            d[a, b] = d[b, a] = min(d[a, b], abs(sb - sa))
+    for k in range(n):  # Floyd–Warshall, one junction at a time
+        d = np.minimum(d, d[:, [k]] + d[[k], :])
+    return d
+
+
+def graph_distance(floor: Floor, jd: np.ndarray, a: tuple[int, float], b: tuple[int, float]) -> float:
+    """Walking distance on the floor between (corridor, metres along it) places a and b."""
+    (ca, sa), (cb, sb) = a, b
+    best = abs(sa - sb) if ca == cb else np.inf
+    for ja, s_ja in floor.junctions_of(ca):
+        for jb, s_jb in floor.junctions_of(cb):
+            best = min(best, abs(sa - s_ja) + float(jd[ja, jb]) + abs(sb - s_jb))
+    return float(best)
+
+
+def off_the_graph(segments: list[SegmentResult], floor: Floor) -> list[SegmentResult]:
+    """Located segments the floor's graph rules out made '?': a fix that neither the fix before nor the
+    fix after can reach over the floor in the distance walked between them (within the larger of
+    ``VIA_TOLERANCE_M`` and ``VIA_TOLERANCE``), while those two reach each other — a look-alike field on
+    another corridor."""
+    if len(floor.corridors) < 2:
+        return segments
+    jd = junction_distances(floor)
+    located = [i for i, r in enumerate(segments) if r.located and r.corridor is not None]
+
+    def fits(i: int, j: int) -> bool:
+        a, b = segments[i], segments[j]
+        assert (
+            a.end_m is not None
+            and b.start_m is not None
+            and a.corridor is not None
+            and b.corridor is not None
+        )
+        walked = sum(r.distance_m for r in segments[i + 1 : j])
+        apart = graph_distance(floor, jd, (a.corridor, a.end_m), (b.corridor, b.start_m))
+        return apart <= walked + max(VIA_TOLERANCE_M, VIA_TOLERANCE * walked)
+
+    out = list(segments)
+    for k in range(1, len(located) - 1):
+        p, i, n = located[k - 1], located[k], located[k + 1]
+        if not fits(p, i) and not fits(i, n) and fits(p, n):
+            r = segments[i]
+            out[i] = dataclasses.replace(
+                r,
+                located=False,
+                start_cell=None,
+                end_cell=None,
+                start_m=None,
+                end_m=None,
+                direction=None,
+                corridor=None,
+                corridor_name=None,
+                rejected_because=(
+                    f"off the floor's graph: on {r.corridor_name}, neither segment {segments[p].index} "
+                    f"before nor segment {segments[n].index} after can reach it in the distance walked"
+                ),
+            )
+    return out
 
 
 def _on_corridor(r: SegmentResult, sig: Signature, floor: Floor) -> SegmentResult:

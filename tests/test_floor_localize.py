@@ -11,7 +11,7 @@ import pytest
 
 from localizer.experiments.kaist import KAIST, kaist_floor, kaist_maps, kaist_walks
 from localizer.floor_evaluation import evaluate_floor
-from localizer.floor_localize import floor_links, localize_floor, route_of
+from localizer.floor_localize import floor_links, localize_floor, off_the_graph, route_of
 from localizer.placement import floor_directions
 from localizer.results import SegmentResult
 from localizer.search import Direction, floor_signature, rotation_about, search
@@ -256,3 +256,70 @@ def test_route_turns_at_junctions_and_infers_a_corridor_with_no_fix() -> None:
         fl,
     )
     assert [leg.name for leg in far] == ["c0", "c2"]
+
+
+def test_a_fix_the_floor_graph_rules_out_is_made_unlocated() -> None:
+    """A fix on a corridor that neither the fix before nor the one after can reach in the distance walked
+    between them (while they reach each other) is a look-alike field elsewhere: it becomes '?'; a fix
+    the walk can reach stays."""
+
+    def seg(i: int, c: int, d: Direction, a: float, b: float) -> SegmentResult:
+        return SegmentResult(
+            i,
+            0,
+            1,
+            10,
+            abs(b - a),
+            True,
+            None,
+            None,
+            a,
+            b,
+            d,
+            None,
+            0.04,
+            None,
+            np.zeros(3),
+            None,
+            None,
+            None,
+            False,
+            None,
+            None,
+            0.0,  # type: ignore[arg-type]
+            corridor=c,
+            corridor_name=f"c{c}",
+        )
+
+    rng = np.random.default_rng(7)
+    # c0 along x at y = 0 and c1 parallel at y = 20, joined only at their x = 0 ends by c2 (20 m)
+    corridors = [
+        Corridor(
+            "c0", np.array([[0.0, 0.0], [60.0, 0.0]]), _smooth_field(rng, 60), np.zeros((60, 3)), np.ones(60)
+        ),
+        Corridor(
+            "c1",
+            np.array([[0.0, 20.0], [60.0, 20.0]]),
+            _smooth_field(rng, 60),
+            np.zeros((60, 3)),
+            np.ones(60),
+        ),
+        Corridor(
+            "c2", np.array([[0.0, 0.0], [0.0, 20.0]]), _smooth_field(rng, 20), np.zeros((20, 3)), np.ones(20)
+        ),
+    ]
+    fl = Floor("p", 1.0, tuple(corridors)).with_junctions()
+    walk = [
+        seg(1, 0, Direction.RIGHT, 10.0, 20.0),
+        seg(2, 1, Direction.RIGHT, 20.0, 30.0),
+        seg(3, 0, Direction.RIGHT, 30.0, 40.0),
+    ]
+    out = off_the_graph(walk, fl)  # c1 at 20 m is 60 m away over c2: not 10 m on
+    assert [r.located for r in out] == [True, False, True]
+    assert out[1].rejected_because is not None and "off the floor's graph" in out[1].rejected_because
+    near = [
+        seg(1, 0, Direction.LEFT, 20.0, 10.0),
+        seg(2, 0, Direction.LEFT, 10.0, 0.5),
+        seg(3, 2, Direction.RIGHT, 0.5, 10.0),
+    ]
+    assert [r.located for r in off_the_graph(near, fl)] == [True, True, True]
