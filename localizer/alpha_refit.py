@@ -106,18 +106,36 @@ def run_alpha_through_turns(
     and its last one likewise when a fix follows: the turn may be the turn-round between them, where
     the field is sampled turned and, at a corridor's end, the search places the walker up to half a cell
     short (on simulated round trips such runs made α̂ 1-4 % low).  A turn inside a run stays in it."""
-    step = s.matching.alpha_step / 10.0
-    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
-    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
-    if alphas.size == 0:
-        return None, 0.0
-    num = den = 0.0
+    trimmed = []
     for run in route_runs(results, through_turns=True):
         before, after = _fix_before(results, run[0]), _fix_after(results, run[-1])
         if before is not None and _turns_on_the_spot(prep, run[0]):
             run = run[1:]  # the walk turned round into this run: it starts after the turn-round
         if run and after is not None and _turns_on_the_spot(prep, run[-1]):
             run = run[:-1]  # ... or out of it
+        trimmed.append(run)
+    return rematch_runs(trimmed, results, prep, sig, s, state, min_length_m)
+
+
+def rematch_runs(
+    runs: list[list[int]],
+    results: list[SegmentResult],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    min_length_m: float = MIN_RUN_M,
+) -> tuple[float | None, float]:
+    """Each run (segment indices) of two or more segments and at least ``min_length_m`` matched again as
+    one segment (eq. (21) over the run's steps, α on a grid of Δα/10 within ±20 % of α̂, a prior at the
+    run's first start); returns (the length-weighted mean α* or None, the runs' total length in metres)."""
+    step = s.matching.alpha_step / 10.0
+    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
+    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
+    if alphas.size == 0:
+        return None, 0.0
+    num = den = 0.0
+    for run in runs:
         if not run:
             continue
         first = results[run[0]]

@@ -9,11 +9,9 @@ import math
 import numpy as np
 
 from . import alpha_refit
-from .placement import Prior, run_search
 from .prepare import PreparedWalk
 from .results import EstimatorState, SegmentResult
 from .search import Direction, Signature, rotation_about
-from .segments import span
 from .settings import AlphaRefit, LocalizerSettings
 
 
@@ -144,25 +142,4 @@ def run_alpha(
             runs[-1].append(i)
         elif r.located:
             runs.append([i])
-    step = s.matching.alpha_step / 10.0
-    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
-    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
-    num = den = 0.0
-    for run in runs:
-        first = results[run[0]]
-        if len(run) < 2 or first.start_m is None or first.direction is None:
-            continue
-        seg = span(prep.steps, prep.segments[run[0]], prep.segments[run[-1]])
-        length = seg.length_m(state.alpha_hat)
-        if length < min_length_m:
-            continue
-        bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
-        prior = Prior(first.start_m, s.tracking.track_sigma_m)
-        m = run_search(sig, prep, seg, alphas, bz, s, (first.direction,), prior)
-        if m is None or m.g > s.matching.gamma4:
-            continue
-        num += m.alpha * length
-        den += length
-    if den <= 0:
-        return None, 0.0
-    return num / den, den
+    return alpha_refit.rematch_runs(runs, results, prep, sig, s, state, min_length_m)
