@@ -6,8 +6,9 @@ The model and its parameters: ``docs/simulator.md`` ("The corridor field").
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -15,6 +16,8 @@ from ..errors import SessionError
 from ..model import Survey
 from .field_terms import BUMP_REACH_SIGMAS, dipole_field, door_profile, earth_field_nav, sum_bumps
 from .seeds import TAG_CORRIDOR, rng_for
+
+T = TypeVar("T")
 
 GENERATOR = "magloc.synthetic.corridor/1"
 """Identifies the corridor generator; stored with a simulated survey so a walk can rebuild the field."""
@@ -309,6 +312,23 @@ def corridor_from_json(text: str) -> CorridorField:
     return corridor
 
 
+def rebuilt_from_metadata(metadata: dict[str, str], where: str, parse: Callable[[str], T]) -> T:
+    """The simulated field a survey's ``metadata["simulator"]`` describes, rebuilt by ``parse`` (the
+    corridor's or the floor's ``…_from_json``); :class:`SessionError` naming ``where`` if the survey was
+    not simulated or its field cannot be rebuilt."""
+    text = metadata.get("simulator")
+    if text is None:
+        raise SessionError(
+            where,
+            "was not made by the simulator (no 'simulator' metadata); "
+            "a walk can only be simulated over a simulated survey",
+        )
+    try:
+        return parse(text)
+    except ValueError as exc:
+        raise SessionError(where, str(exc)) from None
+
+
 def corridor_from_survey(survey: Survey, *, source: str | None = None) -> CorridorField:
     """The corridor field a simulated survey was made from.
 
@@ -325,17 +345,7 @@ def corridor_from_survey(survey: Survey, *, source: str | None = None) -> Corrid
         The survey was not simulated, or its field cannot be rebuilt.
     """
     where = source if source is not None else f"survey {survey.corridor!r}"
-    text = survey.metadata.get("simulator")
-    if text is None:
-        raise SessionError(
-            where,
-            "was not made by the simulator (no 'simulator' metadata); "
-            "a walk can only be simulated over a simulated survey",
-        )
-    try:
-        corridor = corridor_from_json(text)
-    except ValueError as exc:
-        raise SessionError(where, str(exc)) from None
+    corridor = rebuilt_from_metadata(survey.metadata, where, corridor_from_json)
     if survey.length_m > corridor.length_m + 1e-6:
         raise SessionError(
             where,

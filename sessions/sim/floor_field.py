@@ -17,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..errors import SessionError
+from .corridor import rebuilt_from_metadata
 from .field_terms import earth_field_nav
 from .seeds import rng_for
 
@@ -646,17 +647,7 @@ def floor_field_from_survey(floor: Any, *, source: str | None = None) -> FloorFi
         The floor was not simulated, or its field cannot be rebuilt.
     """
     where = source if source is not None else f"floor {floor.name!r}"
-    text = floor.metadata.get("simulator")
-    if text is None:
-        raise SessionError(
-            where,
-            "was not made by the simulator (no 'simulator' metadata); "
-            "a walk can only be simulated over a simulated survey",
-        )
-    try:
-        built = floor_field_from_json(text)
-    except ValueError as exc:
-        raise SessionError(where, str(exc)) from None
+    built = rebuilt_from_metadata(floor.metadata, where, floor_field_from_json)
     if built.unit != floor.unit:
         raise SessionError(where, f"its field is in {built.unit} but the survey in {floor.unit}")
     return built
