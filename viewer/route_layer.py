@@ -20,8 +20,8 @@ from sessions.floor import rotation_z
 from . import floor_model, layout, model
 from .floor_model import LANE_OFFSET_M
 from .segments import LEFT_RGB, RIGHT_RGB
-from .selection import HIGHLIGHT_RGB, MEASURED_RGB, selection_caption
-from .shapes import ARROW_BASE_EM, ARROW_SHAFT_EM, CORRIDOR_WIDTH_M, WALKER_EM, hidden_segment, unit_box
+from .selection import HIGHLIGHT_RGB, fit_arrows, selection_caption
+from .shapes import ARROW_BASE_EM, CORRIDOR_WIDTH_M, WALKER_EM, hidden_segment, unit_box
 from .timeline import TRUTH_RGB, WALKER_RGB
 
 if TYPE_CHECKING:
@@ -123,25 +123,7 @@ class RouteLayer:
             font_scene_height=em_m,
             visible=False,
         )
-        shaft = 0.8 * ARROW_SHAFT_EM * em_m
-        self.fit_measured: viser.ArrowsHandle = scene.add_arrows(
-            "/route/fit_measured",
-            hidden_segment(),
-            MEASURED_RGB,
-            shaft_radius=shaft,
-            head_radius=3 * shaft,
-            head_length=5 * shaft,
-            visible=False,
-        )
-        self.fit_matched: viser.ArrowsHandle = scene.add_arrows(
-            "/route/fit_matched",
-            hidden_segment(),
-            HIGHLIGHT_RGB,
-            shaft_radius=shaft,
-            head_radius=3 * shaft,
-            head_length=5 * shaft,
-            visible=False,
-        )
+        self.fit_measured, self.fit_matched = fit_arrows(scene, "/route", em_m)
         self._extent = np.zeros((0, 3))
         lines = np.concatenate([c.polyline_xy for c in floor.corridors])
         self._middle = 0.5 * (lines.min(axis=0) + lines.max(axis=0))

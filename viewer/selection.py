@@ -34,6 +34,28 @@ def selection_caption(seg: SegmentResult, gamma4: float) -> str:
     return f"▶ {seg.index}: ? · g {g} vs γ4 {gamma4:g} → rejected{why}"
 
 
+def fit_arrows(
+    scene: viser.SceneApi, prefix: str, em_m: float
+) -> tuple[viser.ArrowsHandle, viser.ArrowsHandle]:
+    """The selected segment's fit arrows, hidden: the measured field mapped back (``MEASURED_RGB``) and
+    the signature it was matched to (``HIGHLIGHT_RGB``), named
+    ``prefix/fit_measured`` and ``prefix/fit_matched``."""
+    shaft = 0.8 * ARROW_SHAFT_EM * em_m
+
+    def arrows(name: str, rgb: tuple[int, int, int]) -> viser.ArrowsHandle:
+        return scene.add_arrows(
+            f"{prefix}/{name}",
+            hidden_segment(),
+            rgb,
+            shaft_radius=shaft,
+            head_radius=3 * shaft,
+            head_length=5 * shaft,
+            visible=False,
+        )
+
+    return arrows("fit_measured", MEASURED_RGB), arrows("fit_matched", HIGHLIGHT_RGB)
+
+
 class SelectionLayer:
     """What the scene shows of the selected segment (nothing when none is)."""
 
@@ -67,25 +89,7 @@ class SelectionLayer:
         )
         self.caption: layout.Label | None = None
         """The caption as placed on its walk's header line (None: nothing selected)."""
-        shaft = 0.8 * ARROW_SHAFT_EM * em_m
-        self.fit_measured: viser.ArrowsHandle = scene.add_arrows(
-            "/selection/fit_measured",
-            hidden_segment(),
-            MEASURED_RGB,
-            shaft_radius=shaft,
-            head_radius=3 * shaft,
-            head_length=5 * shaft,
-            visible=False,
-        )
-        self.fit_matched: viser.ArrowsHandle = scene.add_arrows(
-            "/selection/fit_matched",
-            hidden_segment(),
-            HIGHLIGHT_RGB,
-            shaft_radius=shaft,
-            head_radius=3 * shaft,
-            head_length=5 * shaft,
-            visible=False,
-        )
+        self.fit_measured, self.fit_matched = fit_arrows(scene, "/selection", em_m)
 
     def hide(self) -> None:
         self.box.visible = self.bar.visible = self.leader.visible = self.label.visible = False
