@@ -130,22 +130,18 @@ def floor_signature(
     sizes = np.array([p.z_nav.shape[0] for p in parts])
     first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     offset = first * cell_length_m / u  # global position of each part's 0 m: the parts share one lead
-    graph = FloorGraph(
-        offset_m=offset,
-        length_m=np.array([z.shape[0] * cell_length_m for z in z_by_corridor]),
-        links=links,
-    )
     z = np.vstack([p.z_nav for p in parts])
     part = np.repeat(np.arange(len(parts)), sizes)
     part.setflags(write=False)
-    sig = Signature(z, cell_length_m, u, int(sum(p.n_cells for p in parts)), lead, part, graph)
+    line = Signature(z, cell_length_m, u, int(sum(p.n_cells for p in parts)), lead, part)
+    heading = None
     if heading_of is not None:
-        along = sig.position_m(np.arange(len(part))) - offset[part]
+        along = line.position_m(np.arange(len(part))) - offset[part]
         heading = np.empty(len(part))
         for c in range(len(parts)):
             heading[part == c] = heading_of(c, along[part == c])
-        object.__setattr__(graph, "heading_rad", heading)
-    return sig
+    length = np.array([z.shape[0] * cell_length_m for z in z_by_corridor])
+    return replace(line, graph=FloorGraph(offset_m=offset, length_m=length, links=links, heading_rad=heading))
 
 
 def _across_parts(sig: Signature, n_points: np.ndarray) -> np.ndarray | None:
