@@ -12,9 +12,10 @@ import pytest
 from localizer.experiments.kaist import KAIST, kaist_floor, kaist_maps, kaist_walks
 from localizer.floor_evaluation import evaluate_floor
 from localizer.floor_localize import floor_links, localize_floor, off_the_graph, route_of
-from localizer.placement import floor_directions
+from localizer.placement import Method, floor_directions
 from localizer.results import SegmentResult
 from localizer.search import Direction, floor_signature, rotation_about, search
+from localizer.segments import Cut
 from localizer.settings import LocalizerSettings, MatchSettings
 from sessions.floor import Corridor, Floor, Junction
 
@@ -36,6 +37,40 @@ def _smooth_field(rng: np.random.Generator, n: int) -> np.ndarray:
     kernel = np.ones(4) / 4
     z = np.stack([np.convolve(raw[:, k], kernel, mode="valid")[:n] for k in range(3)], axis=1)
     return z + np.array([0.3, 0.1, -0.5])
+
+
+def _seg(
+    i: int, c: int | None, d: Direction | None, a: float, b: float, dist: float | None = None
+) -> SegmentResult:
+    """A segment result for the route and graph tests: located on corridor c from a to b metres (walked
+    ``dist``, default |b − a|, or 10 m when not located), or '?' when c is None."""
+    located = c is not None
+    return SegmentResult(
+        index=i,
+        t_start_s=0.0,
+        t_end_s=1.0,
+        steps=10,
+        distance_m=(abs(b - a) if located else 10.0) if dist is None else dist,
+        located=located,
+        start_cell=None,
+        end_cell=None,
+        start_m=a if located else None,
+        end_m=b if located else None,
+        direction=d,
+        alpha=None,
+        alpha_hat=0.04,
+        h=None,
+        h_hat=np.zeros(3),
+        g=None,
+        P=None,
+        rejected_because=None,
+        direction_change=False,
+        method=Method.NONE,
+        cut_reason=Cut.LENGTH,
+        peak_sum=0.0,
+        corridor=c,
+        corridor_name=None if c is None else f"c{c}",
+    )
 
 
 def test_no_window_runs_across_a_corridors_end() -> None:
@@ -89,43 +124,15 @@ def test_floor_direction_test_picks_each_corridors_own_direction() -> None:
 
 
 def test_route_joins_segments_on_one_corridor_and_direction() -> None:
-    def seg(i: int, c: int | None, d: Direction | None, a: float, b: float) -> SegmentResult:
-        located = c is not None
-        return SegmentResult(
-            i,
-            0,
-            1,
-            10,
-            10.0,
-            located,
-            None,
-            None,
-            a if located else None,
-            b if located else None,
-            d,
-            None,
-            0.04,
-            None,
-            np.zeros(3),
-            None,
-            None,
-            None,
-            False,
-            None,
-            None,
-            0.0,  # type: ignore[arg-type]
-            corridor=c,
-            corridor_name=None if c is None else f"c{c}",
-        )
 
     rng = np.random.default_rng(5)
     fl = _floor([_smooth_field(rng, 30), _smooth_field(rng, 30)])
     legs = route_of(
         [
-            seg(1, 0, Direction.RIGHT, 1.0, 11.0),
-            seg(2, None, None, 0, 0),
-            seg(3, 0, Direction.RIGHT, 21.0, 29.0),
-            seg(4, 1, Direction.LEFT, 28.0, 18.0),
+            _seg(1, 0, Direction.RIGHT, 1.0, 11.0),
+            _seg(2, None, None, 0, 0),
+            _seg(3, 0, Direction.RIGHT, 21.0, 29.0),
+            _seg(4, 1, Direction.LEFT, 28.0, 18.0),
         ],
         fl,
     )
@@ -179,37 +186,6 @@ def test_route_turns_at_junctions_and_infers_a_corridor_with_no_fix() -> None:
     located segment is inferred where it alone joins the legs around it at the distance walked — and not
     where the distance does not fit."""
 
-    def seg(
-        i: int, c: int | None, d: Direction | None, a: float, b: float, dist: float = 10.0
-    ) -> SegmentResult:
-        located = c is not None
-        return SegmentResult(
-            i,
-            0,
-            1,
-            10,
-            dist,
-            located,
-            None,
-            None,
-            a if located else None,
-            b if located else None,
-            d,
-            None,
-            0.04,
-            None,
-            np.zeros(3),
-            None,
-            None,
-            None,
-            False,
-            None,
-            None,
-            0.0,  # type: ignore[arg-type]
-            corridor=c,
-            corridor_name=None if c is None else f"c{c}",
-        )
-
     rng = np.random.default_rng(6)
     # c0 along x (0..30), c1 along y from c0's 30 m (0..20), c2 along x back from c1's 20 m end (0..30)
     corridors = [
@@ -233,15 +209,15 @@ def test_route_turns_at_junctions_and_infers_a_corridor_with_no_fix() -> None:
     ]
     fl = Floor("u", 1.0, tuple(corridors)).with_junctions()
     assert len(fl.junctions) == 2
-    turned = route_of([seg(1, 0, Direction.RIGHT, 18.0, 28.5), seg(2, 1, Direction.RIGHT, 1.0, 11.0)], fl)
+    turned = route_of([_seg(1, 0, Direction.RIGHT, 18.0, 28.5), _seg(2, 1, Direction.RIGHT, 1.0, 11.0)], fl)
     assert [(leg.name, leg.to_m, leg.last_fix_m) for leg in turned][0] == ("c0", 30.0, 28.5)
     assert turned[1].from_m == 0.0 and turned[0].end_junction is not None
     # c0 -> (c1 unlocated, 20 m) -> c2: inferred from the distance walked between the fixes
     legs = route_of(
         [
-            seg(1, 0, Direction.RIGHT, 18.0, 28.0),
-            seg(2, None, None, 0, 0, 22.0),
-            seg(3, 2, Direction.RIGHT, 1.0, 11.0),
+            _seg(1, 0, Direction.RIGHT, 18.0, 28.0),
+            _seg(2, None, None, 0, 0, 22.0),
+            _seg(3, 2, Direction.RIGHT, 1.0, 11.0),
         ],
         fl,
     )
@@ -249,9 +225,9 @@ def test_route_turns_at_junctions_and_infers_a_corridor_with_no_fix() -> None:
     assert (legs[1].from_m, legs[1].to_m, legs[1].direction) == (0.0, 20.0, Direction.RIGHT)
     far = route_of(
         [
-            seg(1, 0, Direction.RIGHT, 18.0, 28.0),
-            seg(2, None, None, 0, 0, 60.0),
-            seg(3, 2, Direction.RIGHT, 1.0, 11.0),
+            _seg(1, 0, Direction.RIGHT, 18.0, 28.0),
+            _seg(2, None, None, 0, 0, 60.0),
+            _seg(3, 2, Direction.RIGHT, 1.0, 11.0),
         ],
         fl,
     )
@@ -262,34 +238,6 @@ def test_a_fix_the_floor_graph_rules_out_is_made_unlocated() -> None:
     """A fix on a corridor that neither the fix before nor the one after can reach in the distance walked
     between them (while they reach each other) is a look-alike field elsewhere: it becomes '?'; a fix
     the walk can reach stays."""
-
-    def seg(i: int, c: int, d: Direction, a: float, b: float) -> SegmentResult:
-        return SegmentResult(
-            i,
-            0,
-            1,
-            10,
-            abs(b - a),
-            True,
-            None,
-            None,
-            a,
-            b,
-            d,
-            None,
-            0.04,
-            None,
-            np.zeros(3),
-            None,
-            None,
-            None,
-            False,
-            None,
-            None,
-            0.0,  # type: ignore[arg-type]
-            corridor=c,
-            corridor_name=f"c{c}",
-        )
 
     rng = np.random.default_rng(7)
     # c0 along x at y = 0 and c1 parallel at y = 20, joined only at their x = 0 ends by c2 (20 m)
@@ -310,16 +258,16 @@ def test_a_fix_the_floor_graph_rules_out_is_made_unlocated() -> None:
     ]
     fl = Floor("p", 1.0, tuple(corridors)).with_junctions()
     walk = [
-        seg(1, 0, Direction.RIGHT, 10.0, 20.0),
-        seg(2, 1, Direction.RIGHT, 20.0, 30.0),
-        seg(3, 0, Direction.RIGHT, 30.0, 40.0),
+        _seg(1, 0, Direction.RIGHT, 10.0, 20.0),
+        _seg(2, 1, Direction.RIGHT, 20.0, 30.0),
+        _seg(3, 0, Direction.RIGHT, 30.0, 40.0),
     ]
     out = off_the_graph(walk, fl)  # c1 at 20 m is 60 m away over c2: not 10 m on
     assert [r.located for r in out] == [True, False, True]
     assert out[1].rejected_because is not None and "off the floor's graph" in out[1].rejected_because
     near = [
-        seg(1, 0, Direction.LEFT, 20.0, 10.0),
-        seg(2, 0, Direction.LEFT, 10.0, 0.5),
-        seg(3, 2, Direction.RIGHT, 0.5, 10.0),
+        _seg(1, 0, Direction.LEFT, 20.0, 10.0),
+        _seg(2, 0, Direction.LEFT, 10.0, 0.5),
+        _seg(3, 2, Direction.RIGHT, 0.5, 10.0),
     ]
     assert [r.located for r in off_the_graph(near, fl)] == [True, True, True]
