@@ -182,22 +182,18 @@ def import_survey_csv(
         options["columns"] = ",".join(columns)
     else:
         options["columns"] = ",".join(table.header[i].strip() for i in indices)
-    skipped = table.rows_read - values.shape[0]
-    metadata = {
-        "source_file": source.name,
-        "source_path": str(source.resolve()),
-        "importer": "magloc import survey",
-        "importer_options": " ".join(f"{k}={v}" for k, v in options.items()),
-        "unit": unit,
-        "rows_read": str(table.rows_read),
-        "rows_skipped": str(skipped),
-        "points_used": str(int(count.sum())),
-        "median_field_norm": f"{median_norm:.6g}",
-        "import_report": report.summary(),
-    }
-    bad_lines = skipped_lines(report)
-    if bad_lines:
-        metadata["skipped_lines"] = bad_lines
+    options_text = " ".join(f"{k}={v}" for k, v in options.items())
+    metadata = _import_metadata(
+        source,
+        "magloc import survey",
+        options_text,
+        unit,
+        table,
+        values,
+        int(count.sum()),
+        median_norm,
+        report,
+    )
     survey = Survey(
         corridor=corridor if corridor else source.stem,
         cell_length_m=float(cell_length_m),
@@ -322,22 +318,18 @@ def import_floor_csv(
         "junction_tolerance_m": f"{junction_tolerance_m:g}",
         "columns": ",".join(used_columns),
     }
-    skipped = table.rows_read - values.shape[0]
-    metadata = {
-        "source_file": source.name,
-        "source_path": str(source.resolve()),
-        "importer": "magloc import survey --floor",
-        "importer_options": " ".join(f"{k}={v}" for k, v in options.items() if v),
-        "unit": unit,
-        "rows_read": str(table.rows_read),
-        "rows_skipped": str(skipped),
-        "points_used": str(int(on_any.sum())),
-        "median_field_norm": f"{median_norm:.6g}",
-        "import_report": report.summary(),
-    }
-    bad_lines = skipped_lines(report)
-    if bad_lines:
-        metadata["skipped_lines"] = bad_lines
+    options_text = " ".join(f"{k}={v}" for k, v in options.items() if v)
+    metadata = _import_metadata(
+        source,
+        "magloc import survey --floor",
+        options_text,
+        unit,
+        table,
+        values,
+        int(on_any.sum()),
+        median_norm,
+        report,
+    )
     floor = Floor(
         name=name if name else source.stem,
         cell_length_m=float(cell_length_m),
@@ -350,3 +342,33 @@ def import_floor_csv(
 
 
 __all__ = ["MAX_CELLS", "import_floor_csv", "import_survey_csv"]
+
+
+def _import_metadata(
+    source: Path,
+    importer: str,
+    options_text: str,
+    unit: str,
+    table: Table,
+    values: np.ndarray,
+    points_used: int,
+    median_norm: float,
+    report: ImportReport,
+) -> dict[str, str]:
+    """What an imported survey or floor records about its source and import."""
+    metadata = {
+        "source_file": source.name,
+        "source_path": str(source.resolve()),
+        "importer": importer,
+        "importer_options": options_text,
+        "unit": unit,
+        "rows_read": str(table.rows_read),
+        "rows_skipped": str(table.rows_read - values.shape[0]),
+        "points_used": str(points_used),
+        "median_field_norm": f"{median_norm:.6g}",
+        "import_report": report.summary(),
+    }
+    bad_lines = skipped_lines(report)
+    if bad_lines:
+        metadata["skipped_lines"] = bad_lines
+    return metadata
