@@ -112,13 +112,13 @@ def run_walk(
     ctx = Context(sig, prep, grid, z_mean, state, s, results)
     pending_alpha: list[int] = []  # segments whose distance waits for the first α̂
 
+    sure_below = s.matching.gamma4 if sig.graph is not None else None  # losing the track: stricter on a floor
     for seg in prep.segments:
         bz = segment_bz(prep, seg, s)
         prior = tracking.state_prior(state, results, s)
         placed = with_joins(ctx, seg, bz, prior)
         if prior is not None:  # tracking: does the field alone contradict the prediction?
             free = with_joins(ctx, seg, bz, None)
-            sure_below = s.matching.gamma4 if sig.graph is not None else None  # stricter on a floor
             if tracking.track_lost(placed, free, prior, s.tracking.track_lost_margin, sure_below):
                 placed = replace(free, track_lost=True)
                 state.initialized = False  # the fixes before were wrong: start again from this one (5.1)
