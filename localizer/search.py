@@ -161,14 +161,16 @@ def prepare_signature(
     for subcell > 1 also hold the end values over ``edge_cells`` of a cell beyond the outer centres."""
     z_cells = np.asarray(z_cells, dtype=np.float64)
     n = z_cells.shape[0]
-    if subcell == 1 or n < 2:
+    if subcell == 1 or n == 0:
         return Signature(z_cells.copy(), cell_length_m, 1, n)
+    lead = int(round(edge_cells * subcell))
+    if n == 1:  # one centre, nothing to interpolate: held over the edges like any corridor's end cells
+        return Signature(np.repeat(z_cells, 1 + 2 * lead, axis=0), cell_length_m, subcell, 1, lead)
     k = np.arange((n - 1) * subcell + 1) / subcell
     lo = np.minimum(np.floor(k).astype(int), n - 2)
     frac = (k - lo)[:, None]
     # a missing cell's NaN spreads to the samples between it and its neighbours, not to their centres
     z = np.where(frac < 1, (1 - frac) * z_cells[lo], 0.0) + np.where(frac > 0, frac * z_cells[lo + 1], 0.0)
-    lead = int(round(edge_cells * subcell))
     z = np.vstack([np.repeat(z[:1], lead, axis=0), z, np.repeat(z[-1:], lead, axis=0)])
     return Signature(z, cell_length_m, subcell, n, lead)
 

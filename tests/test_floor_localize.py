@@ -95,6 +95,26 @@ def test_no_window_runs_across_a_corridors_end() -> None:
     assert m1 is not None and m1.first_index == 34
 
 
+@pytest.mark.parametrize("subcell, edge_cells", [(1, 0.0), (4, 0.0), (4, 0.5)])
+@pytest.mark.parametrize("first_short", [False, True])
+def test_every_corridors_cell_centres_lie_at_their_own_metres(subcell, edge_cells, first_short) -> None:
+    """Each corridor's cell centre m lies at (m − ½)·G along it on the floor line, a corridor of one cell
+    too (it had no fine samples of its own and shifted, or when first set the whole line's spacing)."""
+    rng = np.random.default_rng(5)
+    sizes = [1, 7, 1, 5] if first_short else [7, 1, 5, 1]
+    z = [_smooth_field(rng, n) for n in sizes]
+    sig = floor_signature(z, 1.0, subcell, edge_cells, tuple(() for _ in z))
+    assert sig.subcell == subcell
+    along = sig.position_m(np.arange(len(sig.part))) - sig.graph.offset_m[sig.part]
+    for c, cells in enumerate(z):
+        on_c = sig.part == c
+        for m, value in enumerate(cells):
+            at = np.flatnonzero(on_c & np.isclose(along, m + 0.5))
+            assert at.size == 1, (c, m)
+            assert np.allclose(sig.z_nav[at[0]], value)
+        assert along[on_c].min() == pytest.approx(0.5 - edge_cells if subcell > 1 else 0.5)
+
+
 def test_tracking_distance_goes_through_a_junction() -> None:
     rng = np.random.default_rng(4)
     z = [_smooth_field(rng, 30), _smooth_field(rng, 20), _smooth_field(rng, 25)]
