@@ -29,8 +29,10 @@ from .errors import LocalizerError
 from .estimator import run_walk
 from .hard_iron import survey_field_shape
 from .placement import floor_position
+from .prepare import heading_about_up
 from .results import Localization, RouteLeg, SegmentResult
 from .search import Direction, Signature, floor_signature
+from .segments import Cut
 from .settings import LocalizerSettings
 from .units import field_scale
 
@@ -100,7 +102,11 @@ def localize_floor(
     )
     segments = [_on_corridor(r, sig, floor) for r in loc.segments]
     segments = off_the_graph(segments, floor)
-    return dataclasses.replace(loc, segments=segments, floor=floor, route=route_of(segments, floor))
+    heading = None
+    if walk.gyr_body is not None:
+        heading = (walk.time_s, heading_about_up(walk.time_s, walk.acc_body, walk.gyr_body))
+    route = route_of(segments, floor, heading)
+    return dataclasses.replace(loc, segments=segments, floor=floor, route=route)
 
 
 def junction_distances(floor: Floor) -> np.ndarray:
@@ -200,11 +206,15 @@ def _on_corridor(r: SegmentResult, sig: Signature, floor: Floor) -> SegmentResul
     )
 
 
-def route_of(segments: list[SegmentResult], floor: Floor) -> tuple[RouteLeg, ...]:
+def route_of(
+    segments: list[SegmentResult], floor: Floor, heading: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[RouteLeg, ...]:
     """The walk's route: consecutive located segments on the same corridor in the same direction make
     one leg, from the first one's start to the last one's end; then each turn between two corridors is
     put at the junction joining them (a walk turns at junctions), and a corridor no segment was located
-    on is inferred where the legs before and after it do not meet but one corridor joins them."""
+    on is inferred where the legs before and after it do not meet but one corridor joins them.  With the
+    gyroscope's ``heading`` (times, rad), a corridor walked before the first fix or after the last one
+    is inferred too (:func:`_end_leg`)."""
     legs: list[RouteLeg] = []
     for i, r in enumerate(segments):
         if not r.located or r.corridor is None or r.direction is None:
@@ -245,7 +255,106 @@ def route_of(segments: list[SegmentResult], floor: Floor) -> tuple[RouteLeg, ...
         out.append(dataclasses.replace(leg, to_m=a1, end_junction=j1))
         way = Direction.RIGHT if b1 >= a2 else Direction.LEFT
         out.append(RouteLeg(c, floor.corridors[c].name, way, a2, b1, (), j2, None, True))
+    if out and heading is not None:
+        first, last = out[0], out[-1]
+        lead = _end_leg(floor, first, segments, heading, before=True)
+        if lead is not None:
+            j, extra = lead
+            at = floor.junctions[j].at(first.corridor)
+            assert at is not None
+            out[0] = dataclasses.replace(first, from_m=at)
+            out.insert(0, extra)
+        trail = _end_leg(floor, last, segments, heading, before=False)
+        if trail is not None:
+            j, extra = trail
+            to = floor.junctions[j].at(last.corridor)
+            assert to is not None  # _end_leg's junction is on the leg's corridor
+            out[-1] = dataclasses.replace(out[-1], to_m=to, end_junction=j)
+            out.append(extra)
     return tuple(out)
+
+
+MIN_END_LEG_M = 5.0
+"""The shortest walk before the first fix or after the last one (after or before a turn) that
+:func:`_end_leg` puts on a corridor of its own."""
+END_LEG_HEADING_TOLERANCE_DEG = 30.0
+"""How far the gyroscope's turn may differ from the plan's angle between the two corridors for
+:func:`_end_leg` (over a few seconds the gyroscope drifts by a degree or two; the tracking prior's
+``FLOOR_HEADING_TOLERANCE_DEG`` of 45° spans the whole time since the last fix).  Chosen a priori, checked
+on ``magloc experiment floor``."""
+
+
+def _end_leg(
+    floor: Floor,
+    leg: RouteLeg,
+    segments: list[SegmentResult],
+    heading: tuple[np.ndarray, np.ndarray],
+    *,
+    before: bool,
+) -> tuple[int, RouteLeg] | None:
+    """A corridor walked after the route's last leg (``before``: before its first), where no segment
+    was located: the walk's tail turns (a gyroscope cut) at a junction of the leg's corridor that the
+    distance walked since the last fix reaches within ``VIA_TOLERANCE``, onto the one corridor leaving it
+    whose angle on the plan is what the gyroscope turned (within ``END_LEG_HEADING_TOLERANCE_DEG``) and
+    which is long enough for the rest of the tail.  Returns (junction, the inferred leg) or None."""
+    if not leg.segments:
+        return None
+    edge = leg.segments[0] if before else leg.segments[-1]
+    tail = segments[:edge] if before else segments[edge + 1 :]
+    if not tail or any(r.located for r in tail):
+        return None
+    # walking order away from the leg: after the last fix forwards, before the first one backwards
+    seq = [segments[edge]] + (tail[::-1] if before else tail)
+    cuts = [(seq[i + 1] if before else seq[i]).cut_reason == Cut.TURN for i in range(len(seq) - 1)]
+    k = next((i for i, turn in enumerate(cuts) if turn), None)
+    if k is None:
+        return None
+    near = sum(r.distance_m for r in seq[1 : k + 1])  # walked on the leg's corridor beyond the fix
+    far = sum(r.distance_m for r in seq[k + 1 :])  # walked on the other corridor
+    if far < MIN_END_LEG_M:
+        return None
+    t, psi = heading
+    psi_leg = float(np.interp(0.5 * (seq[0].t_start_s + seq[0].t_end_s), t, psi))
+    psi_far = float(np.interp(0.5 * (seq[k + 1].t_start_s + seq[k + 1].t_end_s), t, psi))
+    turned = psi_leg - psi_far if before else psi_far - psi_leg  # in walking order
+    sign = leg.direction.sign
+    fix_at = leg.from_m if before else leg.to_m
+    expected_at = fix_at - sign * near if before else fix_at + sign * near
+    tol_m = max(VIA_TOLERANCE_M, VIA_TOLERANCE * near)
+    found: dict[tuple[int, Direction], tuple[float, int, float]] = {}
+    for j, jn in enumerate(floor.junctions):
+        a = jn.at(leg.corridor)
+        if a is None or abs(a - expected_at) > tol_m:
+            continue
+        h_leg = float(floor.corridors[leg.corridor].heading_at(a)) + (np.pi if sign < 0 else 0.0)
+        for c, ac in jn.members:
+            if c == leg.corridor:
+                continue
+            length = floor.corridors[c].n_cells * floor.cell_length_m
+            for way in (Direction.RIGHT, Direction.LEFT):
+                # the room along c on the far side: walking away from the junction (after the leg) or
+                # towards it (before the leg)
+                away = way == Direction.RIGHT
+                room = (length - ac if away else ac) if not before else (ac if away else length - ac)
+                if room < far * (1.0 - VIA_TOLERANCE) - VIA_TOLERANCE_M:
+                    continue
+                h_c = float(floor.corridors[c].heading_at(ac)) + (0.0 if away else np.pi)
+                angle = (h_c - h_leg) if not before else (h_leg - h_c)
+                if abs(np.angle(np.exp(1j * (turned - angle)))) > np.deg2rad(END_LEG_HEADING_TOLERANCE_DEG):
+                    continue
+                d = abs(a - expected_at)
+                if (c, way) not in found or d < found[(c, way)][0]:
+                    found[(c, way)] = (d, j, ac)
+    if len(found) != 1:
+        return None  # nothing fits, or more than one corridor does: left out rather than guessed
+    ((c, way), (_, j, ac)) = next(iter(found.items()))
+    length = floor.corridors[c].n_cells * floor.cell_length_m
+    step = way.sign * far
+    if before:
+        start = float(np.clip(ac - step, 0.0, length))
+        return j, RouteLeg(c, floor.corridors[c].name, way, start, ac, (), j, None, True)
+    end = float(np.clip(ac + step, 0.0, length))
+    return j, RouteLeg(c, floor.corridors[c].name, way, ac, end, (), None, None, True)
 
 
 def _joining(floor: Floor, a: int, a_at: float | None, b: int, b_at: float | None) -> int | None:

@@ -4,6 +4,7 @@ test, and the two real KAIST walks on the whole KAIST 7th floor."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -291,3 +292,81 @@ def test_a_fix_the_floor_graph_rules_out_is_made_unlocated() -> None:
         _seg(3, 2, Direction.RIGHT, 0.5, 10.0),
     ]
     assert [r.located for r in off_the_graph(near, fl)] == [True, True, True]
+
+
+def _tee() -> Floor:
+    """c0 along x (0..30 m); at its end c1 goes up (+y, 20 m) and c3 down (−y, 20 m)."""
+    rng = np.random.default_rng(8)
+    lines = {
+        "c0": [[0.0, 0.0], [30.0, 0.0]],
+        "c1": [[30.0, 0.0], [30.0, 20.0]],
+        "c3": [[30.0, 0.0], [30.0, -20.0]],
+    }
+    corridors = [
+        Corridor(name, np.array(xy), _smooth_field(rng, n), np.zeros((n, 3)), np.ones(n))
+        for name, xy in lines.items()
+        for n in [int(round(np.hypot(*np.subtract(xy[1], xy[0]))))]
+    ]
+    return Floor("tee", 1.0, tuple(corridors)).with_junctions()
+
+
+def _timed(r: SegmentResult, t0: float, t1: float, cut: Cut = Cut.LENGTH) -> SegmentResult:
+    return dataclasses.replace(r, t_start_s=t0, t_end_s=t1, cut_reason=cut)
+
+
+def _heading(turn_deg: float, at_s: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
+    """The gyroscope's heading: 0 until ``at_s``, then turned by ``turn_deg`` (counter-clockwise +)."""
+    t = np.arange(0.0, 60.0, 0.1)
+    return t, np.where(t < at_s, 0.0, np.deg2rad(turn_deg))
+
+
+def _tail(after_m: float = 12.0) -> list[SegmentResult]:
+    """A fix on c0 (10 → 20 m), then '?' segments: 10 m on to the junction, a gyro turn, ``after_m``."""
+    return [
+        _timed(_seg(1, 0, Direction.RIGHT, 10.0, 20.0), 0.0, 10.0),
+        _timed(_seg(2, None, None, 0, 0, 10.0), 10.0, 20.0, Cut.TURN),
+        _timed(_seg(3, None, None, 0, 0, after_m), 20.0, 20.0 + after_m, Cut.END),
+    ]
+
+
+@pytest.mark.parametrize("turn_deg, corridor", [(90.0, "c1"), (-90.0, "c3")])
+def test_route_infers_the_corridor_walked_after_the_last_fix(turn_deg: float, corridor: str) -> None:
+    """After the last fix the walk turns at c0's end: the gyroscope's turn (left or right on the plan)
+    tells which of the two corridors leaving the junction the unlocated rest of the walk was on."""
+    fl = _tee()
+    legs = route_of(_tail(), fl, _heading(turn_deg))
+    assert [(leg.name, leg.inferred) for leg in legs] == [("c0", False), (corridor, True)]
+    assert legs[0].to_m == 30.0 and legs[0].end_junction is not None
+    assert (legs[1].direction, legs[1].from_m, legs[1].to_m) == (Direction.RIGHT, 0.0, 12.0)
+    assert [leg.name for leg in route_of(_tail(), fl)] == ["c0"]  # no gyroscope: not inferred
+
+
+@pytest.mark.parametrize(
+    "segments, turn_deg",
+    [
+        (_tail(), 180.0),  # a turn-round: back along c0, no corridor of the plan at that angle
+        (_tail(), 45.0),  # an angle no corridor leaves at
+        (_tail(after_m=3.0), 90.0),  # too short a walk after the turn
+        (_tail(after_m=40.0), 90.0),  # longer than c1
+        ([_tail()[0], dataclasses.replace(_tail()[1], cut_reason=Cut.LENGTH), _tail()[2]], 90.0),  # no turn
+    ],
+)
+def test_route_infers_no_corridor_after_the_last_fix_where_none_fits(segments, turn_deg: float) -> None:
+    assert [leg.name for leg in route_of(segments, _tee(), _heading(turn_deg))] == ["c0"]
+
+
+def test_route_infers_the_corridor_walked_before_the_first_fix() -> None:
+    """The walk came down c1 (12 m, walking towards c0), turned right onto c0 and was first located
+    there 5 m later (the time-mirror of the test above)."""
+    segments = [
+        _timed(_seg(1, None, None, 0, 0, 12.0), 0.0, 12.0, Cut.TURN),
+        _timed(_seg(2, None, None, 0, 0, 5.0), 12.0, 20.0),
+        _timed(_seg(3, 0, Direction.LEFT, 25.0, 15.0), 20.0, 30.0),
+    ]
+    # walking −y (heading −90°) down c1 to the junction, then −x along c0 (heading 180°): a right turn
+    t = np.arange(0.0, 60.0, 0.1)
+    heading = (t, np.where(t < 12.0, np.deg2rad(-90.0), np.deg2rad(-180.0)))
+    legs = route_of(segments, _tee(), heading)
+    assert [(leg.name, leg.inferred) for leg in legs] == [("c1", True), ("c0", False)]
+    assert (legs[0].direction, legs[0].from_m, legs[0].to_m) == (Direction.LEFT, 12.0, 0.0)
+    assert legs[1].from_m == 30.0 and legs[0].end_junction is not None
