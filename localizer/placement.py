@@ -104,10 +104,12 @@ def run_search(
     directions: tuple[Direction, ...],
     track: Prior | None,
     allowed: np.ndarray | None = None,
+    min_points: int = 2,
 ) -> Match | None:
     """Eq. (14) (both directions) or (21) (one) over ``alphas`` for one segment: resampled every G per α,
     levelled for the yaw-only fit, with the tracking prior, refined between grid points when asked;
-    on a floor only over the (corridor, direction) pairs ``allowed`` (None: all)."""
+    on a floor only over the (corridor, direction) pairs ``allowed`` (None: all); α rows of fewer than
+    ``min_points`` points are not matched."""
     ms = settings.matching
     ys = resample_segment(prep, seg, alphas, sig.cell_length_m)
     R = np.eye(3)
@@ -120,7 +122,7 @@ def run_search(
     prior = None if track is None else _track_prior(sig, track)
     at = "start" if track is None else track.at
     independence = settings.tracking.track_independence
-    m = search(sig, ys, alphas, bz_fit, ms, directions, prior, at, independence, allowed)
+    m = search(sig, ys, alphas, bz_fit, ms, directions, prior, at, independence, allowed, min_points)
     if m is None:
         return None
     if ms.refine_alpha:
@@ -128,7 +130,7 @@ def run_search(
         fine = fine[(fine >= ms.alpha_min - 1e-12) & (fine <= ms.alpha_max + 1e-12)]
         ys_f = [y @ R.T for y in resample_segment(prep, seg, fine, sig.cell_length_m)]
         one = None if allowed is None else allowed[:, [directions.index(m.direction)]]
-        m2 = search(sig, ys_f, fine, bz_fit, ms, (m.direction,), prior, at, independence, one)
+        m2 = search(sig, ys_f, fine, bz_fit, ms, (m.direction,), prior, at, independence, one, min_points)
         if m2 is not None and m2.f1 <= m.f1:
             m = m2
     if yaw:  # back from the levelled frame to the body frame
@@ -273,7 +275,11 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
         )
     if not state.initialized:
         method = Method.INIT
-        match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14)
+        # eq. (14).  On a floor the segment, long enough at α_max, is matched only at the α where it still
+        # has min_points points: over many corridors a few points at a low α fit somewhere by chance (on a
+        # corridor, the IPIN routes' first fixes moved and one direction went wrong: docs/algorithm.md)
+        few = ms.min_points if sig.part is not None else 2
+        match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, min_points=few)
     else:
         last = ms.direction_reference == DirectionReference.LAST
         C_ref = state.C_right if last else state.C_right_first

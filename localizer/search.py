@@ -535,6 +535,7 @@ def search(
     prior_at: str = "start",
     prior_independence: float = 0.25,
     allowed: np.ndarray | None = None,
+    min_points: int = 2,
 ) -> Match | None:
     """Minimise f̄ (eq. (7)) over start positions, α values and ``directions``: eq. (14) with both
     directions, eq. (21) with one.  Returns None when no candidate fits (segment longer than the
@@ -558,10 +559,14 @@ def search(
     allowed : ndarray of bool, shape (n_corridors, len(directions)) or (L, len(directions)), optional
         On a floor: which (corridor, direction) pairs — or (first index, direction) pairs — may be matched
         (the floor's direction test).
+    min_points : int
+        α rows resampled to fewer points are not matched (the initialisation's ``min_points``: a segment
+        long enough at α_max is otherwise matched at a low α on 3-4 points, which fit almost anything).
     """
     lengths = [len(y) for y in y_by_alpha]
-    if min(lengths) < 2:
-        keep = [n >= 2 for n in lengths]
+    need = max(2, min_points)
+    if min(lengths) < need:
+        keep = [n >= need for n in lengths]
         if not any(keep):
             return None
         y_by_alpha = [y for y, k in zip(y_by_alpha, keep, strict=True) if k]

@@ -692,3 +692,25 @@ def test_search_matches_the_reference_with_every_gate_left_to_the_svd(monkeypatc
         sig, ys, alphas, bz, pri = _random_case(rng, 1 + 3 * (i % 2), i % 3 == 0, "full", i % 4 == 0)
         ref = _ref_search(sig, ys, alphas, bz, settings, prior=pri)
         _assert_same_match(search(sig, ys, alphas, bz, settings.matching, prior=pri), ref, f"case {i}")
+
+
+def test_an_alpha_row_shorter_than_min_points_is_not_matched(world) -> None:
+    """The initialisation (14) searches a segment long enough at α_max over the whole α grid, but with
+    ``min_points`` a row of fewer points (a low α) is not matched however well it fits: 3 points fit
+    almost anything (a 2.6 m stretch of a simulated floor walk was taken as its first fix at g 1.03,
+    which then set the directions of the next two segments wrong)."""
+    z = world.survey.signature_nav
+    C, h = _attitude(8)
+    rng = np.random.default_rng(8)
+    exact = z[10:13] @ C.T + h  # 3 points, noise-free: a perfect fit at cell 11
+    noisy = z[20:28] @ C.T + h + rng.normal(0.0, 5 * NOISE, (8, 3))  # 8 points at cell 21, noisier
+    sig = prepare_signature(z, G, 1)
+    ms = PAPER.matching
+    assert ms.min_points == 6
+    k = ms.min_points
+    m = search(sig, [exact, noisy], np.array([0.03, 0.05]), C @ E_Z, ms, min_points=k)
+    assert m is not None and m.alpha == 0.05 and m.n_points == 8 and m.first_index == 20
+    assert search(sig, [exact], np.array([0.03]), C @ E_Z, ms, min_points=k) is None
+    # by default (2, the fewest Lemma 1 allows) the 3-point row is matched, and wins
+    m2 = search(sig, [exact, noisy], np.array([0.03, 0.05]), C @ E_Z, ms)
+    assert m2 is not None and m2.n_points == 3
