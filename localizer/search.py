@@ -100,17 +100,56 @@ class FloorGraph:
     links: tuple[tuple[tuple[float, int, float], ...], ...]
     heading_rad: np.ndarray | None = None
     """(L,) the heading on the plan (rad) of walking right at each fine sample, or None (unknown)."""
+    _cache: dict[str, tuple[list[tuple[int, float]], np.ndarray]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def distance_m(self, sig: Signature, corridor: int, s_m: float) -> np.ndarray:
         """Walking distance (m) from metres ``s_m`` along ``corridor`` to every fine sample of the signature:
-        along the corridor itself, or through one junction onto another (∞ elsewhere)."""
+        the shortest way over the floor's graph — along the corridor itself, or through any number of
+        junctions (∞ on a corridor no junction leads to)."""
         assert sig.part is not None
         x = sig.position_m(np.arange(sig.z_nav.shape[0])) - self.offset_m[sig.part]  # metres along own part
         d = np.where(sig.part == corridor, np.abs(x - s_m), np.inf)
-        for at, other, at_other in self.links[corridor]:
-            via = abs(s_m - at) + np.abs(x - at_other)
-            d = np.where(sig.part == other, np.minimum(d, via), d)
+        nodes, between = self._link_graph()
+        if not nodes:
+            return d
+        c_node = np.array([c for c, _ in nodes])
+        at_node = np.array([a for _, a in nodes])
+        mine = c_node == corridor
+        # to each link point: to a link point on this corridor, then the shortest way from it
+        first = np.where(mine, np.abs(at_node - s_m), np.inf)
+        reach = np.min(first[:, None] + between, axis=0) if mine.any() else np.full(len(nodes), np.inf)
+        for k in np.flatnonzero(np.isfinite(reach)):  # ... then along that link point's corridor
+            on = sig.part == c_node[k]
+            d[on] = np.minimum(d[on], reach[k] + np.abs(x[on] - at_node[k]))
         return d
+
+    def _link_graph(self) -> tuple[list[tuple[int, float]], np.ndarray]:
+        """The link points (corridor, metres along it) of every junction and the shortest walking
+        distance between each pair (Floyd–Warshall: along a corridor between its link points, 0 across a
+        junction); computed once per graph."""
+        cached = self._cache.get("links")
+        if cached is not None:
+            return cached
+        nodes = sorted({(c, float(at)) for c, ls in enumerate(self.links) for at, _, _ in ls})
+        index = {n: i for i, n in enumerate(nodes)}
+        n = len(nodes)
+        D = np.full((n, n), np.inf)
+        np.fill_diagonal(D, 0.0)
+        for i, (c, a) in enumerate(nodes):
+            for j, (c2, b) in enumerate(nodes):
+                if c2 == c:
+                    D[i, j] = abs(a - b)
+        for c, ls in enumerate(self.links):
+            for at, other, at_other in ls:
+                i, j = index[(c, float(at))], index.get((other, float(at_other)), -1)
+                if j >= 0:
+                    D[i, j] = D[j, i] = 0.0
+        for k in range(n):
+            D = np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :])
+        self._cache["links"] = (nodes, D)
+        return nodes, D
 
 
 def floor_signature(

@@ -130,6 +130,33 @@ def test_tracking_distance_goes_through_a_junction() -> None:
     assert np.all(np.isinf(d[on2]))
 
 
+def test_tracking_distance_goes_through_several_junctions_the_shortest_way() -> None:
+    """A walk unlocated for two corridors reaches a third (the prior had been limited to one junction,
+    ∞ beyond: a tracked simulated walk down a cross corridor and along the next row lost every fix after
+    it); where two ways lead to a corridor the shorter one counts."""
+    rng = np.random.default_rng(9)
+    z = [_smooth_field(rng, 40), _smooth_field(rng, 20), _smooth_field(rng, 40), _smooth_field(rng, 20)]
+    # rows 0 and 2 (40 m), joined by cross corridors 1 (at 10 m) and 3 (at 30 m), each 20 m long
+    junctions = (
+        Junction((10.0, 0.0), ((0, 10.0), (1, 0.0))),
+        Junction((10.0, 20.0), ((2, 10.0), (1, 20.0))),
+        Junction((30.0, 0.0), ((0, 30.0), (3, 0.0))),
+        Junction((30.0, 20.0), ((2, 30.0), (3, 20.0))),
+    )
+    fl = _floor(z, junctions)
+    sig = floor_signature([x for x in z], 1.0, 1, 0.5, floor_links(fl))
+    d = sig.graph.distance_m(sig, 0, 14.0)
+    x = sig.position_m(np.arange(len(sig.part))) - sig.graph.offset_m[sig.part]
+    on = [sig.part == c for c in range(4)]
+    np.testing.assert_allclose(d[on[0]], np.abs(x[on[0]] - 14.0))
+    np.testing.assert_allclose(d[on[1]], 4.0 + np.abs(x[on[1]]))  # back 4 m to cross corridor 1
+    np.testing.assert_allclose(d[on[3]], 16.0 + np.abs(x[on[3]]))  # on 16 m to cross corridor 3
+    # row 2: up cross corridor 1 (4 + 20) or 3 (16 + 20), then along row 2, whichever is shorter
+    expect = np.minimum(24.0 + np.abs(x[on[2]] - 10.0), 36.0 + np.abs(x[on[2]] - 30.0))
+    np.testing.assert_allclose(d[on[2]], expect)
+    assert np.isfinite(d).all()
+
+
 def test_floor_direction_test_picks_each_corridors_own_direction() -> None:
     """Ĉ for walking right holds on every corridor; a corridor whose mean field the segment's mean fits
     walking left is allowed left only, a corridor it fits neither way is left out."""
