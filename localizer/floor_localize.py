@@ -137,7 +137,9 @@ def off_the_graph(segments: list[SegmentResult], floor: Floor) -> list[SegmentRe
     """Located segments the floor's graph rules out made '?': a fix that neither the fix before nor the
     fix after can reach over the floor in the distance walked between them (within the larger of
     ``VIA_TOLERANCE_M`` and ``VIA_TOLERANCE``), while those two reach each other — a look-alike field on
-    another corridor."""
+    another corridor.  The walk's first (last) fix, with a neighbour on one side only, is ruled out the
+    same way by the next (previous) two: when it cannot reach the nearer of them while they reach each
+    other."""
     if len(floor.corridors) < 2:
         return segments
     jd = junction_distances(floor)
@@ -156,25 +158,43 @@ def off_the_graph(segments: list[SegmentResult], floor: Floor) -> list[SegmentRe
         return apart <= walked + max(VIA_TOLERANCE_M, VIA_TOLERANCE * walked)
 
     out = list(segments)
+    odd: list[tuple[int, int, int]] = []  # (the fix ruled out, the two that outvote it)
     for k in range(1, len(located) - 1):
         p, i, n = located[k - 1], located[k], located[k + 1]
         if not fits(p, i) and not fits(i, n) and fits(p, n):
-            r = segments[i]
-            out[i] = dataclasses.replace(
-                r,
-                located=False,
-                start_cell=None,
-                end_cell=None,
-                start_m=None,
-                end_m=None,
-                direction=None,
-                corridor=None,
-                corridor_name=None,
-                rejected_because=(
-                    f"off the floor's graph: on {r.corridor_name}, neither segment {segments[p].index} "
-                    f"before nor segment {segments[n].index} after can reach it in the distance walked"
-                ),
+            odd.append((i, p, n))
+    if len(located) >= 3:  # the first and the last fix have a neighbour on one side only: the next two
+        f, n, nn = located[:3]
+        if not fits(f, n) and fits(n, nn):
+            odd.append((f, n, nn))
+        pp, p, last = located[-3:]
+        if not fits(p, last) and fits(pp, p):
+            odd.append((last, pp, p))
+    for i, p, n in odd:
+        r = segments[i]
+        if p < i < n:
+            why = (
+                f"neither segment {segments[p].index} before nor segment {segments[n].index} after can "
+                "reach it in the distance walked"
             )
+        else:
+            near = p if i < p else n
+            why = (
+                f"segments {segments[p].index} and {segments[n].index} reach each other, but segment "
+                f"{segments[near].index} cannot reach it in the distance walked"
+            )
+        out[i] = dataclasses.replace(
+            r,
+            located=False,
+            start_cell=None,
+            end_cell=None,
+            start_m=None,
+            end_m=None,
+            direction=None,
+            corridor=None,
+            corridor_name=None,
+            rejected_because=(f"off the floor's graph: on {r.corridor_name}, {why}"),
+        )
     return out
 
 

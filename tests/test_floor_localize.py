@@ -321,6 +321,46 @@ def test_a_fix_the_floor_graph_rules_out_is_made_unlocated() -> None:
     assert [r.located for r in off_the_graph(near, fl)] == [True, True, True]
 
 
+def test_the_first_and_last_fix_are_checked_against_the_two_beside_them() -> None:
+    """The walk's last fix has no fix after it: it is ruled out when the two fixes before it reach each
+    other and the nearer cannot reach it (a look-alike field on the parallel corridor after a walk down
+    a link, `experiment floor --seed 31`); the first fix likewise by the two after it.  Two fixes that
+    agree are not ruled out by a third that does not (it is the odd one)."""
+    rng = np.random.default_rng(7)
+    corridors = [
+        Corridor(
+            "c0", np.array([[0.0, 0.0], [60.0, 0.0]]), _smooth_field(rng, 60), np.zeros((60, 3)), np.ones(60)
+        ),
+        Corridor(
+            "c1",
+            np.array([[0.0, 20.0], [60.0, 20.0]]),
+            _smooth_field(rng, 60),
+            np.zeros((60, 3)),
+            np.ones(60),
+        ),
+        Corridor(
+            "c2", np.array([[0.0, 0.0], [0.0, 20.0]]), _smooth_field(rng, 20), np.zeros((20, 3)), np.ones(20)
+        ),
+    ]
+    fl = Floor("p", 1.0, tuple(corridors)).with_junctions()
+    last = [
+        _seg(1, 0, Direction.RIGHT, 10.0, 20.0),
+        _seg(2, 0, Direction.RIGHT, 20.0, 30.0),
+        _seg(3, 1, Direction.RIGHT, 30.0, 40.0),  # c1 at 30 m: 80 m away over c2, not 0 m on
+    ]
+    out = off_the_graph(last, fl)
+    assert [r.located for r in out] == [True, True, False]
+    assert "segments 1 and 2 reach each other, but segment 2 cannot reach it" in str(out[2].rejected_because)
+    first = [
+        _seg(1, 1, Direction.RIGHT, 10.0, 20.0),
+        _seg(2, 0, Direction.RIGHT, 20.0, 30.0),
+        _seg(3, 0, Direction.RIGHT, 30.0, 40.0),
+    ]
+    assert [r.located for r in off_the_graph(first, fl)] == [False, True, True]
+    # two fixes only: nothing outvotes either
+    assert [r.located for r in off_the_graph(last[1:], fl)] == [True, True]
+
+
 def _tee() -> Floor:
     """c0 along x (0..30 m); at its end c1 goes up (+y, 20 m) and c3 down (−y, 20 m)."""
     rng = np.random.default_rng(8)
