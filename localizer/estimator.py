@@ -119,10 +119,10 @@ def run_walk(
         placed = with_joins(ctx, seg, bz, prior)
         if prior is not None:  # tracking: does the field alone contradict the prediction?
             free = with_joins(ctx, seg, bz, None)
-            if tracking.track_lost(placed, free, prior, s.tracking.track_lost_margin, sure_below):
+            if tracking.track_lost(placed, free, prior, s.tracking.track_lost_margin, sure_below, sig):
                 placed = replace(free, track_lost=True)
                 state.initialized = False  # the fixes before were wrong: start again from this one (5.1)
-            elif tracking.own_fix_better(placed, free, prior, s.tracking.track_lost_margin):
+            elif tracking.own_fix_better(placed, free, prior, s.tracking.track_lost_margin, sig):
                 placed = free
         if placed.located and placed.match is not None:
             if not state.initialized:

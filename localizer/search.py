@@ -125,6 +125,19 @@ class FloorGraph:
             d[on] = np.minimum(d[on], reach[k] + np.abs(x[on] - at_node[k]))
         return d
 
+    def between_m(self, a: tuple[int, float], b: tuple[int, float]) -> float:
+        """Walking distance (m) between two places (corridor, metres along it) over the floor's graph."""
+        (ca, sa), (cb, sb) = a, b
+        best = abs(sa - sb) if ca == cb else np.inf
+        nodes, between = self._link_graph()
+        for i, (ci, si) in enumerate(nodes):
+            if ci != ca:
+                continue
+            for j, (cj, sj) in enumerate(nodes):
+                if cj == cb:
+                    best = min(best, abs(sa - si) + float(between[i, j]) + abs(sb - sj))
+        return float(best)
+
     def _link_graph(self) -> tuple[list[tuple[int, float]], np.ndarray]:
         """The link points (corridor, metres along it) of every junction and the shortest walking
         distance between each pair (Floyd–Warshall: along a corridor between its link points, 0 across a

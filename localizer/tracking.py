@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .placement import Method, Placement, Prior, run_search
+from .placement import Method, Placement, Prior, floor_position, run_search
 from .prepare import PreparedWalk
 from .results import EstimatorState, SegmentResult
 from .search import Direction, Match, Signature
@@ -23,8 +23,25 @@ def state_prior(state: EstimatorState, results: list[SegmentResult], s: Localize
     return Prior(state.last_end_m, sigma + _unplaced_spread(results))
 
 
+def apart_m(sig: Signature | None, a: Match, b: Match) -> float:
+    """How far apart two fixes start: along the corridor, or on a floor over its graph (the floor's
+    corridors lie back to back on one line, where a difference of positions means nothing)."""
+    if sig is None or sig.graph is None or sig.part is None:
+        return abs(a.start_m - b.start_m)
+    ends = []
+    for m in (a, b):
+        c = int(sig.part[m.first_index])
+        ends.append(floor_position(sig, m.start_m, c))
+    return sig.graph.between_m(ends[0], ends[1])
+
+
 def track_lost(
-    tracked: Placement, free: Placement, prior: Prior, margin: float, sure_below: float | None = None
+    tracked: Placement,
+    free: Placement,
+    prior: Prior,
+    margin: float,
+    sure_below: float | None = None,
+    sig: Signature | None = None,
 ) -> bool:
     """Tracking has lost the walker when the segment's own fix (no prior) is located and either the fix
     under the prior is not, or the two are more than 3 σ apart and the own fix is clearly the more
@@ -38,19 +55,19 @@ def track_lost(
     if not tracked.located or tracked.match is None:
         return sure_below is None or free.match.g + margin <= sure_below
     t, f = tracked.match, free.match
-    return abs(f.start_m - t.start_m) > 3.0 * prior.sigma and f.g + margin < t.g
+    return apart_m(sig, f, t) > 3.0 * prior.sigma and f.g + margin < t.g
 
 
-def own_fix_better(tracked: Placement, free: Placement, prior: Prior, margin: float) -> bool:
+def own_fix_better(
+    tracked: Placement, free: Placement, prior: Prior, margin: float, sig: Signature | None = None
+) -> bool:
     """The segment's own fix agrees with the prediction (within 3 σ, the same direction) and is clearly
     the more confident (g lower by ``margin``): the prior only pulled the fit off the field's best, so the
     own fix is taken (the track is kept; the pulled fit would bring a wrong ĥ into eq. (22))."""
     if not (free.located and tracked.located and free.match is not None and tracked.match is not None):
         return False
     t, f = tracked.match, free.match
-    return (
-        f.direction == t.direction and abs(f.start_m - t.start_m) <= 3.0 * prior.sigma and f.g + margin < t.g
-    )
+    return f.direction == t.direction and apart_m(sig, f, t) <= 3.0 * prior.sigma and f.g + margin < t.g
 
 
 def backward_pass(

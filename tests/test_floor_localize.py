@@ -15,7 +15,7 @@ from localizer.floor_evaluation import evaluate_floor
 from localizer.floor_localize import floor_links, localize_floor, off_the_graph, route_of
 from localizer.placement import Method, floor_directions
 from localizer.results import SegmentResult
-from localizer.search import Direction, floor_signature, rotation_about, search
+from localizer.search import Direction, Match, Signature, floor_signature, rotation_about, search
 from localizer.segments import Cut
 from localizer.settings import LocalizerSettings, MatchSettings
 from sessions.floor import Corridor, Floor, Junction
@@ -437,3 +437,36 @@ def test_route_infers_the_corridor_walked_before_the_first_fix() -> None:
     assert [(leg.name, leg.inferred) for leg in legs] == [("c1", True), ("c0", False)]
     assert (legs[0].direction, legs[0].from_m, legs[0].to_m) == (Direction.LEFT, 12.0, 0.0)
     assert legs[1].from_m == 30.0 and legs[0].end_junction is not None
+
+
+def test_fixes_on_two_corridors_are_as_far_apart_as_the_graph_says() -> None:
+    """Tracking compares a segment's own fix with the tracked one (``tracking.apart_m``): on a floor by
+    the walking distance over the graph, not by the corridors' places on the search's line, where the end
+    of one corridor lies next to the start of the next."""
+    from localizer.tracking import apart_m
+
+    rng = np.random.default_rng(10)
+    z = [_smooth_field(rng, 30), _smooth_field(rng, 30)]
+    # c1 starts where c0's line ends on the search's line, but on the plan they meet at c0's 0 m only
+    fl = _floor(z, (Junction((0.0, 0.0), ((0, 0.0), (1, 0.0))),))
+    sig = floor_signature([x for x in z], 1.0, 1, 0.5, floor_links(fl))
+
+    def match(c: int, s_m: float) -> Match:
+        x = float(sig.graph.offset_m[c]) + s_m
+        k = int(round(x - 0.5))
+        return dataclasses.replace(_probe(sig), first_index=k, start_m=x, end_m=x + 5.0)
+
+    end_of_c0, start_of_c1 = match(0, 29.5), match(1, 0.5)
+    assert abs(end_of_c0.start_m - start_of_c1.start_m) <= 1.0 + 1e-9  # neighbours on the line
+    assert apart_m(sig, end_of_c0, start_of_c1) == pytest.approx(30.0)  # 29.5 back to the junction, 0.5 on
+    assert apart_m(sig, match(0, 10.0), match(0, 14.0)) == pytest.approx(4.0)
+    assert apart_m(None, end_of_c0, start_of_c1) == pytest.approx(1.0)  # a corridor: the difference
+
+
+def _probe(sig: Signature) -> Match:
+    """Any match on ``sig`` (its fields replaced by the caller)."""
+    rng = np.random.default_rng(0)
+    y = sig.z_nav[3:11] + rng.normal(0.0, 0.01, (8, 3))
+    m = search(sig, [y], np.array([1.0]), np.array([0.0, 0.0, 1.0]), MatchSettings(cell_length_m=1.0))
+    assert m is not None
+    return m
