@@ -232,6 +232,35 @@ def test_the_timeline_moves_the_walker_along_the_route_through_its_turns(
         np.testing.assert_allclose(at(first.t_end_s + 0.5 * gap), floor.xy(0, 34.5), atol=0.05)
 
 
+def test_the_timeline_walks_on_along_a_corridor_inferred_after_the_last_fix(
+    folder: Path, corridor_loc: Localization
+) -> None:
+    """A route whose last corridor was inferred (no fix on it: ``route_of``'s end leg): after the last
+    fix the walker goes on round the corner and along it, reaching its end when the walk ends."""
+    floor = loop_floor(G)
+    loc = on_floor(corridor_loc, floor, [(0, 2.0, 30.0)])
+    fix = next(s for s in loc.segments if s.located)
+    assert loc.segments[-1].t_end_s > fix.t_end_s + 1.0  # the walk goes on after the fix
+    south = floor.corridors[0].n_cells * G
+    legs = (
+        dataclasses.replace(loc.route[0], to_m=south),
+        RouteLeg(1, floor.corridors[1].name, Direction.RIGHT, 0.0, 10.0, (), None, None, True),
+    )
+    loc = dataclasses.replace(loc, route=legs)
+    with _page(folder / "loop.h5") as st:
+        _show(st, loc, folder / "walk.h5")
+
+        def at(t: float) -> np.ndarray:
+            st.set_time(t)
+            assert st.route.estimate.visible
+            return np.array(st.route.estimate.position)[:2]
+
+        np.testing.assert_allclose(at(fix.t_end_s), floor.xy(0, 30.0), atol=0.05)
+        np.testing.assert_allclose(at(loc.segments[-1].t_end_s), floor.xy(1, 10.0), atol=0.05)
+        middle = at(0.5 * (fix.t_end_s + loc.segments[-1].t_end_s))
+        assert np.linalg.norm(middle - floor.xy(0, 30.0)) > 1.0  # on its way, not waiting at the fix
+
+
 def test_a_floor_file_gets_the_floor_page_and_a_corridor_the_corridor_page(folder: Path) -> None:
     assert page_class(folder / "loop.h5") is FloorViewerState
     assert page_class(folder / "c.h5") is ViewerState

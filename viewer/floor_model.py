@@ -414,6 +414,15 @@ def route_arc_m(loc: Localization, path: RoutePath, times_s: np.ndarray) -> np.n
     times_s = np.asarray(times_s, dtype=np.float64)
     if not knots_t:
         return np.full(times_s.shape, np.nan)
+    # a corridor inferred before the first fix or after the last one (route_of's end legs): the walker
+    # moves along it from the walk's start, or on to the walk's end
+    first, last = path.legs[0], path.legs[-1]
+    if first.inferred and not first.segments and loc.segments and loc.segments[0].t_start_s < knots_t[0]:
+        knots_t.insert(0, float(loc.segments[0].t_start_s))
+        knots_a.insert(0, 0.0)
+    if last.inferred and not last.segments and loc.segments and loc.segments[-1].t_end_s > knots_t[-1]:
+        knots_t.append(float(loc.segments[-1].t_end_s))
+        knots_a.append(float(path.arc_m[-1]))
     return np.interp(times_s, np.array(knots_t), np.array(knots_a))
 
 
