@@ -282,29 +282,28 @@ def test_route_turns_at_junctions_and_infers_a_corridor_with_no_fix() -> None:
     assert [leg.name for leg in far] == ["c0", "c2"]
 
 
+def _parallel() -> Floor:
+    """c0 along x at y = 0 and c1 parallel at y = 20, joined only at their x = 0 ends by c2 (20 m)."""
+    rng = np.random.default_rng(7)
+    lines = {
+        "c0": [[0.0, 0.0], [60.0, 0.0]],
+        "c1": [[0.0, 20.0], [60.0, 20.0]],
+        "c2": [[0.0, 0.0], [0.0, 20.0]],
+    }
+    corridors = [
+        Corridor(name, np.array(xy), _smooth_field(rng, n), np.zeros((n, 3)), np.ones(n))
+        for name, xy in lines.items()
+        for n in [int(round(np.hypot(*np.subtract(xy[1], xy[0]))))]
+    ]
+    return Floor("p", 1.0, tuple(corridors)).with_junctions()
+
+
 def test_a_fix_the_floor_graph_rules_out_is_made_unlocated() -> None:
     """A fix on a corridor that neither the fix before nor the one after can reach in the distance walked
     between them (while they reach each other) is a look-alike field elsewhere: it becomes '?'; a fix
     the walk can reach stays."""
 
-    rng = np.random.default_rng(7)
-    # c0 along x at y = 0 and c1 parallel at y = 20, joined only at their x = 0 ends by c2 (20 m)
-    corridors = [
-        Corridor(
-            "c0", np.array([[0.0, 0.0], [60.0, 0.0]]), _smooth_field(rng, 60), np.zeros((60, 3)), np.ones(60)
-        ),
-        Corridor(
-            "c1",
-            np.array([[0.0, 20.0], [60.0, 20.0]]),
-            _smooth_field(rng, 60),
-            np.zeros((60, 3)),
-            np.ones(60),
-        ),
-        Corridor(
-            "c2", np.array([[0.0, 0.0], [0.0, 20.0]]), _smooth_field(rng, 20), np.zeros((20, 3)), np.ones(20)
-        ),
-    ]
-    fl = Floor("p", 1.0, tuple(corridors)).with_junctions()
+    fl = _parallel()
     walk = [
         _seg(1, 0, Direction.RIGHT, 10.0, 20.0),
         _seg(2, 1, Direction.RIGHT, 20.0, 30.0),
@@ -326,23 +325,7 @@ def test_the_first_and_last_fix_are_checked_against_the_two_beside_them() -> Non
     other and the nearer cannot reach it (a look-alike field on the parallel corridor after a walk down
     a link, `experiment floor --seed 31`); the first fix likewise by the two after it.  Two fixes that
     agree are not ruled out by a third that does not (it is the odd one)."""
-    rng = np.random.default_rng(7)
-    corridors = [
-        Corridor(
-            "c0", np.array([[0.0, 0.0], [60.0, 0.0]]), _smooth_field(rng, 60), np.zeros((60, 3)), np.ones(60)
-        ),
-        Corridor(
-            "c1",
-            np.array([[0.0, 20.0], [60.0, 20.0]]),
-            _smooth_field(rng, 60),
-            np.zeros((60, 3)),
-            np.ones(60),
-        ),
-        Corridor(
-            "c2", np.array([[0.0, 0.0], [0.0, 20.0]]), _smooth_field(rng, 20), np.zeros((20, 3)), np.ones(20)
-        ),
-    ]
-    fl = Floor("p", 1.0, tuple(corridors)).with_junctions()
+    fl = _parallel()
     last = [
         _seg(1, 0, Direction.RIGHT, 10.0, 20.0),
         _seg(2, 0, Direction.RIGHT, 20.0, 30.0),

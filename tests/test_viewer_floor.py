@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from collections.abc import Iterator
 from pathlib import Path
 from types import SimpleNamespace
@@ -204,6 +205,13 @@ def test_a_walk_on_the_floor_draws_its_segments_route_and_turns(
         assert st.corridor == 0 and "south" in st.route.caption.text
 
 
+def _walker_at(st: FloorViewerState, t: float) -> np.ndarray:
+    """Where the timeline puts the walker on the plan at time ``t``."""
+    st.set_time(t)
+    assert st.route.estimate.visible
+    return np.array(st.route.estimate.position)[:2]
+
+
 def test_the_timeline_moves_the_walker_along_the_route_through_its_turns(
     folder: Path, corridor_loc: Localization
 ) -> None:
@@ -216,10 +224,7 @@ def test_the_timeline_moves_the_walker_along_the_route_through_its_turns(
     with _page(folder / "loop.h5") as st:
         _show(st, loc, folder / "walk.h5")
 
-        def at(t: float) -> np.ndarray:
-            st.set_time(t)
-            assert st.route.estimate.visible
-            return np.array(st.route.estimate.position)[:2]
+        at = functools.partial(_walker_at, st)
 
         np.testing.assert_allclose(at(first.t_start_s), floor.xy(0, 2.0), atol=0.05)
         np.testing.assert_allclose(at(first.t_end_s), floor.xy(0, 30.0), atol=0.05)
@@ -250,10 +255,7 @@ def test_the_timeline_walks_on_along_a_corridor_inferred_after_the_last_fix(
     with _page(folder / "loop.h5") as st:
         _show(st, loc, folder / "walk.h5")
 
-        def at(t: float) -> np.ndarray:
-            st.set_time(t)
-            assert st.route.estimate.visible
-            return np.array(st.route.estimate.position)[:2]
+        at = functools.partial(_walker_at, st)
 
         np.testing.assert_allclose(at(fix.t_end_s), floor.xy(0, 30.0), atol=0.05)
         np.testing.assert_allclose(at(loc.segments[-1].t_end_s), floor.xy(1, 10.0), atol=0.05)
