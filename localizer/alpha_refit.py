@@ -158,6 +158,32 @@ def rematch_runs(
     return num / den, den
 
 
+def pooled_slope(runs: list[list[tuple[float, float]]]) -> float | None:
+    """The least-squares slope shared by the runs' lines x = x₀,run + α c (one intercept per run), for runs
+    of (c, x) points; None when the c do not vary."""
+    num = den = 0.0
+    for run in runs:
+        c, x = np.array(run).T
+        num += float(np.sum((c - c.mean()) * (x - x.mean())))
+        den += float(np.sum((c - c.mean()) ** 2))
+    return num / den if den > 0 else None
+
+
+def on_the_line(
+    runs: list[list[tuple[float, float]]], alpha: float, tolerance_m: float
+) -> list[list[tuple[float, float]]]:
+    """Each run's points within ``tolerance_m`` of its line of slope ``alpha`` (through the run's mean),
+    the runs left with two or more."""
+    kept = []
+    for run in runs:
+        c, x = np.array(run).T
+        resid = x - x.mean() - alpha * (c - c.mean())
+        good = [p for p, e in zip(run, resid, strict=True) if abs(e) <= tolerance_m]
+        if len(good) >= 2:
+            kept.append(good)
+    return kept
+
+
 def track_alpha(
     results: list[SegmentResult],
     alpha_hat: float,
@@ -187,21 +213,10 @@ def track_alpha(
     for _ in range(4):
         if not runs:
             return None, 0.0
-        num = den = 0.0
-        for run in runs:
-            c, x = np.array(run).T
-            num += float(np.sum((c - c.mean()) * (x - x.mean())))
-            den += float(np.sum((c - c.mean()) ** 2))
-        if den <= 0:
+        alpha = pooled_slope(runs)
+        if alpha is None:
             return None, 0.0
-        alpha = num / den
-        kept = []
-        for run in runs:
-            c, x = np.array(run).T
-            resid = x - x.mean() - alpha * (c - c.mean())
-            good = [p for p, e in zip(run, resid, strict=True) if abs(e) <= tolerance_m]
-            if len(good) >= 2:
-                kept.append(good)
+        kept = on_the_line(runs, alpha, tolerance_m)
         if kept == runs:
             break
         runs = kept

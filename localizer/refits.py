@@ -84,25 +84,10 @@ def baseline_alpha(
     for _ in range(3):
         if not runs:
             return None, 0.0
-        num = den = 0.0
-        for run in runs:
-            c = np.array([p[0] for p in run])
-            x = np.array([p[1] for p in run])
-            num += float(np.sum((c - c.mean()) * (x - x.mean())))
-            den += float(np.sum((c - c.mean()) ** 2))
-        if den <= 0:
+        alpha = alpha_refit.pooled_slope(runs)
+        if alpha is None or not (0.5 * alpha_hat < alpha < 1.5 * alpha_hat):
             return None, 0.0
-        alpha = num / den
-        if not (0.5 * alpha_hat < alpha < 1.5 * alpha_hat):
-            return None, 0.0
-        kept = []
-        for run in runs:
-            c = np.array([p[0] for p in run])
-            x = np.array([p[1] for p in run])
-            resid = x - x.mean() - alpha * (c - c.mean())
-            good = [p for p, e in zip(run, resid, strict=True) if abs(e) <= tolerance_m]
-            if len(good) >= 2:
-                kept.append(good)
+        kept = alpha_refit.on_the_line(runs, alpha, tolerance_m)
         if kept == runs:
             break
         runs = kept

@@ -131,16 +131,7 @@ class FloorLayer:
             )
         else:
             v, f = _nothing()
-        return self._scene.add_mesh_simple(
-            name,
-            v,
-            f,
-            color=rgb,
-            side="double",
-            cast_shadow=False,
-            receive_shadow=False,
-            visible=bool(which.any()),
-        )
+        return self._flat_mesh(name, v, f, rgb, bool(which.any()))
 
     def _arrows(self, name: str, segments: np.ndarray, rgb: tuple[int, int, int]) -> viser.MeshHandle:
         """One mesh of the ``segments`` (A, 2, 3) as arrows (hidden when none)."""
@@ -148,15 +139,14 @@ class FloorLayer:
         v, f = (
             floor_model.arrow_mesh(segments, shaft, 3 * shaft, 2.5 * shaft) if len(segments) else _nothing()
         )
+        return self._flat_mesh(name, v, f, rgb, bool(len(segments)))
+
+    def _flat_mesh(
+        self, name: str, v: np.ndarray, f: np.ndarray, rgb: tuple[int, int, int], visible: bool
+    ) -> viser.MeshHandle:
+        """One unlit-looking mesh node (double-sided, no shadows), as every layer of the plan is drawn."""
         return self._scene.add_mesh_simple(
-            name,
-            v,
-            f,
-            color=rgb,
-            side="double",
-            cast_shadow=False,
-            receive_shadow=False,
-            visible=bool(len(segments)),
+            name, v, f, color=rgb, side="double", cast_shadow=False, receive_shadow=False, visible=visible
         )
 
     def _clicked(
