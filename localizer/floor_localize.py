@@ -31,7 +31,7 @@ from .hard_iron import survey_field_shape
 from .placement import floor_position
 from .prepare import heading_about_up
 from .results import Localization, RouteLeg, SegmentResult
-from .search import Direction, Signature, floor_signature
+from .search import Direction, LinkPaths, Signature, floor_signature
 from .segments import Cut
 from .settings import LocalizerSettings
 from .units import field_scale
@@ -109,30 +109,6 @@ def localize_floor(
     return dataclasses.replace(loc, segments=segments, floor=floor, route=route)
 
 
-def junction_distances(floor: Floor) -> np.ndarray:
-    """(J, J) walking distances between the floor's junctions along its corridors (∞ if unconnected)."""
-    n = len(floor.junctions)
-    d = np.full((n, n), np.inf)
-    np.fill_diagonal(d, 0.0)
-    for c in range(len(floor.corridors)):
-        on = floor.junctions_of(c)
-        for (a, sa), (b, sb) in zip(on, on[1:], strict=False):
-            d[a, b] = d[b, a] = min(d[a, b], abs(sb - sa))
-    for k in range(n):  # Floyd–Warshall, one junction at a time
-        d = np.minimum(d, d[:, [k]] + d[[k], :])
-    return d
-
-
-def graph_distance(floor: Floor, jd: np.ndarray, a: tuple[int, float], b: tuple[int, float]) -> float:
-    """Walking distance on the floor between (corridor, metres along it) places a and b."""
-    (ca, sa), (cb, sb) = a, b
-    best = abs(sa - sb) if ca == cb else np.inf
-    for ja, s_ja in floor.junctions_of(ca):
-        for jb, s_jb in floor.junctions_of(cb):
-            best = min(best, abs(sa - s_ja) + float(jd[ja, jb]) + abs(sb - s_jb))
-    return float(best)
-
-
 def off_the_graph(segments: list[SegmentResult], floor: Floor) -> list[SegmentResult]:
     """Located segments the floor's graph rules out made '?': a fix that neither the fix before nor the
     fix after can reach over the floor in the distance walked between them (within the larger of
@@ -142,7 +118,7 @@ def off_the_graph(segments: list[SegmentResult], floor: Floor) -> list[SegmentRe
     other."""
     if len(floor.corridors) < 2:
         return segments
-    jd = junction_distances(floor)
+    paths = LinkPaths.of(floor_links(floor))
     located = [i for i, r in enumerate(segments) if r.located and r.corridor is not None]
 
     def fits(i: int, j: int) -> bool:
@@ -154,7 +130,7 @@ def off_the_graph(segments: list[SegmentResult], floor: Floor) -> list[SegmentRe
             and b.corridor is not None
         )
         walked = sum(r.distance_m for r in segments[i + 1 : j])
-        apart = graph_distance(floor, jd, (a.corridor, a.end_m), (b.corridor, b.start_m))
+        apart = paths.between_m((a.corridor, a.end_m), (b.corridor, b.start_m))
         return apart <= walked + max(VIA_TOLERANCE_M, VIA_TOLERANCE * walked)
 
     out = list(segments)

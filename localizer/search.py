@@ -100,9 +100,6 @@ class FloorGraph:
     links: tuple[tuple[tuple[float, int, float], ...], ...]
     heading_rad: np.ndarray | None = None
     """(L,) the heading on the plan (rad) of walking right at each fine sample, or None (unknown)."""
-    _cache: dict[str, tuple[list[tuple[int, float]], np.ndarray]] = field(
-        default_factory=dict, init=False, repr=False, compare=False
-    )
 
     def distance_m(self, sig: Signature, corridor: int, s_m: float) -> np.ndarray:
         """Walking distance (m) from metres ``s_m`` along ``corridor`` to every fine sample of the signature:
@@ -111,7 +108,7 @@ class FloorGraph:
         assert sig.part is not None
         x = sig.position_m(np.arange(sig.z_nav.shape[0])) - self.offset_m[sig.part]  # metres along own part
         d = np.where(sig.part == corridor, np.abs(x - s_m), np.inf)
-        nodes, between = self._link_graph()
+        nodes, between = self.paths.nodes, self.paths.between
         if not nodes:
             return d
         c_node = np.array([c for c, _ in nodes])
@@ -125,27 +122,29 @@ class FloorGraph:
             d[on] = np.minimum(d[on], reach[k] + np.abs(x[on] - at_node[k]))
         return d
 
+    @functools.cached_property
+    def paths(self) -> LinkPaths:
+        """The shortest ways between the junctions' link points (computed once per graph)."""
+        return LinkPaths.of(self.links)
+
     def between_m(self, a: tuple[int, float], b: tuple[int, float]) -> float:
         """Walking distance (m) between two places (corridor, metres along it) over the floor's graph."""
-        (ca, sa), (cb, sb) = a, b
-        best = abs(sa - sb) if ca == cb else np.inf
-        nodes, between = self._link_graph()
-        for i, (ci, si) in enumerate(nodes):
-            if ci != ca:
-                continue
-            for j, (cj, sj) in enumerate(nodes):
-                if cj == cb:
-                    best = min(best, abs(sa - si) + float(between[i, j]) + abs(sb - sj))
-        return float(best)
+        return self.paths.between_m(a, b)
 
-    def _link_graph(self) -> tuple[list[tuple[int, float]], np.ndarray]:
-        """The link points (corridor, metres along it) of every junction and the shortest walking
-        distance between each pair (Floyd–Warshall: along a corridor between its link points, 0 across a
-        junction); computed once per graph."""
-        cached = self._cache.get("links")
-        if cached is not None:
-            return cached
-        nodes = sorted({(c, float(at)) for c, ls in enumerate(self.links) for at, _, _ in ls})
+
+@dataclass(frozen=True, eq=False)
+class LinkPaths:
+    """The link points (corridor, metres along it) of a floor's junctions and the shortest walking
+    distance between each pair: along a corridor between its link points, 0 across a junction."""
+
+    nodes: list[tuple[int, float]]
+    between: np.ndarray
+
+    @classmethod
+    def of(cls, links: tuple[tuple[tuple[float, int, float], ...], ...]) -> LinkPaths:
+        """From each corridor's junctions as (metres along it, other corridor, metres along the other),
+        by Floyd–Warshall."""
+        nodes = sorted({(c, float(at)) for c, ls in enumerate(links) for at, _, _ in ls})
         index = {n: i for i, n in enumerate(nodes)}
         n = len(nodes)
         D = np.full((n, n), np.inf)
@@ -154,15 +153,26 @@ class FloorGraph:
             for j, (c2, b) in enumerate(nodes):
                 if c2 == c:
                     D[i, j] = abs(a - b)
-        for c, ls in enumerate(self.links):
+        for c, ls in enumerate(links):
             for at, other, at_other in ls:
                 i, j = index[(c, float(at))], index.get((other, float(at_other)), -1)
                 if j >= 0:
                     D[i, j] = D[j, i] = 0.0
         for k in range(n):
             D = np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :])
-        self._cache["links"] = (nodes, D)
-        return nodes, D
+        return cls(nodes, D)
+
+    def between_m(self, a: tuple[int, float], b: tuple[int, float]) -> float:
+        """Walking distance (m) between two places (corridor, metres along it), ∞ if unconnected."""
+        (ca, sa), (cb, sb) = a, b
+        best = abs(sa - sb) if ca == cb else np.inf
+        for i, (ci, si) in enumerate(self.nodes):
+            if ci != ca:
+                continue
+            for j, (cj, sj) in enumerate(self.nodes):
+                if cj == cb:
+                    best = min(best, abs(sa - si) + float(self.between[i, j]) + abs(sb - sj))
+        return float(best)
 
 
 def floor_signature(
