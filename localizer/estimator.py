@@ -171,6 +171,7 @@ def run_walk(
         alpha_baseline_m=alpha_baseline_m,
         h_final=h_final,
         hard_iron_body=None if prep.hard_iron_body is None else prep.hard_iron_body * scale,
+        heading_rad=prep.heading_rad,
     )
 
 

@@ -29,7 +29,6 @@ from .errors import LocalizerError
 from .estimator import run_walk
 from .hard_iron import survey_field_shape
 from .placement import floor_position
-from .prepare import heading_about_up
 from .results import Localization, RouteLeg, SegmentResult
 from .search import Direction, LinkPaths, Signature, floor_signature
 from .segments import Cut
@@ -102,9 +101,7 @@ def localize_floor(
     )
     segments = [_on_corridor(r, sig, floor) for r in loc.segments]
     segments = off_the_graph(segments, floor)
-    heading = None
-    if walk.gyr_body is not None:
-        heading = (walk.time_s, heading_about_up(walk.time_s, walk.acc_body, walk.gyr_body))
+    heading = None if loc.heading_rad is None else (walk.time_s, loc.heading_rad)  # the walk's, as prepared
     route = route_of(segments, floor, heading)
     return dataclasses.replace(loc, segments=segments, floor=floor, route=route)
 
@@ -317,7 +314,7 @@ def _end_leg(
     fix_at = leg.from_m if before else leg.to_m
     expected_at = fix_at - sign * near if before else fix_at + sign * near
     tol_m = max(VIA_TOLERANCE_M, VIA_TOLERANCE * near)
-    found: dict[tuple[int, Direction], tuple[float, int, float]] = {}
+    found: dict[tuple[int, Direction], tuple[float, int, float, float]] = {}
     for j, jn in enumerate(floor.junctions):
         a = jn.at(leg.corridor)
         if a is None or abs(a - expected_at) > tol_m:
@@ -329,9 +326,9 @@ def _end_leg(
             length = floor.corridors[c].n_cells * floor.cell_length_m
             for way in (Direction.RIGHT, Direction.LEFT):
                 # the room along c on the far side: walking away from the junction (after the leg) or
-                # towards it (before the leg)
+                # towards it (before the leg), so beyond it walking right after, or before it walking left
                 away = way == Direction.RIGHT
-                room = (length - ac if away else ac) if not before else (ac if away else length - ac)
+                room = length - ac if away != before else ac
                 if room < far * (1.0 - VIA_TOLERANCE) - VIA_TOLERANCE_M:
                     continue
                 h_c = float(floor.corridors[c].heading_at(ac)) + (0.0 if away else np.pi)
@@ -340,11 +337,10 @@ def _end_leg(
                     continue
                 d = abs(a - expected_at)
                 if (c, way) not in found or d < found[(c, way)][0]:
-                    found[(c, way)] = (d, j, ac)
+                    found[(c, way)] = (d, j, ac, length)
     if len(found) != 1:
         return None  # nothing fits, or more than one corridor does: left out rather than guessed
-    ((c, way), (_, j, ac)) = next(iter(found.items()))
-    length = floor.corridors[c].n_cells * floor.cell_length_m
+    ((c, way), (_, j, ac, length)) = next(iter(found.items()))
     step = way.sign * far
     if before:
         start = float(np.clip(ac - step, 0.0, length))

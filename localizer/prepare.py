@@ -146,11 +146,11 @@ def prepare_walk(
             raw_peak_norm=steps.peak_norm,
         )
     segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
-    heading = None if walk.gyr_body is None else heading_about_up(t, acc, walk.gyr_body)
+    heading = None if walk.gyr_body is None else _heading_about_up(t, acc, walk.gyr_body)
     return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled, hard_iron, heading)
 
 
-def heading_about_up(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray, window_s: float = 1.0) -> np.ndarray:
+def _heading_about_up(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray, window_s: float = 1.0) -> np.ndarray:
     """The heading (rad) integrated from the gyroscope's rate about the up direction of each moment (the
     accelerometer averaged over ``window_s``), so that it holds however the sensor is held."""
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.01

@@ -152,6 +152,10 @@ class Localization:
     """The body-frame offset removed before levelling (``estimate_hard_iron``), in the walk's unit; the
     total offset is this plus ĥ (which is then in the levelled frame)."""
 
+    heading_rad: np.ndarray | None = None
+    """The gyroscope's heading about the up axis at each of the walk's samples (rad,
+    :func:`localizer.prepare._heading_about_up`), or None without a gyroscope."""
+
     floor: Floor | None = None
     """The floor localized on (:func:`localizer.floor_localize.localize_floor`), or None for a corridor."""
     route: tuple[RouteLeg, ...] = ()
