@@ -20,6 +20,11 @@ This module refits α once the walk is located and tracked:
   ``x₀,run + s α c_k`` (c_k the Σ y_a,max walked before it, s = ±1 the direction), one intercept per
   run, one slope for all; fixes more than ``tolerance_m`` off the line are dropped and the fit redone.
 
+- :func:`run_alpha_legs` (``alpha_refit = legs``): each leg of :func:`legs` — the stretch between two
+  turn-rounds, '?' segments included — matched again as one segment over :func:`edge_signature`, the
+  signature held half a cell past its end cells (a leg from one end of a route map to the other spans
+  all of it); a corridor only, else as ``through-turns+track``.
+
 :func:`run_alpha_routed` is what ``refits.run_alpha`` hands over to when ``RefinementSettings.alpha_refit``
 is not ``straight``.
 """
@@ -29,10 +34,10 @@ from __future__ import annotations
 import numpy as np
 
 from .placement import Method, Prior, run_search
-from .prepare import PreparedWalk
+from .prepare import PreparedWalk, segment_bz
 from .results import EstimatorState, SegmentResult
-from .search import Signature
-from .segments import span
+from .search import Direction, Signature, prepare_signature
+from .segments import Cut, span
 from .settings import AlphaRefit, LocalizerSettings
 
 MIN_RUN_M = 20.0
@@ -239,7 +244,86 @@ def run_alpha_routed(
     """``refits.run_alpha`` when ``RefinementSettings.alpha_refit`` is not ``straight``: the runs through
     turns matched again, and with ``through-turns+track`` the track's least-squares α when no run is long
     enough.  Returns (α or None, metres it rests on)."""
+    if s.refinement.alpha_refit == AlphaRefit.LEGS and sig.part is None:
+        found = run_alpha_legs(results, prep, sig, s, state, min_length_m)
+        if found[0] is not None:
+            return found
     found = run_alpha_through_turns(results, prep, sig, s, state, min_length_m)
-    if found[0] is None and s.refinement.alpha_refit == AlphaRefit.THROUGH_TURNS_TRACK:
+    if found[0] is None and s.refinement.alpha_refit in (AlphaRefit.THROUGH_TURNS_TRACK, AlphaRefit.LEGS):
         found = track_alpha(results, state.alpha_hat, min_length_m=min_length_m)
     return found
+
+
+def legs(results: list[SegmentResult], prep: PreparedWalk) -> list[tuple[list[int], Direction]]:
+    """The walk's legs: runs of segments, '?' ones included, whose fixes all keep one direction, each with
+    that direction.  A leg ends at a pause cut (``Cut.PAUSE``: a stand, where a walk turns round on the
+    spot) and where the next fix has the other direction; the '?' segments between those two fixes,
+    where the walker turned round somewhere, belong to neither leg.  Legs without a fix are left out."""
+    out: list[tuple[list[int], Direction]] = []
+    leg: list[int] = []
+    heading: Direction | None = None
+    last_fix = -1
+
+    def close(upto: int) -> None:
+        nonlocal leg, heading
+        kept = [i for i in leg if i <= upto]
+        if kept and heading is not None:
+            out.append((kept, heading))
+        leg, heading = [], None
+
+    for i, r in enumerate(results):
+        if _is_fix(r):
+            assert r.direction is not None
+            if heading is not None and r.direction != heading:
+                close(last_fix)
+            heading, last_fix = r.direction, i
+        leg.append(i)
+        if prep.segments[i].cut_reason == Cut.PAUSE:
+            close(len(results))
+    close(len(results))
+    return out
+
+
+def edge_signature(sig: Signature) -> Signature:
+    """The corridor's signature held over half a cell beyond its first and last centre (``edge_cells``
+    0.5): a leg walked from one end of a route map to the other spans all of it, and windows confined
+    to the centres would cap its α at (L − G) / Σ y_a,max."""
+    u = max(sig.subcell, 2)
+    cells = sig.z_nav[sig.lead :: sig.subcell][: sig.n_cells]
+    return prepare_signature(cells, sig.cell_length_m, u, 0.5)
+
+
+def run_alpha_legs(
+    results: list[SegmentResult],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    min_length_m: float = MIN_RUN_M,
+) -> tuple[float | None, float]:
+    """Each leg of :func:`legs` of two segments or more and at least ``min_length_m`` matched again as one
+    segment in its direction (eq. (21) over its steps, α every Δα/10 within ±20 % of α̂, no prior: a leg
+    this long places itself) over :func:`edge_signature`; returns (the length-weighted mean α* of those
+    with g ≤ γ4, or None; the legs' total length in metres).  A corridor only (a floor's legs change
+    corridor)."""
+    step = s.matching.alpha_step / 10.0
+    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
+    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
+    if alphas.size == 0:
+        return None, 0.0
+    wide = edge_signature(sig)
+    num = den = 0.0
+    for leg, direction in legs(results, prep):
+        if len(leg) < 2:  # one segment: its own match already says what a match of it can
+            continue
+        seg = span(prep.steps, prep.segments[leg[0]], prep.segments[leg[-1]])
+        length = seg.length_m(state.alpha_hat)
+        if length < min_length_m:
+            continue
+        bz = segment_bz(prep, seg, s)
+        m = run_search(wide, prep, seg, alphas, bz, s, (direction,), None)
+        if m is None or m.g > s.matching.gamma4:
+            continue
+        num += m.alpha * length
+        den += length
+    return (num / den, den) if den > 0 else (None, 0.0)

@@ -16,7 +16,7 @@ from sessions.model import Walk
 from .errors import LocalizerError, WalkError
 from .segments import Segment, cut_segments, heading_at, resample_times, sample_field
 from .settings import BzSource, LocalizerSettings
-from .steps import Steps, detect_steps, gravity_direction, standstill_bz
+from .steps import Steps, detect_steps, gravity_direction, in_place_steps, standstill_bz
 
 log = logging.getLogger(__name__)
 
@@ -145,8 +145,15 @@ def prepare_walk(
             turning=turning,
             raw_peak_norm=steps.peak_norm,
         )
-    segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
     heading = None if walk.gyr_body is None else _heading_about_up(t, acc, walk.gyr_body)
+    if settings.steps.in_place_steps and heading is not None and steps.count:
+        still = in_place_steps(steps.bout, heading[steps.peak_index])
+        steps = replace(
+            steps,
+            peak_norm=np.where(still, 0.0, steps.peak_norm),
+            raw_peak_norm=steps.peak_norm if steps.raw_peak_norm is None else steps.raw_peak_norm,
+        )
+    segments = cut_segments(t, mag, steps, settings, gyr_body=walk.gyr_body, bz=bz_cut)
     return PreparedWalk(t, mag, acc, steps, segments, bz0, levelled, hard_iron, heading)
 
 

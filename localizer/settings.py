@@ -115,6 +115,10 @@ class AlphaRefit(StrEnum):
     THROUGH_TURNS_TRACK = "through-turns+track"
     """As through-turns; when no run is long enough, α by least squares from the fixes' starts along
     the track (``alpha_refit.track_alpha``)."""
+    LEGS = "legs"
+    """Every leg between turn-rounds and long pauses, '?' segments and all, matched again as one segment
+    over the signature held half a cell past its end cells (``alpha_refit.run_alpha_legs``); as
+    through-turns+track when no leg is long enough."""
 
 
 def knob(default: Any, help: str, *, alias: str | None = None) -> Any:
@@ -236,6 +240,12 @@ class StepSettings:
         None,
         "A step whose own heading change (gyroscope) exceeds this, degrees, is a turn on the spot: its "
         "length counts as zero instead of α · y_a,max. None = every step counts (the paper).",
+    )
+    in_place_steps: bool = knob(
+        False,
+        "Count zero the steps that carry the walker nowhere (localizer.steps.in_place_steps, needs a "
+        "gyroscope): bouts of fewer than 3 steps (shuffling while standing), and the steps turned on the "
+        "spot at a pause the walker leaves facing back the way it came.",
     )
     bz_source: BzSource = knob(
         BzSource.STANDSTILL, "Where b_z comes from: standstill (eqs. (4)–(5)) or segment."
@@ -466,7 +476,8 @@ class RefinementSettings:
         AlphaRefit.STRAIGHT,
         "With run_alpha: which runs are matched again: straight (a turn ends a run), through-turns (only a "
         "change of direction or corridor does: a route map's corners), through-turns+track (and, when no "
-        "run is long enough, α by least squares from the located starts along the track).",
+        "run is long enough, α by least squares from the located starts along the track), legs (each "
+        "stretch between turn-rounds and long pauses matched again as one segment).",
     )
     joint_hard_iron: bool = knob(
         False, "After the last segment, re-fit one rotation and one hard-iron offset to all located segments."
@@ -654,7 +665,8 @@ class LocalizerSettings:
             run_alpha=True,
             # chosen by `magloc experiment realdata` (the walks' distance errors, KAIST + IPIN; the same
             # in every leave-one-dataset-out fold), docs/algorithm.md "How settings were chosen"
-            alpha_refit=AlphaRefit.THROUGH_TURNS_TRACK,
+            alpha_refit=AlphaRefit.LEGS,
+            in_place_steps=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,
             # chosen by `magloc experiment realdata` (KAIST + IPIN 2023 routes; the same in every
@@ -662,7 +674,8 @@ class LocalizerSettings:
             estimate_hard_iron=True,
             gamma4=1.3,
             direction_margin=2.0,
-            pause_cut_s=5.0,
+            # pause_cut_s stays off: 5 s was chosen before in_place_steps; with them every candidate
+            # scores the same with and without it, and the tie goes to off (docs/algorithm.md)
         )
         return base.replace(**overrides)
 

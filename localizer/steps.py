@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -288,6 +289,52 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
         start[new_bout] = peak_time[new_bout] - typical
         start = np.maximum(start, time_s[0])
     return Steps(peaks.astype(np.int64), peak_time, norm[peaks], start, bout.astype(np.int64))
+
+
+STAND_BOUT_STEPS = 3
+"""A walking bout of fewer steps is shuffling while standing (``in_place_steps``)."""
+TURN_ROUND_DEG = 90.0
+"""A pause the walker leaves facing more than this away from where it came in is a turn-round."""
+TURN_ROUND_TOLERANCE_DEG = 20.0
+"""Around a turn-round, a step this far off its bout's heading is turned on the spot."""
+
+
+def in_place_steps(bout: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
+    """Steps that carry the walker nowhere (``StepSettings.in_place_steps``; magnetic positioning's
+    usual pattern at a landmark: walk up, stand, turn round, walk back), shape (J,) bool:
+
+    - every step of a bout of fewer than :data:`STAND_BOUT_STEPS` steps (shuffling while standing), when
+      the walk has a longer bout;
+    - around a turn-round — a pause between two longer bouts that the walker leaves facing more than
+      :data:`TURN_ROUND_DEG` away from its heading coming in — the last steps of the bout before and the
+      first of the bout after that are more than :data:`TURN_ROUND_TOLERANCE_DEG` off their bout's
+      heading (the median over its steps 3-8 from that end).
+
+    ``heading_rad``: the gyroscope's heading about the up direction at each step's strike, unwrapped.
+    Chosen on the IPIN 2023 routes' stands at the far landmark (``magloc experiment realdata``), where
+    the detector counts 2-5 such steps, 1-3 m that the walker did not walk."""
+    still = np.zeros(bout.shape, dtype=bool)
+    walking = []
+    for b in np.unique(bout):
+        idx = np.flatnonzero(bout == b)
+        if idx.size < STAND_BOUT_STEPS:
+            still[idx] = True
+        else:
+            walking.append(idx)
+    if not walking:  # no bout to tell shuffling from: a walk of a few steps keeps them
+        return np.zeros(bout.shape, dtype=bool)
+    tol = math.radians(TURN_ROUND_TOLERANCE_DEG)
+    for before, after in zip(walking[:-1], walking[1:], strict=True):
+        h_in = float(np.median(heading_rad[before[max(0, before.size - 8) : max(1, before.size - 3)]]))
+        h_out = float(np.median(heading_rad[after[min(3, after.size - 1) : 8]]))
+        if abs(h_out - h_in) <= math.radians(TURN_ROUND_DEG):
+            continue
+        for ends, h in ((before[::-1], h_in), (after, h_out)):
+            for j in ends:
+                if abs(heading_rad[j] - h) <= tol:
+                    break
+                still[j] = True
+    return still
 
 
 def gravity_direction(acc_body: np.ndarray) -> np.ndarray:

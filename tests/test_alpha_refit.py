@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import ROUND_TRIP, sim_walk
 
-from localizer.alpha_refit import route_runs, track_alpha
+from localizer.alpha_refit import edge_signature, legs, route_runs, track_alpha
 from localizer.estimator import localize
 from localizer.placement import Method
 from localizer.results import SegmentResult
@@ -143,12 +143,17 @@ SEEDS = range(12)
 
 ALPHA_REL_TOL = 0.025
 """|α̂ − α| / α after the refit; measured (2026-12-17) on the round trips below: at most 1.9 % through
-turns (12 of 12 within 2 %), 3.0 % straight (11 of 12)."""
+turns (12 of 12 within 2 %), 3.0 % straight (11 of 12), 2.2 % over legs (12 of 12 within 2.5 %)."""
 
 
 @pytest.mark.parametrize(
     ("refit", "need"),
-    [(AlphaRefit.THROUGH_TURNS, 11), (AlphaRefit.THROUGH_TURNS_TRACK, 11), (AlphaRefit.STRAIGHT, 10)],
+    [
+        (AlphaRefit.THROUGH_TURNS, 11),
+        (AlphaRefit.THROUGH_TURNS_TRACK, 11),
+        (AlphaRefit.STRAIGHT, 10),
+        (AlphaRefit.LEGS, 11),
+    ],
 )
 def test_refit_alpha_on_simulated_round_trips(world, refit: AlphaRefit, need: int) -> None:  # type: ignore[no-untyped-def]
     """Belt walkers there and back (the gait model's own α as truth), gyro turn detection, runs matched
@@ -176,6 +181,48 @@ def test_refit_alpha_on_simulated_round_trips(world, refit: AlphaRefit, need: in
 
 def test_alpha_refit_is_a_setting_with_the_three_values() -> None:
     assert LocalizerSettings.belt().refinement.alpha_refit == AlphaRefit.STRAIGHT
-    assert LocalizerSettings.handheld().refinement.alpha_refit == AlphaRefit.THROUGH_TURNS_TRACK
+    assert LocalizerSettings.handheld().refinement.alpha_refit == AlphaRefit.LEGS
+    assert LocalizerSettings.handheld().steps.in_place_steps
+    assert not LocalizerSettings.belt().steps.in_place_steps
     s = LocalizerSettings.belt(alpha_refit="through-turns")
     assert s.refinement.alpha_refit == AlphaRefit.THROUGH_TURNS
+
+
+# ------------------------------------------------------------------------- legs (alpha_refit="legs")
+
+
+def _with_cuts(results: list[SegmentResult], pauses: set[int]) -> tuple[list[SegmentResult], object]:
+    """The rows and a stand-in PreparedWalk whose segments end in a pause after the indices ``pauses``."""
+    from types import SimpleNamespace
+
+    segs = [SimpleNamespace(cut_reason=Cut.PAUSE if k in pauses else Cut.LENGTH) for k in range(len(results))]
+    return results, SimpleNamespace(segments=segs)
+
+
+def test_legs_end_where_the_direction_flips_and_drop_the_segments_between() -> None:
+    res = _chain([200.0] * 6, [R, R, R, L, L, L], located=[True, True, False, False, True, True])
+    rows, prep = _with_cuts(res, set())
+    # the '?' segments 2 and 3 lie between a right fix and a left one: the turn-round is in one of them
+    assert legs(rows, prep) == [([0, 1], R), ([4, 5], L)]  # type: ignore[arg-type]
+
+
+def test_legs_end_at_a_pause_and_keep_their_unlocated_segments() -> None:
+    res = _chain([200.0] * 6, [R, R, R, L, L, L], located=[True, False, False, False, True, False])
+    rows, prep = _with_cuts(res, {2})
+    # a stand after segment 2: the turn-round is there, so the '?' segments on either side belong to legs
+    assert legs(rows, prep) == [([0, 1, 2], R), ([3, 4, 5], L)]  # type: ignore[arg-type]
+    # a stretch without any fix is no leg
+    rows, prep = _with_cuts(_chain([200.0] * 3, [R] * 3, located=[False] * 3), set())
+    assert legs(rows, prep) == []  # type: ignore[arg-type]
+
+
+def test_edge_signature_reaches_the_corridor_ends() -> None:
+    from localizer.search import prepare_signature
+
+    cells = np.arange(30.0)[:, None] * np.array([1.0, 0.5, -0.2])
+    sig = prepare_signature(cells, 1.0, 4, 0.0)
+    wide = edge_signature(sig)
+    assert sig.position_m(0) == pytest.approx(0.5)  # the first cell's centre
+    assert wide.position_m(0) == pytest.approx(0.0)  # the corridor's own end
+    assert wide.position_m(wide.z_nav.shape[0] - 1) == pytest.approx(30.0)
+    np.testing.assert_allclose(wide.z_nav[wide.lead :: 4][:30], cells)

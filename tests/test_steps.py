@@ -252,3 +252,36 @@ def test_steps_record_is_consistent(walk_factory) -> None:
     assert np.all(np.diff(steps.peak_time_s) > 0)
     assert np.all(steps.start_time_s < steps.peak_time_s)
     assert np.all(steps.peak_norm >= LocalizerSettings().steps.step_min_peak)
+
+
+# ------------------------------------------------------------------ steps that carry the walker nowhere
+
+
+def _turn_round(h_before: list[float], h_after: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Two walking bouts (headings in degrees at each step) around a pause."""
+    bout = np.array([0] * len(h_before) + [1] * len(h_after))
+    return bout, np.radians(np.array(h_before + h_after, dtype=float))
+
+
+def test_in_place_steps_flag_the_steps_turned_round_at_a_pause() -> None:
+    from localizer.steps import in_place_steps
+
+    # ten steps east, two while already turning, a stand, then back west with one step still turning
+    east = [0, 2, -1, 1, 0, 3, -2, 0, 1, -1, 26, 65]
+    bout, heading = _turn_round(east, [150, 178, 181, 179, 180, 182, 178, 180])
+    still = in_place_steps(bout, heading)
+    assert still.tolist() == [False] * 10 + [True, True] + [True] + [False] * 7
+
+
+def test_in_place_steps_leave_a_stop_without_turning_and_flag_lone_shuffles() -> None:
+    from localizer.steps import in_place_steps
+
+    # a stop that the walker leaves the same way: the 26° step is a curve of the route, not a turn-round
+    bout, heading = _turn_round([0, 2, -1, 1, 0, 3, -2, 0, 1, 26], [20, 10, 5, 0, 1, 2])
+    assert not in_place_steps(bout, heading).any()
+    # two lone steps while standing (bouts of one and two) between two walking bouts
+    bout = np.array([0] * 6 + [1] + [2, 2] + [3] * 6)
+    still = in_place_steps(bout, np.zeros(bout.size))
+    assert still.tolist() == [False] * 6 + [True] * 3 + [False] * 6
+    # a walk of two steps alone keeps them: there is no walking to tell shuffling from
+    assert not in_place_steps(np.array([0, 0]), np.zeros(2)).any()

@@ -58,10 +58,18 @@ CANDIDATES = _candidates()
 """The settings the leave-one-dataset-out run chooses among (overrides of the hand-held profile with
 ~10 m segments): 2 × 2 × 2 values of γ4, ``direction_margin`` and ``pause_cut_s``."""
 
-ALPHA_REFITS = ("straight", "through-turns", "through-turns+track")
-"""The α refits (``RefinementSettings.alpha_refit``) the leave-one-dataset-out run chooses among, after the
-placement candidate, by the walks' distance errors (the refit moves no start, so the placement score cannot
-tell them apart); the first is the refit as it was before them."""
+ALPHA_REFITS: dict[str, dict[str, Any]] = {
+    "straight": {"alpha_refit": "straight", "in_place_steps": False},
+    "through-turns": {"alpha_refit": "through-turns", "in_place_steps": False},
+    "through-turns+track": {"alpha_refit": "through-turns+track", "in_place_steps": False},
+    "legs": {"alpha_refit": "legs", "in_place_steps": False},
+    "legs, in-place steps": {"alpha_refit": "legs", "in_place_steps": True},
+}
+"""The α refits (``RefinementSettings.alpha_refit``, with or without ``StepSettings.in_place_steps``) the
+leave-one-dataset-out run chooses among, after the placement candidate, by the walks' distance errors (the
+refit moves no start, so the placement score cannot tell them apart; the in-place steps move a few, and
+the figures reported are those of the run with the option chosen); the first is the refit as it was
+before them."""
 
 IPIN_PHONES = {21: ("SM-G930F", (1, 2), (3, 4))}
 """Which repetitions each phone walked (README of the data): trial → (phone of the first pair, first pair,
@@ -226,23 +234,24 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
     # the α refit (RefinementSettings.alpha_refit) runs after every segment is placed: it changes no start
     # or direction, only α̂ and so each walk's distance, so it is chosen (per fold, after the placement
     # candidate) by the walks' distance errors on the other datasets, among ALPHA_REFITS
-    alpha_options = (
-        (candidates["as given"].refinement.alpha_refit.value,) if settings is not None else ALPHA_REFITS
-    )
+    given = candidates["as given"] if settings is not None else None
+    alpha_options: dict[str, dict[str, Any]] = ALPHA_REFITS
+    if given is not None:  # the given settings' own refit only
+        refit, in_place = given.refinement.alpha_refit.value, given.steps.in_place_steps
+        name = refit + (", in-place steps" if in_place else "")
+        alpha_options = {name: {"alpha_refit": refit, "in_place_steps": in_place}}
     by_alpha: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = {}
 
     def alpha_rows(cname: str, option: str) -> dict[str, list[dict[str, Any]]]:
         if (cname, option) not in by_alpha:
             base = candidates[cname]
-            if option == base.refinement.alpha_refit.value:
+            kw = alpha_options[option]
+            if base.replace(**kw) == base:
                 by_alpha[(cname, option)] = {m: rows[(cname, m)] for m in modes}
             else:
                 with quiet("localizer.estimator"):
                     by_alpha[(cname, option)] = {
-                        m: [
-                            _run_case(c, base.replace(track=m == "tracking", alpha_refit=option))
-                            for c in cases
-                        ]
+                        m: [_run_case(c, base.replace(track=m == "tracking", **kw)) for c in cases]
                         for m in modes
                     }
         return by_alpha[(cname, option)]
@@ -315,7 +324,7 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
     with quiet("localizer.estimator"):
         offset_cases = _uncalibrated(cases)
         for mode in modes:
-            s = candidates[in_sample].replace(track=mode == "tracking", alpha_refit=alpha_in)
+            s = candidates[in_sample].replace(track=mode == "tracking", **alpha_options[alpha_in])
             calibrated = totals(in_sample, mode, everything, alpha_in)
             t = _totals([_run_case(c, s) for c in offset_cases])
             uncalibrated[mode] = {"calibrated": calibrated, "uncalibrated": t}
