@@ -191,6 +191,21 @@ def _fastest(call: Any, seconds: float, min_calls: int = 1) -> float:
     return float(best)
 
 
+def _fastest_interleaved(fast: Any, slow: Any, seconds: float, rounds: int = 5) -> tuple[float, float]:
+    """The shortest call of each of two functions (s), their calls interleaved over ``rounds`` rounds —
+    one call of ``slow``, then ``fast`` for about as long — so that both meet the same spells of the
+    machine's other work rather than one side alone (on this shared machine the ratio still moves by
+    about a third between runs: 18-27x for the 50 x 200 floor in three runs, 2026-12-17)."""
+    fast_s = slow_s = np.inf
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        slow()
+        took = time.perf_counter() - t0
+        slow_s = min(slow_s, took)
+        fast_s = min(fast_s, _fastest(fast, max(took, seconds / rounds)))
+    return float(fast_s), float(slow_s)
+
+
 def bench_floor_search(
     seconds: float = 1.0, sizes: tuple[tuple[int, int], ...] = ((6, 70), (50, 200))
 ) -> dict:
@@ -212,8 +227,11 @@ def bench_floor_search(
         # each side's fastest call of several (the least disturbed by the machine's other work)
         part = sig.part
         assert part is not None
-        fast_s = _fastest(functools.partial(search, sig, ys, alphas, bz, settings.matching), seconds)
-        slow_s = _fastest(functools.partial(_batched_svd_search, sig.z_nav, part, ys), seconds, min_calls=3)
+        fast_s, slow_s = _fastest_interleaved(
+            functools.partial(search, sig, ys, alphas, bz, settings.matching),
+            functools.partial(_batched_svd_search, sig.z_nav, part, ys),
+            seconds,
+        )
         key = f"floor_{n_c}x{n_cells}"
         out[f"{key}_cells"] = float(n_c * n_cells)
         out[f"{key}_segment_ms"] = 1000.0 * fast_s
