@@ -118,7 +118,7 @@ class AlphaRefit(StrEnum):
     LEGS = "legs"
     """Every leg between turn-rounds and long pauses, '?' segments and all, matched again as one segment
     over the signature held half a cell past its end cells (``alpha_refit.run_alpha_legs``); as
-    through-turns+track when no leg is long enough."""
+    through-turns+track when no leg is long enough, and on a floor (whose legs change corridor)."""
 
 
 def knob(default: Any, help: str, *, alias: str | None = None) -> Any:
