@@ -148,6 +148,10 @@ def run_walk(
         alpha_r, length = refits.run_alpha(results, prep, sig, s, state)
         if alpha_r is not None:
             alpha_final, alpha_baseline_m = alpha_r, length
+    if s.refinement.route_alpha and sig.graph is not None and state.initialized:
+        alpha_g, length = refits.route_alpha(results, sig, state.alpha_hat)
+        if alpha_g is not None:
+            alpha_final, alpha_baseline_m = alpha_g, length
     h_final = state.h_hat.copy()
     if s.refinement.joint_hard_iron and state.initialized:
         joint = refits.joint_hard_iron(results, min_points=s.matching.min_points)

@@ -97,6 +97,59 @@ def baseline_alpha(
     return alpha, float(length)
 
 
+def route_alpha(
+    results: list[SegmentResult],
+    sig: Signature,
+    alpha_hat: float,
+    *,
+    tolerance: float = 0.25,
+    min_length_m: float = 20.0,
+) -> tuple[float | None, float]:
+    """On a floor: α from the distances over the floor's graph between consecutive fixes.
+
+    Between the starts of two consecutive fixes the walker covered α times the Σ y_a,max of the segments
+    from the first to the second, and — walking on, ~10 m apart — the shortest way between them over the
+    graph (through junctions: ``tracking.apart_m``).  Pairs across a turn-round on one corridor (their
+    directions differ: the walk went further than the graph distance) are left out, and so is every
+    pair whose graph distance lies more than ``tolerance`` off α times its Σ y_a,max (a wrong fix, a
+    detour); α is the ratio of the kept pairs' sums, starting from α̂ and found again from the pairs it
+    keeps (up to four times).  Returns (α or None, metres it rests on): None below
+    ``min_length_m`` or outside 0.5–1.5 α̂."""
+    from .tracking import apart_m
+
+    if sig.graph is None or sig.part is None:
+        return None, 0.0
+    cum = np.concatenate([[0.0], np.cumsum([r.peak_sum for r in results])])
+    fixes = [i for i, r in enumerate(results) if alpha_refit._is_fix(r)]
+    pairs = []
+    for i, j in zip(fixes[:-1], fixes[1:], strict=True):
+        a, b = results[i].match, results[j].match
+        assert a is not None and b is not None  # fixes
+        if sig.part[a.first_index] == sig.part[b.first_index] and a.direction != b.direction:
+            continue  # a turn-round between them
+        walked = float(cum[j] - cum[i])
+        d = apart_m(sig, a, b)
+        if walked > 0 and math.isfinite(d):
+            pairs.append((d, walked))
+    if not pairs:
+        return None, 0.0
+    d, walked = np.array(pairs).T
+    alpha = alpha_hat
+    keep = np.ones(d.size, dtype=bool)
+    for _ in range(4):  # the pairs that α (first α̂) explains within the tolerance, α from them again
+        kept = np.abs(d - alpha * walked) <= tolerance * alpha * walked
+        if not kept.any():
+            return None, 0.0
+        alpha = float(d[kept].sum() / walked[kept].sum())
+        if np.array_equal(kept, keep):
+            break
+        keep = kept
+    length = float(d[keep].sum())
+    if length < min_length_m or not (0.5 * alpha_hat < alpha < 1.5 * alpha_hat):
+        return None, 0.0
+    return alpha, length
+
+
 def run_alpha(
     results: list[SegmentResult],
     prep: PreparedWalk,

@@ -467,6 +467,12 @@ class RefinementSettings:
         "After the last segment, re-estimate α from the baselines between consecutive fixes walked in one "
         "direction; used as the final α when they add up to at least 20 m.",
     )
+    route_alpha: bool = knob(
+        False,
+        "On a floor, after the last segment: α from the graph distances between consecutive fixes "
+        "(refits.route_alpha); the final α, over baseline_alpha and run_alpha, when they add up to at "
+        "least 20 m.",
+    )
     run_alpha: bool = knob(
         False,
         "After the last segment, re-match every run of consecutive fixes in one direction as one long "
@@ -639,6 +645,7 @@ class LocalizerSettings:
             fit=Fit.YAW,
             distance_alpha=DistanceAlpha.FINAL,
             baseline_alpha=True,
+            route_alpha=True,
             joint_hard_iron=True,
             missing_cells=MissingCells.MASK,
         )
@@ -667,6 +674,7 @@ class LocalizerSettings:
             # in every leave-one-dataset-out fold), docs/algorithm.md "How settings were chosen"
             alpha_refit=AlphaRefit.LEGS,
             in_place_steps=True,
+            route_alpha=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,
             # chosen by `magloc experiment realdata` (KAIST + IPIN 2023 routes; the same in every

@@ -15,7 +15,15 @@ from localizer.floor_evaluation import evaluate_floor
 from localizer.floor_localize import floor_links, localize_floor, off_the_graph, route_of
 from localizer.placement import Method, floor_directions
 from localizer.results import SegmentResult
-from localizer.search import Direction, Match, Signature, floor_signature, rotation_about, search
+from localizer.search import (
+    Direction,
+    Match,
+    Signature,
+    floor_signature,
+    prepare_signature,
+    rotation_about,
+    search,
+)
 from localizer.segments import Cut
 from localizer.settings import LocalizerSettings, MatchSettings
 from sessions.floor import Corridor, Floor, Junction
@@ -453,3 +461,39 @@ def _probe(sig: Signature) -> Match:
     m = search(sig, [y], np.array([1.0]), np.array([0.0, 0.0, 1.0]), MatchSettings(cell_length_m=1.0))
     assert m is not None
     return m
+
+
+def test_route_alpha_measures_the_walk_over_the_graph_and_drops_what_it_cannot_explain() -> None:
+    """``refits.route_alpha``: α from the graph distances between consecutive fixes (through the
+    junction), a wrong fix and a turn-round on one corridor left out."""
+    from localizer.refits import route_alpha
+
+    rng = np.random.default_rng(10)
+    z = [_smooth_field(rng, 40), _smooth_field(rng, 40)]
+    fl = _floor(z, (Junction((0.0, 0.0), ((0, 0.0), (1, 0.0))),))
+    sig = floor_signature([x for x in z], 1.0, 1, 0.5, floor_links(fl))
+    alpha = 0.05
+
+    def fix(i: int, c: int, s_m: float, d: Direction, walked_m: float = 10.0) -> SegmentResult:
+        x = float(sig.graph.offset_m[c]) + s_m
+        m = dataclasses.replace(_probe(sig), first_index=int(round(x - 0.5)), start_m=x, direction=d)
+        return dataclasses.replace(_seg(i, c, d, s_m, s_m), match=m, peak_sum=walked_m / alpha)
+
+    L, R = Direction.LEFT, Direction.RIGHT
+    # down c0 from 35 m to its 0 m, through the junction, up c1: every fix 10 m on from the one before
+    walk = [fix(0, 0, 35.0, L), fix(1, 0, 25.0, L), fix(2, 0, 15.0, L), fix(3, 0, 5.0, L)]
+    walk += [fix(4, 1, 5.0, R), fix(5, 1, 15.0, R), fix(6, 1, 25.0, R)]
+    got, length = route_alpha(walk, sig, alpha_hat=0.9 * alpha)
+    assert got == pytest.approx(alpha)
+    assert length == pytest.approx(60.0)
+    # a wrong fix (c1 at 38 m instead of 15 m) leaves its two pairs out; the rest still gives α
+    wrong = walk[:5] + [fix(5, 1, 38.0, R)] + walk[6:]
+    got, length = route_alpha(wrong, sig, alpha_hat=0.9 * alpha)
+    assert got == pytest.approx(alpha)
+    assert length == pytest.approx(40.0)
+    # a turn-round on c1 (walked 10 m up and 10 m back between two fixes 0 m apart) is no baseline
+    back = walk + [fix(7, 1, 25.0, L, walked_m=20.0)]
+    assert route_alpha(back, sig, alpha_hat=alpha)[1] == pytest.approx(60.0)
+    # too little to go on, and a single corridor (no graph): nothing
+    assert route_alpha(walk[:2], sig, alpha_hat=alpha) == (None, 0.0)
+    assert route_alpha(walk, prepare_signature(z[0], 1.0), alpha_hat=alpha) == (None, 0.0)
