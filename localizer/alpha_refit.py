@@ -122,6 +122,13 @@ def run_alpha_through_turns(
     return rematch_runs(trimmed, results, prep, sig, s, state, min_length_m)
 
 
+def fine_alphas(s: LocalizerSettings, alpha_hat: float) -> np.ndarray:
+    """The α grid of a refit's match again: every Δα/10 within ±20 % of α̂, inside the profile's range."""
+    step = s.matching.alpha_step / 10.0
+    alphas = np.arange(alpha_hat * 0.8, alpha_hat * 1.2 + step / 2, step)
+    return alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
+
+
 def rematch_runs(
     runs: list[list[int]],
     results: list[SegmentResult],
@@ -134,9 +141,7 @@ def rematch_runs(
     """Each run (segment indices) of two or more segments and at least ``min_length_m`` matched again as
     one segment (eq. (21) over the run's steps, α on a grid of Δα/10 within ±20 % of α̂, a prior at the
     run's first start); returns (the length-weighted mean α* or None, the runs' total length in metres)."""
-    step = s.matching.alpha_step / 10.0
-    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
-    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
+    alphas = fine_alphas(s, state.alpha_hat)
     if alphas.size == 0:
         return None, 0.0
     num = den = 0.0
@@ -306,9 +311,7 @@ def run_alpha_legs(
     this long places itself) over :func:`edge_signature`; returns (the length-weighted mean α* of those
     with g ≤ γ4, or None; the legs' total length in metres).  A corridor only (a floor's legs change
     corridor)."""
-    step = s.matching.alpha_step / 10.0
-    alphas = np.arange(state.alpha_hat * 0.8, state.alpha_hat * 1.2 + step / 2, step)
-    alphas = alphas[(alphas >= s.matching.alpha_min - 1e-12) & (alphas <= s.matching.alpha_max + 1e-12)]
+    alphas = fine_alphas(s, state.alpha_hat)
     if alphas.size == 0:
         return None, 0.0
     wide = edge_signature(sig)
