@@ -31,6 +31,8 @@ is not ``straight``.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
+
 import numpy as np
 
 from .placement import Method, Prior, run_search
@@ -44,7 +46,7 @@ MIN_RUN_M = 20.0
 """The shortest run used, metres: ``refits.run_alpha``'s and ``refits.baseline_alpha``'s 20 m."""
 
 
-def _is_fix(r: SegmentResult) -> bool:
+def is_fix(r: SegmentResult) -> bool:
     """A located segment whose start the field placed (not dead reckoning from its neighbour)."""
     return (
         r.located
@@ -61,7 +63,7 @@ def route_runs(results: list[SegmentResult], *, through_turns: bool) -> list[lis
     Without ``through_turns`` a fix that holds a turn ends its run (``refits.run_alpha``'s rule)."""
     runs: list[list[int]] = []
     for i, r in enumerate(results):
-        if not _is_fix(r):
+        if not is_fix(r):
             continue
         prev = results[i - 1] if i else None
         joins = (
@@ -81,11 +83,11 @@ def route_runs(results: list[SegmentResult], *, through_turns: bool) -> list[lis
 
 def _fix_before(results: list[SegmentResult], i: int) -> int | None:
     """The last fix before segment i, or None."""
-    return next((j for j in range(i - 1, -1, -1) if _is_fix(results[j])), None)
+    return next((j for j in range(i - 1, -1, -1) if is_fix(results[j])), None)
 
 
 def _fix_after(results: list[SegmentResult], i: int) -> int | None:
-    return next((j for j in range(i + 1, len(results)) if _is_fix(results[j])), None)
+    return next((j for j in range(i + 1, len(results)) if is_fix(results[j])), None)
 
 
 def _turns_on_the_spot(prep: PreparedWalk, i: int) -> bool:
@@ -141,24 +143,43 @@ def rematch_runs(
     """Each run (segment indices) of two or more segments and at least ``min_length_m`` matched again as
     one segment (eq. (21) over the run's steps, α on a grid of Δα/10 within ±20 % of α̂, a prior at the
     run's first start); returns (the length-weighted mean α* or None, the runs' total length in metres)."""
+
+    def spans() -> Iterator[tuple[int, int, Direction, np.ndarray, Prior]]:
+        for run in runs:
+            if len(run) < 2:
+                continue
+            first = results[run[0]]
+            if first.start_m is None or first.direction is None:
+                continue
+            bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
+            yield run[0], run[-1], first.direction, bz, Prior(first.start_m, s.tracking.track_sigma_m)
+
+    return matched_again(spans(), prep, sig, s, state, min_length_m)
+
+
+def matched_again(
+    spans: Iterable[tuple[int, int, Direction, np.ndarray | None, Prior | None]],
+    prep: PreparedWalk,
+    sig: Signature,
+    s: LocalizerSettings,
+    state: EstimatorState,
+    min_length_m: float,
+) -> tuple[float | None, float]:
+    """Each span (first segment, last segment, direction, b_z — None: the span's own — and prior) of at
+    least ``min_length_m`` matched again as one segment (eq. (21) over its steps, α on
+    :func:`fine_alphas`); returns (the length-weighted mean α* of those with g ≤ γ4, or None; their total
+    length in metres)."""
     alphas = fine_alphas(s, state.alpha_hat)
     if alphas.size == 0:
         return None, 0.0
     num = den = 0.0
-    for run in runs:
-        if not run:
-            continue
-        first = results[run[0]]
-        if len(run) < 2 or first.start_m is None or first.direction is None:
-            continue
-        seg = span(prep.steps, prep.segments[run[0]], prep.segments[run[-1]])
+    for first, last, direction, bz, prior in spans:
+        seg = span(prep.steps, prep.segments[first], prep.segments[last])
         length = seg.length_m(state.alpha_hat)
         if length < min_length_m:
             continue
-        bz = first.bz if first.bz is not None else np.array([0.0, 0.0, 1.0])
-        m = run_search(
-            sig, prep, seg, alphas, bz, s, (first.direction,), Prior(first.start_m, s.tracking.track_sigma_m)
-        )
+        b = segment_bz(prep, seg, s) if bz is None else bz
+        m = run_search(sig, prep, seg, alphas, b, s, (direction,), prior)
         if m is None or m.g > s.matching.gamma4:
             continue
         num += m.alpha * length
@@ -210,7 +231,7 @@ def track_alpha(
     runs: list[list[tuple[float, float]]] = []
     key: tuple[object, object] | None = None
     for i, r in enumerate(results):
-        if not _is_fix(r):
+        if not is_fix(r):
             continue
         k = (r.direction, r.corridor)
         if k != key:
@@ -277,7 +298,7 @@ def legs(results: list[SegmentResult], prep: PreparedWalk) -> list[tuple[list[in
         leg, heading = [], None
 
     for i, r in enumerate(results):
-        if _is_fix(r):
+        if is_fix(r):
             assert r.direction is not None
             if heading is not None and r.direction != heading:
                 close(last_fix)
@@ -311,22 +332,6 @@ def run_alpha_legs(
     this long places itself) over :func:`edge_signature`; returns (the length-weighted mean α* of those
     with g ≤ γ4, or None; the legs' total length in metres).  A corridor only (a floor's legs change
     corridor)."""
-    alphas = fine_alphas(s, state.alpha_hat)
-    if alphas.size == 0:
-        return None, 0.0
-    wide = edge_signature(sig)
-    num = den = 0.0
-    for leg, direction in legs(results, prep):
-        if len(leg) < 2:  # one segment: its own match already says what a match of it can
-            continue
-        seg = span(prep.steps, prep.segments[leg[0]], prep.segments[leg[-1]])
-        length = seg.length_m(state.alpha_hat)
-        if length < min_length_m:
-            continue
-        bz = segment_bz(prep, seg, s)
-        m = run_search(wide, prep, seg, alphas, bz, s, (direction,), None)
-        if m is None or m.g > s.matching.gamma4:
-            continue
-        num += m.alpha * length
-        den += length
-    return (num / den, den) if den > 0 else (None, 0.0)
+    # a one-segment leg is left out: its own match already says what a match of it can
+    picked = ((leg[0], leg[-1], d, None, None) for leg, d in legs(results, prep) if len(leg) >= 2)
+    return matched_again(picked, prep, edge_signature(sig), s, state, min_length_m)

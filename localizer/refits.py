@@ -13,6 +13,7 @@ from .prepare import PreparedWalk
 from .results import EstimatorState, SegmentResult
 from .search import Direction, Signature, rotation_about
 from .settings import AlphaRefit, LocalizerSettings
+from .tracking import apart_m
 
 
 def joint_hard_iron(
@@ -115,12 +116,10 @@ def route_alpha(
     detour); α is the ratio of the kept pairs' sums, starting from α̂ and found again from the pairs it
     keeps (up to four times).  Returns (α or None, metres it rests on): None below
     ``min_length_m`` or outside 0.5–1.5 α̂."""
-    from .tracking import apart_m
-
     if sig.graph is None or sig.part is None:
         return None, 0.0
     cum = np.concatenate([[0.0], np.cumsum([r.peak_sum for r in results])])
-    fixes = [i for i, r in enumerate(results) if alpha_refit._is_fix(r)]
+    fixes = [i for i, r in enumerate(results) if alpha_refit.is_fix(r)]
     pairs = []
     for i, j in zip(fixes[:-1], fixes[1:], strict=True):
         a, b = results[i].match, results[j].match
