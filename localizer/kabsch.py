@@ -13,10 +13,12 @@ vectorised over any leading axes — the search's inner loop.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 
 def _normalised_weights(w: np.ndarray | None, n: int, dtype: np.dtype) -> np.ndarray:
@@ -91,21 +93,19 @@ class TraceTerms(NamedTuple):
     """The third column of SᵀS."""
 
 
-def singular_trace_terms(s: Sequence[np.ndarray]) -> TraceTerms:
-    """σ₁ + σ₂ + sign(det S) σ₃ and the invariants it comes from, for S given component-major.
+# IEEE division (±∞, NaN) as numpy's under errstate(ignore) rather than Python's ZeroDivisionError, and
+# each function compiled once per machine (the cache beside this file, or the user's cache directory).
+compiled = njit(cache=True, error_model="numpy")
+compiled_inline = njit(cache=True, error_model="numpy", inline="always")
 
-    Parameters
-    ----------
-    s : sequence of nine ndarrays, each of the batch's shape (at least 1-D)
-        S₀₀, S₀₁, S₀₂, S₁₀, …, S₂₂: each entry of S as its own (contiguous, for speed) array.
 
-    Notes
-    -----
-    σ₁² is the largest eigenvalue of the symmetric SᵀS (trigonometric solution of its characteristic
-    cubic); σ₂ ± σ₃ follows from the invariants tr SᵀS and det S.  No iteration, no SVD: about a hundred
-    elementwise operations over the whole batch.
-    """
-    s00, s01, s02, s10, s11, s12, s20, s21, s22 = s
+@compiled_inline
+def trace_terms(
+    s00: float, s01: float, s02: float, s10: float, s11: float, s12: float, s20: float, s21: float, s22: float
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """:class:`TraceTerms` of one S, entry by entry: (trace, σ₁², gap², tr SᵀS, det S, (SᵀS)₀₂, (SᵀS)₁₂,
+    (SᵀS)₂₂) — compiled; every batched closed form here and the search's (``search._candidate_costs``)
+    calls it."""
     # A = SᵀS (symmetric): six entries
     a00 = s00 * s00 + s10 * s10 + s20 * s20
     a11 = s01 * s01 + s11 * s11 + s21 * s21
@@ -113,44 +113,123 @@ def singular_trace_terms(s: Sequence[np.ndarray]) -> TraceTerms:
     a01 = s00 * s01 + s10 * s11 + s20 * s21
     a02 = s00 * s02 + s10 * s12 + s20 * s22
     a12 = s01 * s02 + s11 * s12 + s21 * s22
-    trace = a00 + a11 + a22
-    q = trace / 3.0
-    b00 = a00
-    b00 -= q  # a00 is not needed again: shift it in place
-    b11 = a11
-    b11 -= q
-    b22 = a22 - q  # a22 is: a new array
+    frob = a00 + a11 + a22
+    q = frob / 3.0
+    b00 = a00 - q
+    b11 = a11 - q
+    b22 = a22 - q
     off = a01 * a01 + a02 * a02 + a12 * a12
     p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0
-    p = np.sqrt(p2)
+    p = math.sqrt(p2)
     det_b = b00 * b11 * b22 + 2.0 * a01 * a02 * a12 - b00 * a12 * a12 - b11 * a02 * a02 - b22 * a01 * a01
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r = det_b / (2.0 * p * p2)
-        np.minimum(r, 1.0, out=r)  # ±∞ (p underflowed) to ±1
-        np.maximum(r, -1.0, out=r)
-        r[np.isnan(r)] = 0.0  # 0 / 0: a multiple of the identity, any angle will do
-        mu1 = q + 2.0 * p * np.cos(np.arccos(r) / 3.0)  # largest eigenvalue of SᵀS: well conditioned
-        sig1 = np.sqrt(np.maximum(mu1, 0.0))
-        det_s = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
-        # σ₂ + sign(det S) σ₃ from the invariants, not from the small roots (which lose half their digits
-        # near a double root): (σ₂ ± σ₃)² = (σ₂² + σ₃²) ± 2σ₂σ₃ = (tr SᵀS − σ₁²) + 2 det S / σ₁.
-        rest = np.where(sig1 > 0, trace - mu1 + 2.0 * det_s / sig1, 0.0)
-    np.maximum(rest, 0.0, out=rest)
-    return TraceTerms(sig1 + np.sqrt(rest), mu1, rest, trace, det_s, (a02, a12, a22))
+    r = det_b / (2.0 * p * p2)
+    if r != r:  # 0 / 0: a multiple of the identity, any angle will do
+        r = 0.0
+    elif r > 1.0:  # ±∞ (p underflowed) to ±1
+        r = 1.0
+    elif r < -1.0:
+        r = -1.0
+    mu1 = q + 2.0 * p * math.cos(math.acos(r) / 3.0)  # largest eigenvalue of SᵀS: well conditioned
+    sig1 = math.sqrt(mu1) if mu1 > 0.0 else 0.0
+    det_s = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
+    # σ₂ + sign(det S) σ₃ from the invariants, not from the small roots (which lose half their digits near
+    # a double root): (σ₂ ± σ₃)² = (σ₂² + σ₃²) ± 2σ₂σ₃ = (tr SᵀS − σ₁²) + 2 det S / σ₁.
+    rest = frob - mu1 + 2.0 * det_s / sig1 if sig1 > 0.0 else 0.0
+    if rest < 0.0:
+        rest = 0.0
+    return sig1 + math.sqrt(rest), mu1, rest, frob, det_s, a02, a12, a22
+
+
+@compiled_inline
+def axis_cosine_of(
+    s00: float,
+    s01: float,
+    s02: float,
+    s10: float,
+    s11: float,
+    s12: float,
+    s20: float,
+    s21: float,
+    s22: float,
+    trace: float,
+    frob: float,
+    det_s: float,
+    a02: float,
+    a12: float,
+    a22: float,
+    b0: float,
+    b1: float,
+    b2: float,
+) -> float:
+    """:func:`axis_cosine` of one S from its :func:`trace_terms` (compiled)."""
+    t0 = b0 * s00 + b1 * s10 + b2 * s20  # t = Sᵀ b
+    t1 = b0 * s01 + b1 * s11 + b2 * s21
+    t2 = b0 * s02 + b1 * s12 + b2 * s22
+    bs_a = t0 * a02 + t1 * a12 + t2 * a22  # bᵀ S (SᵀS) e_z
+    # bᵀ cof(S) e_z = b · (S e_x × S e_y) = (S e_x) · (S e_y × b)
+    b_cof = s00 * (s11 * b2 - s21 * b1) + s10 * (s21 * b0 - s01 * b2) + s20 * (s01 * b1 - s11 * b0)
+    i1 = trace
+    i1_sq = i1 * i1
+    i2 = (i1_sq - frob) * 0.5  # i₁² = σ₁² + σ₂² + σ₃² + 2 i₂
+    return ((i1_sq - i2) * t2 - bs_a + i1 * b_cof) / (i1 * i2 - det_s)  # cos θ = b_zᵀ C e_z, C never formed
+
+
+@compiled
+def _trace_terms_rows(s: np.ndarray) -> np.ndarray:
+    out = np.empty((8, s.shape[1]))
+    for k in range(s.shape[1]):
+        t = trace_terms(s[0, k], s[1, k], s[2, k], s[3, k], s[4, k], s[5, k], s[6, k], s[7, k], s[8, k])
+        for j in range(8):
+            out[j, k] = t[j]
+    return out
+
+
+@compiled
+def _axis_cosine_rows(s: np.ndarray, t: np.ndarray, b0: float, b1: float, b2: float) -> np.ndarray:
+    out = np.empty(s.shape[1])
+    for k in range(s.shape[1]):
+        out[k] = axis_cosine_of(
+            s[0, k], s[1, k], s[2, k], s[3, k], s[4, k], s[5, k], s[6, k], s[7, k], s[8, k],
+            t[0, k], t[3, k], t[4, k], t[5, k], t[6, k], t[7, k], b0, b1, b2,
+        )  # fmt: skip
+    return out
+
+
+def _rows(s: Sequence[np.ndarray]) -> tuple[np.ndarray, tuple[int, ...]]:
+    shape = np.shape(s[0])
+    return np.stack([np.asarray(x, dtype=np.float64).ravel() for x in s]), shape
+
+
+def singular_trace_terms(s: Sequence[np.ndarray]) -> TraceTerms:
+    """σ₁ + σ₂ + sign(det S) σ₃ and the invariants it comes from, for S given component-major.
+
+    Parameters
+    ----------
+    s : sequence of nine ndarrays, each of the batch's shape
+        S₀₀, S₀₁, S₀₂, S₁₀, …, S₂₂: each entry of S as its own array.
+
+    Notes
+    -----
+    σ₁² is the largest eigenvalue of the symmetric SᵀS (trigonometric solution of its characteristic
+    cubic); σ₂ ± σ₃ follows from the invariants tr SᵀS and det S.  No iteration, no SVD: about a hundred
+    floating-point operations per S (:func:`trace_terms`, compiled).
+    """
+    rows, shape = _rows(s)
+    t = _trace_terms_rows(rows).reshape((8,) + shape)
+    return TraceTerms(t[0], t[1], t[2], t[3], t[4], (t[5], t[6], t[7]))
 
 
 def singular_trace(S: np.ndarray) -> np.ndarray:
     """max over rotations C of tr(Cᵀ S) = σ₁ + σ₂ + sign(det S) σ₃, for S of shape (..., 3, 3).
 
-    Closed form (:func:`singular_trace_terms`, on a contiguous component-major copy): σ₁² is the largest
-    eigenvalue of the symmetric SᵀS (trigonometric solution of its characteristic cubic); σ₂ ± σ₃ follows
-    from the invariants tr SᵀS and det S.  No iteration, no SVD.
+    Closed form (:func:`singular_trace_terms`): σ₁² is the largest eigenvalue of the symmetric SᵀS
+    (trigonometric solution of its characteristic cubic); σ₂ ± σ₃ follows from the invariants tr SᵀS and
+    det S.  No iteration, no SVD.
     """
     S = np.asarray(S, dtype=np.float64)
     if S.ndim == 2:
         return singular_trace(S[None])[0]
-    c = np.ascontiguousarray(np.moveaxis(S.reshape(S.shape[:-2] + (9,)), -1, 0))
-    return singular_trace_terms(tuple(c)).trace
+    return singular_trace_terms(tuple(np.moveaxis(S.reshape(S.shape[:-2] + (9,)), -1, 0))).trace
 
 
 def axis_cosine(s: Sequence[np.ndarray], terms: TraceTerms, b: np.ndarray) -> np.ndarray:
@@ -177,20 +256,13 @@ def axis_cosine(s: Sequence[np.ndarray], terms: TraceTerms, b: np.ndarray) -> np
     ndarray, the batch's shape
         cos of the angle between b and C e_z when ‖b‖ = 1 (eq. (6)).
     """
-    s00, s01, s02, s10, s11, s12, s20, s21, s22 = s
+    rows, shape = _rows(s)
+    t = np.stack(
+        [np.ravel(x) for x in (terms.trace, terms.sigma1_sq, terms.gap_sq, terms.frobenius_sq, terms.det)]
+        + [np.ravel(x) for x in terms.sts_col2]
+    )
     b0, b1, b2 = (float(x) for x in b)
-    t0 = b0 * s00 + b1 * s10 + b2 * s20  # t = Sᵀ b
-    t1 = b0 * s01 + b1 * s11 + b2 * s21
-    t2 = b0 * s02 + b1 * s12 + b2 * s22
-    a02, a12, a22 = terms.sts_col2
-    bs_a = t0 * a02 + t1 * a12 + t2 * a22  # bᵀ S (SᵀS) e_z
-    # bᵀ cof(S) e_z = b · (S e_x × S e_y) = (S e_x) · (S e_y × b)
-    b_cof = s00 * (s11 * b2 - s21 * b1) + s10 * (s21 * b0 - s01 * b2) + s20 * (s01 * b1 - s11 * b0)
-    i1 = terms.trace
-    i1_sq = i1 * i1
-    i2 = (i1_sq - terms.frobenius_sq) * 0.5  # i₁² = σ₁² + σ₂² + σ₃² + 2 i₂
-    with np.errstate(invalid="ignore", divide="ignore"):  # eq. (6): cos θ = b_zᵀ C e_z, C never formed
-        return ((i1_sq - i2) * t2 - bs_a + i1 * b_cof) / (i1 * i2 - terms.det)
+    return _axis_cosine_rows(rows, t.astype(np.float64), b0, b1, b2).reshape(shape)
 
 
 def kabsch_cost(e_a: np.ndarray, e_b: np.ndarray, S: np.ndarray) -> np.ndarray:

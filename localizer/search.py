@@ -18,7 +18,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from .kabsch import TraceTerms, axis_cosine, kabsch, singular_trace_terms, yaw_fit
+from .kabsch import axis_cosine_of, compiled, kabsch, trace_terms, yaw_fit
 from .settings import Fit, MatchSettings, MissingCells
 
 
@@ -383,27 +383,10 @@ _CANDIDATES_PER_CHUNK = 1 << 17  # rows × start positions per matrix product: b
 _WINDOW_BLOCK = 2048  # start positions per matrix product on a signature too long for one
 _SETTLE_BATCH = 64  # candidates whose gate (7) is decided at a time, least f first (doubling)
 _LAZY_GATE_CANDIDATES = 50_000  # above this many candidates the gate is decided only where needed
-_ELEMENTWISE_CHUNK = 1 << 13  # rows × start positions per piece of the closed forms: 64 kB arrays
 _CACHED_WINDOWS = 1 << 21  # largest gathered-window array kept on a Signature (floats)
 _GAP_SQ_MIN = 1e-6  # (σ₂ + σ̃₃)² / σ₁² below which the closed-form gate is not trusted (error ~1e-10 above)
 _DET_SQ_MIN = 1e-12  # (det S)² / σ₁⁶ below which the sign of det S is rounding noise
 _GATE_MARGIN = 1e-6  # |b_zᵀ C e_z − γ1| below which an SVD decides, ≫ the closed form's error
-
-
-def _closed_form_settles(terms: TraceTerms, up: np.ndarray, gamma1: float) -> np.ndarray:
-    """Where the closed-form b_zᵀ C e_z decides the gate (7) exactly as :func:`_gate_pairs`' SVD would.
-
-    Not where C is nearly not unique (σ₂ + σ̃₃ ≈ 0: the closed form loses digits), nor where det S is
-    rounding noise (rank-deficient S, e.g. rows of 3 points: the closed form's signed σ₃ is then the
-    noise's, while the SVD takes diag(1, 1, det(U Vᵀ)) of Lemma 1), nor within a margin of γ1.
-    """
-    mu1 = terms.sigma1_sq
-    with np.errstate(invalid="ignore"):
-        return (
-            (terms.gap_sq > _GAP_SQ_MIN * mu1)
-            & (terms.det * terms.det > _DET_SQ_MIN * (mu1 * mu1 * mu1))
-            & (np.abs(up - gamma1) > _GATE_MARGIN)
-        )
 
 
 def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
@@ -436,6 +419,73 @@ def _windows(sig: Signature, n_max: int, p0: int, p1: int) -> np.ndarray:
     return Zf
 
 
+@compiled
+def _candidate_costs(
+    M: np.ndarray,
+    e_y: np.ndarray,
+    span: np.ndarray,
+    part: np.ndarray,
+    p0: int,
+    full: bool,
+    eager: bool,
+    b: tuple[float, float, float],
+    gamma1: float,
+    f: np.ndarray,
+    cos_up: np.ndarray,
+    sure: np.ndarray,
+) -> None:
+    """f of eq. (3) (its minimum over C and h, eq. (9)) for every candidate of the block of start positions
+    p0, p0 + 1, … whose window products are M (:func:`_costs`); ∞ where the window runs past the
+    signature's end (its fine span ``span[r]`` samples) or across a corridor's end (``part``, the corridor
+    of each fine sample).  With ``eager`` also cos θ = b_zᵀ C e_z of eq. (6) and ``sure``: where that
+    closed form settles the gate (7) exactly as :func:`_gate_pairs`' SVD would — not where C is nearly
+    not unique (σ₂ + σ̃₃ ≈ 0: the closed form loses digits), nor where det S is rounding noise
+    (rank-deficient S, e.g. rows of 3 points: the closed form's signed σ₃ is then the noise's, while the
+    SVD takes diag(1, 1, det(U Vᵀ)) of Lemma 1), nor within a margin of γ1.
+
+    Compiled, one pass of about a hundred operations per candidate.  The outputs are indexed from 0 at
+    p0 and must be contiguous: a strided or offset output takes the loop twice as long.
+    """
+    b0, b1, b2 = b
+    for r in range(M.shape[1]):
+        ey = e_y[r]
+        for k in range(M.shape[3]):
+            s00, s01, s02 = M[0, r, 0, k], M[0, r, 1, k], M[0, r, 2, k]
+            s10, s11, s12 = M[1, r, 0, k], M[1, r, 1, k], M[1, r, 2, k]
+            s20, s21, s22 = M[2, r, 0, k], M[2, r, 1, k], M[2, r, 2, k]
+            zb0, zb1, zb2 = M[3, r, 0, k], M[3, r, 1, k], M[3, r, 2, k]
+            e_z = M[3, r, 3, k] - (zb0 * zb0 + zb1 * zb1 + zb2 * zb2)
+            if not full:  # yaw_fit_cost: tr(R_z(ψ)ᵀ S) ≤ |(S_xx + S_yy, S_yx − S_xy)| + S_zz
+                cost = ey + e_z - 2.0 * (math.hypot(s00 + s11, s10 - s01) + s22)
+                f[r, k] = np.inf if cost != cost else (0.0 if cost < 0.0 else cost)
+                continue
+            trace, mu1, rest, frob, det_s, a02, a12, a22 = trace_terms(
+                s00, s01, s02, s10, s11, s12, s20, s21, s22
+            )
+            cost = ey + e_z - 2.0 * trace  # eq. (9)'s minimum (kabsch_cost)
+            f[r, k] = np.inf if cost != cost else (0.0 if cost < 0.0 else cost)
+            if eager:
+                up = axis_cosine_of(
+                    s00, s01, s02, s10, s11, s12, s20, s21, s22, trace, frob, det_s, a02, a12, a22, b0, b1, b2
+                )
+                cos_up[r, k] = up
+                sure[r, k] = (
+                    rest > _GAP_SQ_MIN * mu1
+                    and det_s * det_s > _DET_SQ_MIN * (mu1 * mu1 * mu1)
+                    and abs(up - gamma1) > _GATE_MARGIN
+                )
+    # the windows that do not fit, in a loop of their own (a test in the loop above doubles its time)
+    L = part.shape[0]
+    for r in range(M.shape[1]):
+        for k in range(M.shape[3]):
+            last = p0 + k + span[r] - 1
+            if last >= L or part[p0 + k] != part[last]:
+                f[r, k] = np.inf
+                if eager:
+                    cos_up[r, k] = np.nan
+                    sure[r, k] = False
+
+
 def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarray, gamma1: float) -> _Costs:
     """f(m, α, direction) of eq. (3) for every row (α, direction) and every start index, shape (R, P), and
     (fit 'full') the attitude b_zᵀ C e_z of each candidate's fitted rotation for the gate (7)."""
@@ -448,7 +498,7 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
     y_bar = (wv * Y).sum(axis=1)
     Yt = (Y - y_bar[:, None, :]) * layout.real
     Ywr = Yt * wv
-    e_y = (Ywr * Yt).sum(axis=(1, 2))[:, None]
+    e_y = (Ywr * Yt).sum(axis=(1, 2))
     # Component-major rows (x, y, z, 1) of wᵢ ỹᵢ and wᵢ: one matrix product with the windows gives, for
     # every candidate, S = Σ wᵢ ỹᵢ zᵢᵀ (Lemma 1; z needs no centring as Σ wᵢ ỹᵢ = 0), z̄ and mean |z|².
     # (One 2-D product, (4R × n) · (n × 4P): numpy's broadcast batched matmul does not reach BLAS.)
@@ -467,39 +517,28 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
     chunk = max(1, _CANDIDATES_PER_CHUNK // R)
     if chunk < P:  # blocks of fixed bounds, so that their windows are gathered once per signature
         chunk = _WINDOW_BLOCK
-    sub = max(1, _ELEMENTWISE_CHUNK // R)
+    b = (float(bz[0]), float(bz[1]), float(bz[2]))
+    span = (layout.n - 1) * u + 1  # fine samples under each row's window
+    part = sig.part if sig.part is not None else np.zeros(L, dtype=np.int64)
+    cos_out = cos_up if cos_up is not None else np.empty((0, 0))
+    sure_out = sure if sure is not None else np.empty((0, 0), dtype=bool)
     for p0 in range(0, P, chunk):
         p1 = min(P, p0 + chunk)
         Zf = _windows(sig, n_max, p0, p1)
         M = (Q2 @ Zf.reshape(n_max, -1)).reshape(
             4, R, 4, p1 - p0
         )  # M[i, :, j] = Σ wᵢ (ỹᵢ, 1)[i] (z, |z|²)[j]
-        # the hundred-odd elementwise operations below run on pieces small enough to stay in the cache
-        for q0 in range(p0, p1, sub):
-            q1 = min(p1, q0 + sub)
-            piece = M[:, :, :, q0 - p0 : q1 - p0]
-            *s_rows, (zb0, zb1, zb2, zsq) = ([m[:, j] for j in range(4)] for m in piece)
-            s = [x for row in s_rows for x in row[:3]]
-            e_z = zsq - (zb0 * zb0 + zb1 * zb1 + zb2 * zb2)
-            if gate:
-                terms = singular_trace_terms(s)
-                cost = np.maximum(e_y + e_z - 2.0 * terms.trace, 0.0)  # eq. (9)'s minimum (kabsch_cost)
-                if eager:
-                    up = axis_cosine(s, terms, bz)  # cos θ = b_zᵀ C e_z of eq. (6)
-                    cos_up[:, q0:q1] = up  # type: ignore[index]
-                    sure[:, q0:q1] = _closed_form_settles(terms, up, gamma1)  # type: ignore[index]
-            else:  # yaw_fit_cost, component-major: tr(R_z(ψ)ᵀ S) ≤ |(S_xx + S_yy, S_yx − S_xy)| + S_zz
-                rot = np.hypot(s[0] + s[4], s[3] - s[1])
-                cost = np.maximum(e_y + e_z - 2.0 * (rot + s[8]), 0.0)
-            f[:, q0:q1] = cost
-    np.copyto(f, np.inf, where=_past_the_end(tuple(layout.n), u, L))
-    across = _across_parts(sig, layout.n)
-    if across is not None:
-        f[across] = np.inf  # a window never runs across a corridor's end
+        if p1 - p0 == P:  # one block: straight into the results
+            _candidate_costs(M, e_y, span, part, p0, gate, eager, b, gamma1, f, cos_out, sure_out)
+        else:
+            parts = (np.empty((R, p1 - p0)), np.empty((R, p1 - p0)), np.empty((R, p1 - p0), dtype=bool))
+            _candidate_costs(M, e_y, span, part, p0, gate, eager, b, gamma1, *parts)
+            f[:, p0:p1] = parts[0]
+            if eager:
+                cos_out[:, p0:p1], sure_out[:, p0:p1] = parts[1], parts[2]
     missing = _over_missing(sig, layout.n)
     if missing is not None:
         f[missing] = np.inf  # windows whose own points (not the padding) fall on a missing cell
-    f[np.isnan(f)] = np.inf
     return _Costs(f, Ywr, cos_up, sure, missing)
 
 
