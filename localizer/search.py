@@ -430,6 +430,7 @@ def _candidate_costs(
     eager: bool,
     b: tuple[float, float, float],
     gamma1: float,
+    limits: tuple[float, float, float],
     f: np.ndarray,
     cos_up: np.ndarray,
     sure: np.ndarray,
@@ -438,7 +439,9 @@ def _candidate_costs(
     p0, p0 + 1, … whose window products are M (:func:`_costs`); ∞ where the window runs past the
     signature's end (its fine span ``span[r]`` samples) or across a corridor's end (``part``, the corridor
     of each fine sample).  With ``eager`` also cos θ = b_zᵀ C e_z of eq. (6) and ``sure``: where that
-    closed form settles the gate (7) exactly as :func:`_gate_pairs`' SVD would — not where C is nearly
+    closed form settles the gate (7) exactly as :func:`_gate_pairs`' SVD would — ``limits`` (_GAP_SQ_MIN,
+    _DET_SQ_MIN, _GATE_MARGIN: arguments, as a compiled function takes module constants as they were when
+    it was compiled) — not where C is nearly
     not unique (σ₂ + σ̃₃ ≈ 0: the closed form loses digits), nor where det S is rounding noise
     (rank-deficient S, e.g. rows of 3 points: the closed form's signed σ₃ is then the noise's, while the
     SVD takes diag(1, 1, det(U Vᵀ)) of Lemma 1), nor within a margin of γ1.
@@ -447,6 +450,7 @@ def _candidate_costs(
     p0 and must be contiguous: a strided or offset output takes the loop twice as long.
     """
     b0, b1, b2 = b
+    gap_sq_min, det_sq_min, gate_margin = limits
     for r in range(M.shape[1]):
         ey = e_y[r]
         for k in range(M.shape[3]):
@@ -470,9 +474,9 @@ def _candidate_costs(
                 )
                 cos_up[r, k] = up
                 sure[r, k] = (
-                    rest > _GAP_SQ_MIN * mu1
-                    and det_s * det_s > _DET_SQ_MIN * (mu1 * mu1 * mu1)
-                    and abs(up - gamma1) > _GATE_MARGIN
+                    rest > gap_sq_min * mu1
+                    and det_s * det_s > det_sq_min * (mu1 * mu1 * mu1)
+                    and abs(up - gamma1) > gate_margin
                 )
     # the windows that do not fit, in a loop of their own (a test in the loop above doubles its time)
     L = part.shape[0]
@@ -518,6 +522,7 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
     if chunk < P:  # blocks of fixed bounds, so that their windows are gathered once per signature
         chunk = _WINDOW_BLOCK
     b = (float(bz[0]), float(bz[1]), float(bz[2]))
+    limits = (float(_GAP_SQ_MIN), float(_DET_SQ_MIN), float(_GATE_MARGIN))
     span = (layout.n - 1) * u + 1  # fine samples under each row's window
     part = sig.part if sig.part is not None else np.zeros(L, dtype=np.int64)
     cos_out = cos_up if cos_up is not None else np.empty((0, 0))
@@ -529,10 +534,10 @@ def _costs(sig: Signature, Y: np.ndarray, layout: _Rows, fit: Fit, bz: np.ndarra
             4, R, 4, p1 - p0
         )  # M[i, :, j] = Σ wᵢ (ỹᵢ, 1)[i] (z, |z|²)[j]
         if p1 - p0 == P:  # one block: straight into the results
-            _candidate_costs(M, e_y, span, part, p0, gate, eager, b, gamma1, f, cos_out, sure_out)
+            _candidate_costs(M, e_y, span, part, p0, gate, eager, b, gamma1, limits, f, cos_out, sure_out)
         else:
             parts = (np.empty((R, p1 - p0)), np.empty((R, p1 - p0)), np.empty((R, p1 - p0), dtype=bool))
-            _candidate_costs(M, e_y, span, part, p0, gate, eager, b, gamma1, *parts)
+            _candidate_costs(M, e_y, span, part, p0, gate, eager, b, gamma1, limits, *parts)
             f[:, p0:p1] = parts[0]
             if eager:
                 cos_out[:, p0:p1], sure_out[:, p0:p1] = parts[1], parts[2]

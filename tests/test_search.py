@@ -694,6 +694,25 @@ def test_search_matches_the_reference_with_every_gate_left_to_the_svd(monkeypatc
         _assert_same_match(search(sig, ys, alphas, bz, settings.matching, prior=pri), ref, f"case {i}")
 
 
+def test_search_in_blocks_and_with_the_lazy_gate_matches_the_reference(monkeypatch) -> None:
+    """A signature too long for one block (start positions in blocks of 13, each into its own outputs)
+    and a batch too large for the closed-form gate (left to the SVD where it could matter) give the
+    same."""
+    import localizer.search as search_module
+
+    monkeypatch.setattr(search_module, "_CANDIDATES_PER_CHUNK", 64)
+    monkeypatch.setattr(search_module, "_WINDOW_BLOCK", 13)
+    monkeypatch.setattr(search_module, "_LAZY_GATE_CANDIDATES", 0)
+    rng = np.random.default_rng(37)
+    for i in range(24):
+        fit = ("full", "yaw")[i % 2]
+        subcell = 4 if i % 3 == 0 else 1
+        settings = LocalizerSettings.paper(fit=fit, subcell=subcell)
+        sig, ys, alphas, bz, pri = _random_case(rng, subcell, i % 4 == 1, fit, i % 5 == 0)
+        ref = _ref_search(sig, ys, alphas, bz, settings, prior=pri)
+        _assert_same_match(search(sig, ys, alphas, bz, settings.matching, prior=pri), ref, f"case {i}")
+
+
 def test_an_alpha_row_shorter_than_min_points_is_not_matched(world) -> None:
     """The initialisation (14) searches a segment long enough at α_max over the whole α grid, but with
     ``min_points`` a row of fewer points (a low α) is not matched however well it fits: 3 points fit
