@@ -195,7 +195,8 @@ def _fastest_interleaved(fast: Any, slow: Any, seconds: float, rounds: int = 5) 
     """The shortest call of each of two functions (s), their calls interleaved over ``rounds`` rounds —
     one call of ``slow``, then ``fast`` for about as long — so that both meet the same spells of the
     machine's other work rather than one side alone (on this shared machine the ratio still moves by
-    about a third between runs: 18-27x for the 50 x 200 floor in three runs, 2026-12-17)."""
+    about a third between runs with the numpy closed form: 18-27x for the 50 x 200 floor in three runs,
+    2026-12-17; 32.8-34.4x with the compiled one, 2026-12-24)."""
     fast_s = slow_s = np.inf
     for _ in range(rounds):
         t0 = time.perf_counter()

@@ -14,11 +14,13 @@ vectorised over any leading axes — the search's inner loop.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import NamedTuple
+from collections.abc import Callable, Sequence
+from typing import Literal, NamedTuple, TypeVar, cast
 
 import numpy as np
 from numba import njit
+
+F = TypeVar("F", bound=Callable[..., object])
 
 
 def _normalised_weights(w: np.ndarray | None, n: int, dtype: np.dtype) -> np.ndarray:
@@ -93,10 +95,22 @@ class TraceTerms(NamedTuple):
     """The third column of SᵀS."""
 
 
-# IEEE division (±∞, NaN) as numpy's under errstate(ignore) rather than Python's ZeroDivisionError, and
-# each function compiled once per machine (the cache beside this file, or the user's cache directory).
-compiled = njit(cache=True, error_model="numpy")
-compiled_inline = njit(cache=True, error_model="numpy", inline="always")
+def _compiler(inline: Literal["never", "always"] = "never") -> Callable[[F], F]:
+    """numba's njit with IEEE division (±∞, NaN, as numpy's under errstate(ignore), not Python's
+    ZeroDivisionError), each function compiled once per machine: cached beside this file, or in the
+    user's cache directory — and, where neither can be written, compiled again in each process."""
+
+    def decorate(fn: F) -> F:
+        try:
+            return cast(F, njit(cache=True, error_model="numpy", inline=inline)(fn))
+        except RuntimeError:  # numba: "cannot cache function ...: no locator available"
+            return cast(F, njit(error_model="numpy", inline=inline)(fn))
+
+    return decorate
+
+
+compiled = _compiler()
+compiled_inline = _compiler(inline="always")  # a scalar function other compiled loops call
 
 
 @compiled_inline

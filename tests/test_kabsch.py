@@ -360,3 +360,20 @@ def test_axis_cosine_of_a_rank_two_matrix_is_the_proper_rotation() -> None:
     b /= np.linalg.norm(b)
     cos = axis_cosine(_components(S), singular_trace_terms(_components(S)), b)
     np.testing.assert_allclose(cos, _svd_axis_cosine(S, b), atol=1e-9)
+
+
+def test_a_function_that_cannot_be_cached_is_still_compiled() -> None:
+    """Where numba finds no cache directory for a function (here: source with no file) it refuses
+    cache=True; the compiler then compiles it for the process alone instead of failing at import."""
+    from localizer.kabsch import compiled
+
+    namespace: dict = {}
+    source = "def half(x):\n    return x / 0.0 if x == 0.0 else x / 2.0\n"
+    exec(compile(source, "<no file>", "exec"), namespace)
+    with pytest.raises(RuntimeError, match="cannot cache"):
+        from numba import njit
+
+        njit(cache=True)(namespace["half"])
+    half = compiled(namespace["half"])
+    assert half(3.0) == 1.5
+    assert np.isnan(half(0.0))  # IEEE division, not ZeroDivisionError
