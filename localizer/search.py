@@ -438,16 +438,17 @@ def _candidate_costs(
     """f of eq. (3) (its minimum over C and h, eq. (9)) for every candidate of the block of start positions
     p0, p0 + 1, … whose window products are M (:func:`_costs`); ∞ where the window runs past the
     signature's end (its fine span ``span[r]`` samples) or across a corridor's end (``part``, the corridor
-    of each fine sample).  With ``eager`` also cos θ = b_zᵀ C e_z of eq. (6) and ``sure``: where that
-    closed form settles the gate (7) exactly as :func:`_gate_pairs`' SVD would — ``limits`` (_GAP_SQ_MIN,
-    _DET_SQ_MIN, _GATE_MARGIN: arguments, as a compiled function takes module constants as they were when
-    it was compiled) — not where C is nearly
-    not unique (σ₂ + σ̃₃ ≈ 0: the closed form loses digits), nor where det S is rounding noise
-    (rank-deficient S, e.g. rows of 3 points: the closed form's signed σ₃ is then the noise's, while the
-    SVD takes diag(1, 1, det(U Vᵀ)) of Lemma 1), nor within a margin of γ1.
+    of each fine sample).
+
+    With ``eager`` also cos θ = b_zᵀ C e_z of eq. (6), and ``sure``: where that closed form settles the gate
+    (7) exactly as :func:`_gate_pairs`' SVD would.  Not where C is nearly not unique (σ₂ + σ̃₃ ≈ 0: the
+    closed form loses digits), nor where det S is rounding noise (rank-deficient S, e.g. rows of 3 points:
+    the closed form's signed σ₃ is then the noise's, while the SVD takes diag(1, 1, det(U Vᵀ)) of
+    Lemma 1), nor within a margin of γ1: ``limits`` = (_GAP_SQ_MIN, _DET_SQ_MIN, _GATE_MARGIN), passed in
+    because a compiled function keeps module constants as they were when it was compiled.
 
     Compiled, one pass of about a hundred operations per candidate.  The outputs are indexed from 0 at
-    p0 and must be contiguous: a strided or offset output takes the loop twice as long.
+    p0 and must be contiguous: a strided or offset output takes the loop 2.4× as long.
     """
     b0, b1, b2 = b
     gap_sq_min, det_sq_min, gate_margin = limits
@@ -478,7 +479,7 @@ def _candidate_costs(
                     and det_s * det_s > det_sq_min * (mu1 * mu1 * mu1)
                     and abs(up - gamma1) > gate_margin
                 )
-    # the windows that do not fit, in a loop of their own (a test in the loop above doubles its time)
+    # the windows that do not fit, in a loop of their own (the test in the loop above took it 1.4-2x as long)
     L = part.shape[0]
     for r in range(M.shape[1]):
         for k in range(M.shape[3]):
