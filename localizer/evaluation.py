@@ -121,7 +121,7 @@ def evaluate(walk: Walk, loc: Localization, name: str = "") -> WalkEvaluation:
         if pos_start is not None and pos_end is not None:
             p0, p1 = float(pos_start[i]), float(pos_end[i])
             t_cell = int(np.clip(math.floor(p0 / G) + 1, 1, loc.n_cells))
-            t_dir = "right" if p1 > p0 else "left"
+            t_dir = None if p1 == p0 else ("right" if p1 > p0 else "left")  # standing still: none
             t_dist = _path_length(walk, loc, s.t_start_s, s.t_end_s, p0, p1, kind)
             assert true_total is not None
             true_total += t_dist

@@ -149,7 +149,8 @@ def evaluate_floor(
             on = np.flatnonzero(truth.corridor_index[i0 : i1 + 1] == c_mid) + i0
             a, b = (int(on[0]), int(on[-1])) if on.size else (i0, i1)
             t_start = float(truth.position_m[a])
-            t_dir = "right" if truth.position_m[b] > truth.position_m[a] else "left"
+            p_a, p_b = float(truth.position_m[a]), float(truth.position_m[b])
+            t_dir = None if p_b == p_a else ("right" if p_b > p_a else "left")  # standing still: none
             if truth.floor_xy is not None:
                 xy = truth.floor_xy[i0 : i1 + 1]
                 t_dist = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
@@ -209,7 +210,7 @@ def _along_one(walk: Walk, loc: Localization, name: str, corridor: int) -> Floor
                 s.index,
                 s.located,
                 s.corridor_name,
-                cname if t.true_direction is not None else None,
+                cname if t.true_start_cell is not None else None,
                 s.start_m,
                 true_start,
                 t.start_error_m if right else None,

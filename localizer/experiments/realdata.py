@@ -149,7 +149,9 @@ def _run_case(case: Case, settings: LocalizerSettings) -> dict[str, Any]:
         "located": len(located),
         "within_1_m": sum(e <= 1.0 for e in errs),
         "within_2_m": sum(e <= 2.0 for e in errs),
-        "direction_wrong": sum(1 for s in located if s.direction != s.true_direction),
+        "direction_wrong": sum(
+            1 for s in located if s.true_direction is not None and s.direction != s.true_direction
+        ),
         "distance_m": ev.total_distance_m,
         "true_distance_m": ev.true_total_distance_m,
         "distance_error_pct": sm["distance_error_pct"],

@@ -42,11 +42,12 @@ def table4(settings: LocalizerSettings, seed: int) -> ExperimentResult:
             f"{s.direction or '-':>6} {s.true_direction or '-':>6} {s.distance_m:7.1f}"
         )
     located = [s for s in ev.segments if s.located]
-    right_dir = sum(1 for s in located if s.direction == s.true_direction)
+    moved = [s for s in located if s.true_direction is not None]  # (a segment standing still has none)
+    right_dir = sum(1 for s in moved if s.direction == s.true_direction)
     true_total = N_CELLS * CELL_LENGTH_M * 6
     err = 100.0 * (ev.total_distance_m - true_total) / true_total
     lines.append(
-        f"directions right in {right_dir}/{len(located)} located segments (paper: all); total distance "
+        f"directions right in {right_dir}/{len(moved)} located segments (paper: all); total distance "
         f"{ev.total_distance_m:.1f} m vs {true_total:.1f} m ({err:+.2f} %; paper {PAPER_TABLE4_TOTAL_M} m)"
     )
     return ExperimentResult(
