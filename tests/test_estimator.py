@@ -200,6 +200,27 @@ def test_belt_round_trip_directions(world, walk_factory) -> None:
     assert all((d == "right") == before for before, d in dirs)
 
 
+def test_a_segment_whose_truth_stands_still_has_no_true_direction(world, walk_factory) -> None:
+    """Where the true position does not move during a segment (a stand, a turn on the spot) the truth
+    has no direction to score the segment's against (it was scored 'left'); the others keep theirs."""
+    walk = walk_factory(1, ROUND_TRIP)
+    loc = localize(world.survey, walk, LocalizerSettings.belt())
+    truth = walk.truth
+    first = loc.segments[1]
+    frozen = truth.position_m.copy()
+    during = (truth.time_s >= first.t_start_s - 1.0) & (truth.time_s <= first.t_end_s + 1.0)
+    frozen[during] = np.interp(first.t_start_s - 1.0, truth.time_s, truth.position_m)
+    still = dataclasses.replace(walk, truth=dataclasses.replace(truth, position_m=frozen))
+    before, after = evaluate(walk, loc).segments, evaluate(still, loc).segments
+    assert before[1].true_direction == "right" and after[1].true_direction is None
+    assert [s.true_direction for i, s in enumerate(after) if i != 1] == [
+        s.true_direction for i, s in enumerate(before) if i != 1
+    ]
+    assert evaluate(still, loc).summary()["direction_correct"] == evaluate(walk, loc).summary()[
+        "direction_correct"
+    ] - int(loc.segments[1].located)
+
+
 def test_a_direction_the_field_does_not_tell_leaves_the_segment_unlocated(world, walk_factory) -> None:
     """direction_margin: a fix is kept only if walking the other way fits clearly worse (f̄ above margin ×
     f̄₁).  An absurd margin doubts every fix and each says why; a plain one keeps the clear fixes."""
