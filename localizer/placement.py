@@ -49,6 +49,11 @@ class Prior(NamedTuple):
     corridor: int | None = None
     """On a floor: the corridor μ is on (μ dead-reckoned from a fix may lie just past its corridor's end,
     where the global line is already the next corridor's); None: the corridor at μ."""
+    ahead: int | None = None
+    """On a floor: +1 (−1) where the walker heads towards increasing (decreasing) metres along μ's
+    corridor and has not turned round: distances are measured only ahead of μ
+    (:meth:`FloorGraph.distance_ahead_m`), and at most ``behind_m`` back; None: either way."""
+    behind_m: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,12 +146,16 @@ def run_search(
 def _track_prior(sig: Signature, track: Prior) -> np.ndarray:
     """Quadratic penalty over walking-start (or end) positions: ((x − μ) / σ)², scaled inside the search.
     On a floor x − μ is the walking distance from μ: along μ's corridor, or through a junction onto
-    another (and ∞ on corridors not reached through one)."""
+    another (and ∞ on corridors not reached through one); with ``track.ahead``, only forward."""
     x = sig.position_m(np.arange(sig.z_nav.shape[0]))
     if sig.graph is None or sig.part is None:
         return ((x - track.mu) / track.sigma) ** 2
     corridor, along = floor_position(sig, track.mu, track.corridor)
-    return (sig.graph.distance_m(sig, corridor, along) / track.sigma) ** 2
+    if track.ahead is not None:
+        d = sig.graph.distance_ahead_m(sig, corridor, along, track.ahead, track.behind_m)
+    else:
+        d = sig.graph.distance_m(sig, corridor, along)
+    return (d / track.sigma) ** 2
 
 
 def floor_position(sig: Signature, x_m: float, corridor: int | None = None) -> tuple[int, float]:

@@ -122,6 +122,33 @@ class FloorGraph:
             d[on] = np.minimum(d[on], reach[k] + np.abs(x[on] - at_node[k]))
         return d
 
+    def distance_ahead_m(
+        self, sig: Signature, corridor: int, s_m: float, ahead: int, behind_m: float
+    ) -> np.ndarray:
+        """:meth:`distance_m` for a walker heading ``ahead`` (+1: towards increasing metres) along
+        ``corridor`` from ``s_m`` who has not turned round: along the corridor only forward (and up to
+        ``behind_m`` back: where the walker is known to that much), onto another corridor only through
+        the junctions ahead, and from there never back along ``corridor`` (a walk that returns to it
+        comes through another junction)."""
+        assert sig.part is not None
+        x = sig.position_m(np.arange(sig.z_nav.shape[0])) - self.offset_m[sig.part]  # metres along own part
+        on_mine = sig.part == corridor
+        forward = ahead * (x - s_m) >= -behind_m
+        d = np.where(on_mine & forward, np.abs(x - s_m), np.inf)
+        nodes, between = self.paths.nodes, self.paths.without(corridor)
+        if not nodes:
+            return d
+        c_node = np.array([c for c, _ in nodes])
+        at_node = np.array([a for _, a in nodes])
+        entry = (c_node == corridor) & (ahead * (at_node - s_m) >= -behind_m)
+        first = np.where(entry, np.abs(at_node - s_m), np.inf)
+        reach = np.min(first[:, None] + between, axis=0) if entry.any() else np.full(len(nodes), np.inf)
+        reach[c_node == corridor] = np.inf  # μ's own corridor: along it directly, as above
+        for k in np.flatnonzero(np.isfinite(reach)):
+            on = sig.part == c_node[k]
+            d[on] = np.minimum(d[on], reach[k] + np.abs(x[on] - at_node[k]))
+        return d
+
     @functools.cached_property
     def paths(self) -> LinkPaths:
         """The shortest ways between the junctions' link points (computed once per graph)."""
@@ -161,6 +188,21 @@ class LinkPaths:
         for k in range(n):
             D = np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :])
         return cls(nodes, D)
+
+    @functools.lru_cache(maxsize=64)  # noqa: B019 (one per corridor of a floor, kept with the floor)
+    def without(self, corridor: int) -> np.ndarray:
+        """:attr:`between` over ways that never walk along ``corridor`` (they may cross it at a junction)."""
+        n = len(self.nodes)
+        D = np.full((n, n), np.inf)
+        np.fill_diagonal(D, 0.0)
+        for i, (c, a) in enumerate(self.nodes):
+            for j, (c2, b) in enumerate(self.nodes):
+                if c2 == c and c != corridor:
+                    D[i, j] = abs(a - b)
+        D[self.between == 0.0] = 0.0  # across a junction (and a node to itself)
+        for k in range(n):
+            D = np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :])
+        return D
 
     def between_m(self, a: tuple[int, float], b: tuple[int, float]) -> float:
         """Walking distance (m) between two places (corridor, metres along it), ∞ if unconnected."""

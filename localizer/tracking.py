@@ -4,6 +4,7 @@ a fix by the walk's continuity."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -14,13 +15,28 @@ from .results import EstimatorState, SegmentResult
 from .search import Direction, Match, Signature
 from .settings import LocalizerSettings
 
+TURNED_ROUND_DEG = 135.0
+"""On a floor, a walker whose gyroscope has turned more than this since the last fix may have turned
+round; below it, tracking's prior looks only ahead of the fix (``Prior.ahead``)."""
 
-def state_prior(state: EstimatorState, results: list[SegmentResult], s: LocalizerSettings) -> Prior | None:
-    """The next segment starts where the last fix ended, ± σ growing with the distance since."""
+
+def state_prior(
+    state: EstimatorState, results: list[SegmentResult], s: LocalizerSettings, turned_rad: float | None = None
+) -> Prior | None:
+    """The next segment starts where the last fix ended, ± σ growing with the distance since.
+
+    On a floor, with the gyroscope's turn since the fix (``turned_rad``) short of a turn round, the walker
+    is still heading the fix's way: the prior covers only what lies ahead — along the fix's corridor in
+    its direction (or up to the fix's own uncertainty behind it), and the corridors leaving the junctions
+    ahead — not a parallel corridor reached only by walking back the way the fix went."""
     if not (s.tracking.track and state.initialized and state.last_end_m is not None):
         return None
     sigma = s.tracking.track_sigma_m + 0.05 * state.since_fix_m
-    return Prior(state.last_end_m, sigma + _unplaced_spread(results))
+    ahead = None
+    if turned_rad is not None and state.last_direction is not None:
+        if abs(math.remainder(turned_rad, 2.0 * math.pi)) < math.radians(TURNED_ROUND_DEG):
+            ahead = 1 if state.last_direction == Direction.RIGHT else -1
+    return Prior(state.last_end_m, sigma + _unplaced_spread(results), ahead=ahead, behind_m=sigma)
 
 
 def apart_m(sig: Signature | None, a: Match, b: Match) -> float:

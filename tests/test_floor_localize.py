@@ -328,6 +328,48 @@ def test_a_fix_the_floor_graph_rules_out_is_made_unlocated() -> None:
     assert [r.located for r in off_the_graph(near, fl)] == [True, True, True]
 
 
+def test_tracking_ahead_of_the_fix_reaches_only_what_lies_ahead() -> None:
+    """A walker heading up the cross corridor c2 towards c1 (not turned round) is ahead of the fix: along
+    c2 forward (and its own uncertainty back), on c1 through the junction ahead; c0, behind at c2's other
+    end, only by walking back — which the prior ahead leaves out (either way, it is 18 m away)."""
+    fl = _parallel()
+    z = [c.signature_floor.copy() for c in fl.corridors]
+    sig = floor_signature(z, 1.0, 1, 0.5, floor_links(fl))
+    x = sig.position_m(np.arange(len(sig.part))) - sig.graph.offset_m[sig.part]
+    on = [sig.part == c for c in range(3)]
+    both = sig.graph.distance_m(sig, 2, 18.0)
+    np.testing.assert_allclose(both[on[0]], 18.0 + x[on[0]])
+    d = sig.graph.distance_ahead_m(sig, 2, 18.0, +1, 3.0)
+    np.testing.assert_allclose(d[on[1]], 2.0 + x[on[1]])
+    assert np.all(np.isinf(d[on[0]]))
+    behind = on[2] & (x < 15.0)
+    assert np.all(np.isinf(d[behind])) and np.allclose(d[on[2] & ~behind], np.abs(x[on[2] & ~behind] - 18.0))
+    np.testing.assert_allclose(sig.graph.distance_ahead_m(sig, 2, 2.0, -1, 3.0)[on[0]], 2.0 + x[on[0]])
+
+
+def test_tracking_ahead_never_pulls_a_segment_onto_a_look_alike_behind_the_fix() -> None:
+    """The segment after the fix on c2 walks c1 from its 0 m; c0's first metres (behind the fix, 18 m back
+    along c2) match it better than c1 itself.  The prior ahead places it on c1; the prior either way lets
+    the look-alike win (the prior is weak where the field fits almost exactly)."""
+    from localizer.placement import Prior, _track_prior
+
+    fl = _parallel()
+    z = [c.signature_floor.copy() for c in fl.corridors]
+    rng = np.random.default_rng(3)
+    y = z[1][0:12].copy()  # the segment: c1's field from 0 m
+    z[1][0:12] = y + rng.normal(0.0, 0.05, (12, 3))  # c1 surveyed with some noise
+    z[0][0:12] = y  # c0 at 0-11 m: the very field the segment saw
+    sig = floor_signature(z, 1.0, 1, 0.5, floor_links(fl))
+    mu = float(sig.graph.offset_m[2]) + 18.0  # the fix ended on c2 at 18 m, walking up it
+    found = {}
+    for ahead in (None, +1):
+        prior = _track_prior(sig, Prior(mu, 4.0, corridor=2, ahead=ahead, behind_m=2.0))
+        m = search(sig, [y], np.array([0.04]), np.array([0.0, 0.0, 1.0]), MatchSettings(), prior=prior)
+        assert m is not None
+        found[ahead] = fl.corridors[int(sig.part[m.first_index])].name
+    assert found == {None: "c0", +1: "c1"}
+
+
 def test_the_first_and_last_fix_are_checked_against_the_two_beside_them() -> None:
     """The walk's last fix has no fix after it: it is ruled out when the two fixes before it reach each
     other and the nearer cannot reach it (a look-alike field on the parallel corridor after a walk down
