@@ -22,7 +22,7 @@ from . import refits, tracking
 from .errors import LocalizerError
 from .hard_iron import survey_field_shape
 from .joins import with_joins
-from .placement import Context, Placement
+from .placement import Context, Placement, gyro_turned_since_fix
 from .prepare import PreparedWalk, prepare_walk, resample_signature, segment_bz
 from .results import EstimatorState, Localization, SegmentResult
 from .search import Direction, Match, Signature, prepare_signature, rotation_about
@@ -115,7 +115,7 @@ def run_walk(
     sure_below = s.matching.gamma4 if sig.graph is not None else None  # losing the track: stricter on a floor
     for seg in prep.segments:
         bz = segment_bz(prep, seg, s)
-        prior = tracking.state_prior(state, results, s, _turned_since_fix(state, prep, seg))
+        prior = tracking.state_prior(state, results, s, gyro_turned_since_fix(state, prep, seg.t_start_s))
         placed = with_joins(ctx, seg, bz, prior)
         if prior is not None:  # tracking: does the field alone contradict the prediction?
             free = with_joins(ctx, seg, bz, None)
@@ -194,7 +194,7 @@ def _fuse(state: EstimatorState, match: Match, bz: np.ndarray) -> None:
         state.P = P * g / (P + g)
     state.C_right = C_right
     state.last_end_m = match.end_m
-    state.last_direction = str(match.direction)
+    state.last_direction = match.direction
     state.since_fix_m = 0.0
 
 
@@ -207,14 +207,6 @@ def _heading(state: EstimatorState, match: Match, sig: Signature, prep: Prepared
     state.heading_rad = float(graph.heading_rad[match.first_index]) + (math.pi if left else 0.0)
     mid = 0.5 * (seg.t_start_s + seg.t_end_s)
     state.gyro_heading_rad = float(np.interp(mid, prep.time_s, prep.heading_rad))
-
-
-def _turned_since_fix(state: EstimatorState, prep: PreparedWalk, seg: Segment) -> float | None:
-    """On a floor: how far (rad) the gyroscope's heading has turned since the last fix, at the start of
-    ``seg``; None where there is no gyroscope or no fix (or a single corridor)."""
-    if state.gyro_heading_rad is None or prep.heading_rad is None:
-        return None
-    return float(np.interp(seg.t_start_s, prep.time_s, prep.heading_rad)) - state.gyro_heading_rad
 
 
 def _segment_result(

@@ -180,6 +180,14 @@ carries over from the last fix (:func:`heading_allowed`): half the right angle b
 an orthogonal floor.  Chosen on the simulated floors of ``magloc experiment floor``."""
 
 
+def gyro_turned_since_fix(state: EstimatorState, prep: PreparedWalk, t_s: float) -> float | None:
+    """On a floor: how far (rad, unwrapped: a loop round a block is 2π, not 0) the gyroscope's heading
+    has turned at ``t_s`` since the last fix; None without a gyroscope or a fix with a gyroscope heading."""
+    if state.gyro_heading_rad is None or prep.heading_rad is None:
+        return None
+    return float(np.interp(t_s, prep.time_s, prep.heading_rad)) - state.gyro_heading_rad
+
+
 def heading_allowed(ctx: Context, seg: Segment) -> np.ndarray | None:
     """On a floor: the (first index, RIGHT/LEFT) pairs whose heading on the plan is within
     :data:`FLOOR_HEADING_TOLERANCE_DEG` of the last fix's heading turned by what the gyroscope turned
@@ -188,9 +196,8 @@ def heading_allowed(ctx: Context, seg: Segment) -> np.ndarray | None:
     state, graph, heading = ctx.state, ctx.sig.graph, ctx.prep.heading_rad
     if graph is None or graph.heading_rad is None or heading is None or state.heading_rad is None:
         return None
-    assert state.gyro_heading_rad is not None
-    mid = 0.5 * (seg.t_start_s + seg.t_end_s)
-    turned = float(np.interp(mid, ctx.prep.time_s, heading)) - state.gyro_heading_rad
+    turned = gyro_turned_since_fix(state, ctx.prep, 0.5 * (seg.t_start_s + seg.t_end_s))
+    assert turned is not None
     expected = state.heading_rad + turned
     tol = math.radians(FLOOR_HEADING_TOLERANCE_DEG)
     out = np.empty((len(graph.heading_rad), 2), dtype=bool)

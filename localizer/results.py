@@ -31,7 +31,7 @@ class EstimatorState:
     h_first: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     last_end_m: float | None = None
     """Tracking: where the last located segment ended, its direction, and the distance walked since."""
-    last_direction: str | None = None
+    last_direction: Direction | None = None
     since_fix_m: float = 0.0
     heading_rad: float | None = None
     """On a floor: the walker's heading on the plan in the last located segment (its corridor's heading,

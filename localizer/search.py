@@ -108,19 +108,11 @@ class FloorGraph:
         assert sig.part is not None
         x = sig.position_m(np.arange(sig.z_nav.shape[0])) - self.offset_m[sig.part]  # metres along own part
         d = np.where(sig.part == corridor, np.abs(x - s_m), np.inf)
-        nodes, between = self.paths.nodes, self.paths.between
-        if not nodes:
+        if not self.paths.nodes:
             return d
-        c_node = np.array([c for c, _ in nodes])
-        at_node = np.array([a for _, a in nodes])
-        mine = c_node == corridor
-        # to each link point: to a link point on this corridor, then the shortest way from it
-        first = np.where(mine, np.abs(at_node - s_m), np.inf)
-        reach = np.min(first[:, None] + between, axis=0) if mine.any() else np.full(len(nodes), np.inf)
-        for k in np.flatnonzero(np.isfinite(reach)):  # ... then along that link point's corridor
-            on = sig.part == c_node[k]
-            d[on] = np.minimum(d[on], reach[k] + np.abs(x[on] - at_node[k]))
-        return d
+        c_node, at_node = self.paths.arrays
+        first = np.where(c_node == corridor, np.abs(at_node - s_m), np.inf)  # to a link point on it
+        return self._through_links(sig, x, d, first, self.paths.between)
 
     def distance_ahead_m(
         self, sig: Signature, corridor: int, s_m: float, ahead: int, behind_m: float
@@ -128,22 +120,35 @@ class FloorGraph:
         """:meth:`distance_m` for a walker heading ``ahead`` (+1: towards increasing metres) along
         ``corridor`` from ``s_m`` who has not turned round: along the corridor only forward (and up to
         ``behind_m`` back: where the walker is known to that much), onto another corridor only through
-        the junctions ahead, and from there never back along ``corridor`` (a walk that returns to it
-        comes through another junction)."""
+        the junctions ahead, and from there never back onto ``corridor`` (a walk that comes back to it
+        has turned round, or all the way round a block: ``tracking.TURNED_ROUND_DEG``)."""
         assert sig.part is not None
         x = sig.position_m(np.arange(sig.z_nav.shape[0])) - self.offset_m[sig.part]  # metres along own part
-        on_mine = sig.part == corridor
         forward = ahead * (x - s_m) >= -behind_m
-        d = np.where(on_mine & forward, np.abs(x - s_m), np.inf)
-        nodes, between = self.paths.nodes, self.paths.without(corridor)
-        if not nodes:
+        d = np.where((sig.part == corridor) & forward, np.abs(x - s_m), np.inf)
+        if not self.paths.nodes:
             return d
-        c_node = np.array([c for c, _ in nodes])
-        at_node = np.array([a for _, a in nodes])
+        c_node, at_node = self.paths.arrays
         entry = (c_node == corridor) & (ahead * (at_node - s_m) >= -behind_m)
         first = np.where(entry, np.abs(at_node - s_m), np.inf)
-        reach = np.min(first[:, None] + between, axis=0) if entry.any() else np.full(len(nodes), np.inf)
-        reach[c_node == corridor] = np.inf  # μ's own corridor: along it directly, as above
+        return self._through_links(sig, x, d, first, self.paths.without(corridor), leave_out=corridor)
+
+    def _through_links(
+        self,
+        sig: Signature,
+        x: np.ndarray,
+        d: np.ndarray,
+        first: np.ndarray,
+        between: np.ndarray,
+        leave_out: int | None = None,
+    ) -> np.ndarray:
+        """``d`` (walking distances to every fine sample, x its metres along its own corridor) lowered by
+        the ways through the junctions: ``first[k]`` to link point k, then the shortest way on (``between``)
+        to every link point, then along that link point's corridor — but not along ``leave_out``'s."""
+        c_node, at_node = self.paths.arrays
+        reach = np.min(first[:, None] + between, axis=0) if np.isfinite(first).any() else first
+        if leave_out is not None:
+            reach = np.where(c_node == leave_out, np.inf, reach)
         for k in np.flatnonzero(np.isfinite(reach)):
             on = sig.part == c_node[k]
             d[on] = np.minimum(d[on], reach[k] + np.abs(x[on] - at_node[k]))
@@ -166,6 +171,11 @@ class LinkPaths:
 
     nodes: list[tuple[int, float]]
     between: np.ndarray
+
+    @functools.cached_property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The link points' corridors and metres along them, as arrays."""
+        return np.array([c for c, _ in self.nodes]), np.array([a for _, a in self.nodes])
 
     @classmethod
     def of(cls, links: tuple[tuple[tuple[float, int, float], ...], ...]) -> LinkPaths:

@@ -16,8 +16,9 @@ from .search import Direction, Match, Signature
 from .settings import LocalizerSettings
 
 TURNED_ROUND_DEG = 135.0
-"""On a floor, a walker whose gyroscope has turned more than this since the last fix may have turned
-round; below it, tracking's prior looks only ahead of the fix (``Prior.ahead``)."""
+"""On a floor, a walker whose gyroscope has turned more than this since the last fix (net, unwrapped: a
+walk round a block back onto the fix's corridor has turned 360°) may be back on the fix's corridor, behind
+the fix; below it, tracking's prior looks only ahead of the fix (``Prior.ahead``)."""
 
 
 def state_prior(
@@ -25,7 +26,8 @@ def state_prior(
 ) -> Prior | None:
     """The next segment starts where the last fix ended, ± σ growing with the distance since.
 
-    On a floor, with the gyroscope's turn since the fix (``turned_rad``) short of a turn round, the walker
+    On a floor, with the gyroscope's net turn since the fix (``turned_rad``, unwrapped) short of
+    :data:`TURNED_ROUND_DEG`, the walker
     is still heading the fix's way: the prior covers only what lies ahead — along the fix's corridor in
     its direction (or up to the fix's own uncertainty behind it), and the corridors leaving the junctions
     ahead — not a parallel corridor reached only by walking back the way the fix went."""
@@ -34,7 +36,7 @@ def state_prior(
     sigma = s.tracking.track_sigma_m + 0.05 * state.since_fix_m
     ahead = None
     if turned_rad is not None and state.last_direction is not None:
-        if abs(math.remainder(turned_rad, 2.0 * math.pi)) < math.radians(TURNED_ROUND_DEG):
+        if abs(turned_rad) < math.radians(TURNED_ROUND_DEG):
             ahead = 1 if state.last_direction == Direction.RIGHT else -1
     return Prior(state.last_end_m, sigma + _unplaced_spread(results), ahead=ahead, behind_m=sigma)
 

@@ -347,6 +347,22 @@ def test_tracking_ahead_of_the_fix_reaches_only_what_lies_ahead() -> None:
     np.testing.assert_allclose(sig.graph.distance_ahead_m(sig, 2, 2.0, -1, 3.0)[on[0]], 2.0 + x[on[0]])
 
 
+@pytest.mark.parametrize(
+    ("turned_deg", "ahead"),
+    [(0.0, -1), (90.0, -1), (-120.0, -1), (180.0, None), (-200.0, None), (360.0, None), (None, None)],
+)
+def test_the_prior_looks_ahead_until_the_walker_may_have_turned_round(turned_deg, ahead) -> None:
+    """A leftward fix: ahead is −1 while the gyroscope's net turn since it stays under 135°; after a turn
+    round — or all the way round a block (360°, unwrapped: not 0) — and without a gyroscope, either way."""
+    from localizer.results import EstimatorState
+    from localizer.tracking import state_prior
+
+    state = EstimatorState(initialized=True, last_end_m=12.0, last_direction=Direction.LEFT)
+    turned = None if turned_deg is None else np.radians(turned_deg)
+    prior = state_prior(state, [], LocalizerSettings.belt().replace(track=True), turned)
+    assert prior is not None and prior.ahead == ahead and prior.mu == 12.0
+
+
 def test_tracking_ahead_never_pulls_a_segment_onto_a_look_alike_behind_the_fix() -> None:
     """The segment after the fix on c2 walks c1 from its 0 m; c0's first metres (behind the fix, 18 m back
     along c2) match it better than c1 itself.  The prior ahead places it on c1; the prior either way lets
