@@ -18,7 +18,9 @@ from .settings import LocalizerSettings
 TURNED_ROUND_DEG = 135.0
 """On a floor, a walker whose gyroscope has turned more than this since the last fix (net, unwrapped: a
 walk round a block back onto the fix's corridor has turned 360°) may be back on the fix's corridor, behind
-the fix; below it, tracking's prior looks only ahead of the fix (``Prior.ahead``)."""
+the fix; below it, tracking's prior looks only ahead of the fix (``Prior.ahead``).  A priori, between a
+junction's 90° and a turn round's 180°; the rule was made for seed 31 of ``magloc experiment floor`` and
+checked on seeds 2014, 7, 11, 23 and 47."""
 
 
 def state_prior(
