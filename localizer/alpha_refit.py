@@ -31,16 +31,20 @@ is not ``straight``.
 
 from __future__ import annotations
 
+import cmath
+import math
 from collections.abc import Iterable, Iterator
 
 import numpy as np
 
+from .leg_warp import warped_leg_length
 from .placement import Method, Prior, run_search
 from .prepare import PreparedWalk, segment_bz
 from .results import EstimatorState, SegmentResult
 from .search import Direction, Signature, prepare_signature
 from .segments import Cut, span
 from .settings import AlphaRefit, LocalizerSettings
+from .tracking import TURNED_ROUND_DEG
 
 MIN_RUN_M = 20.0
 """The shortest run used, metres: ``refits.run_alpha``'s and ``refits.baseline_alpha``'s 20 m."""
@@ -164,11 +168,13 @@ def matched_again(
     s: LocalizerSettings,
     state: EstimatorState,
     min_length_m: float,
+    warped: bool = False,
 ) -> tuple[float | None, float]:
     """Each span (first segment, last segment, direction, b_z — None: the span's own — and prior) of at
     least ``min_length_m`` matched again as one segment (eq. (21) over its steps, α on
     :func:`fine_alphas`); returns (the length-weighted mean α* of those with g ≤ γ4, or None; their total
-    length in metres)."""
+    length in metres).  With ``warped`` a span's α is the metres it spans on its warped path
+    (:func:`leg_warp.warped_leg_length`) over its Σ y_a,max, its α* where no path fits."""
     alphas = fine_alphas(s, state.alpha_hat)
     if alphas.size == 0:
         return None, 0.0
@@ -182,7 +188,12 @@ def matched_again(
         m = run_search(sig, prep, seg, alphas, b, s, (direction,), prior)
         if m is None or m.g > s.matching.gamma4:
             continue
-        num += m.alpha * length
+        alpha = m.alpha
+        if warped:  # the metres the leg spans with α free along it, over its Σ y_a,max
+            spanned = warped_leg_length(sig, prep, seg, m, state.alpha_hat, s)
+            if spanned is not None and seg.peak_sum > 0:
+                alpha = spanned / seg.peak_sum
+        num += alpha * length
         den += length
     if den <= 0:
         return None, 0.0
@@ -270,12 +281,16 @@ def run_alpha_routed(
     """``refits.run_alpha`` when ``RefinementSettings.alpha_refit`` is not ``straight``: the runs through
     turns matched again, and with ``through-turns+track`` the track's least-squares α when no run is long
     enough.  Returns (α or None, metres it rests on)."""
-    if s.refinement.alpha_refit == AlphaRefit.LEGS and sig.part is None:
+    if s.refinement.alpha_refit in (AlphaRefit.LEGS, AlphaRefit.LEGS_WARPED) and sig.part is None:
         found = run_alpha_legs(results, prep, sig, s, state, min_length_m)
         if found[0] is not None:
             return found
     found = run_alpha_through_turns(results, prep, sig, s, state, min_length_m)
-    if found[0] is None and s.refinement.alpha_refit in (AlphaRefit.THROUGH_TURNS_TRACK, AlphaRefit.LEGS):
+    if found[0] is None and s.refinement.alpha_refit in (
+        AlphaRefit.THROUGH_TURNS_TRACK,
+        AlphaRefit.LEGS,
+        AlphaRefit.LEGS_WARPED,
+    ):
         found = track_alpha(results, state.alpha_hat, min_length_m=min_length_m)
     return found
 
@@ -283,8 +298,10 @@ def run_alpha_routed(
 def legs(results: list[SegmentResult], prep: PreparedWalk) -> list[tuple[list[int], Direction]]:
     """The walk's legs: runs of segments, '?' ones included, whose fixes all keep one direction, each with
     that direction.  A leg ends at a pause cut (``Cut.PAUSE``: a stand, where a walk turns round on the
-    spot) and where the next fix has the other direction; the '?' segments between those two fixes,
-    where the walker turned round somewhere, belong to neither leg.  Legs without a fix are left out."""
+    spot), where the gyroscope turned round between two segments (:func:`turned_round_after`), and where
+    the next fix has the other direction; the '?' segments between those two fixes, where the walker
+    turned round somewhere, belong to neither leg.  Legs without a fix are left out."""
+    round_after = turned_round_after(prep)
     out: list[tuple[list[int], Direction]] = []
     leg: list[int] = []
     heading: Direction | None = None
@@ -304,9 +321,33 @@ def legs(results: list[SegmentResult], prep: PreparedWalk) -> list[tuple[list[in
                 close(last_fix)
             heading, last_fix = r.direction, i
         leg.append(i)
-        if prep.segments[i].cut_reason == Cut.PAUSE:
+        if prep.segments[i].cut_reason == Cut.PAUSE or i in round_after:
             close(len(results))
     close(len(results))
+    return out
+
+
+def turned_round_after(prep: PreparedWalk) -> set[int]:
+    """Indices k of the segments after which the gyroscope's heading turned round: the circular mean
+    heading of segment k + 1 more than ``tracking.TURNED_ROUND_DEG`` from that of segment k (empty
+    without a gyroscope).  A turn-round there, with no pause cut (the hand-held profile cuts at a
+    gyroscope turn instead), ends a leg as a pause does: the '?' segments after it belong to the next
+    leg."""
+    heading = prep.heading_rad
+    if heading is None or len(prep.segments) < 2:
+        return set()
+    means = []
+    for seg in prep.segments:
+        inside = (prep.time_s >= seg.t_start_s) & (prep.time_s <= seg.t_end_s)
+        unit = np.exp(1j * heading[inside])
+        means.append(complex(np.mean(unit)) if unit.size else complex("nan"))
+    limit = math.radians(TURNED_ROUND_DEG)
+    out = set()
+    for k in range(len(means) - 1):
+        a, b = means[k], means[k + 1]
+        if cmath.isfinite(a) and cmath.isfinite(b) and abs(a) > 0 and abs(b) > 0:
+            if abs(cmath.phase(b / a)) > limit:
+                out.add(k)
     return out
 
 
@@ -334,4 +375,5 @@ def run_alpha_legs(
     corridor)."""
     # a one-segment leg is left out: its own match already says what a match of it can
     picked = ((leg[0], leg[-1], d, None, None) for leg, d in legs(results, prep) if len(leg) >= 2)
-    return matched_again(picked, prep, edge_signature(sig), s, state, min_length_m)
+    warped = s.refinement.alpha_refit == AlphaRefit.LEGS_WARPED
+    return matched_again(picked, prep, edge_signature(sig), s, state, min_length_m, warped)

@@ -119,6 +119,9 @@ class AlphaRefit(StrEnum):
     """Every leg between turn-rounds and long pauses, '?' segments and all, matched again as one segment
     over the signature held half a cell past its end cells (``alpha_refit.run_alpha_legs``); as
     through-turns+track when no leg is long enough, and on a floor (whose legs change corridor)."""
+    LEGS_WARPED = "legs-warped"
+    """As legs, but each leg counts the metres it spans on its most likely path with α free to change
+    along it (``leg_warp.warped_leg_length``; ``warp_sigma``), not its one α times Σ y_a,max."""
 
 
 def knob(default: Any, help: str, *, alias: str | None = None) -> Any:
@@ -485,6 +488,11 @@ class RefinementSettings:
         "run is long enough, α by least squares from the located starts along the track), legs (each "
         "stretch between turn-rounds and long pauses matched again as one segment).",
     )
+    warp_sigma: float = knob(
+        0.05,
+        "With alpha_refit legs-warped: σ of the change of α / α̂ from one 5 m piece of a leg to the next "
+        "(leg_warp.warped_leg_length).",
+    )
     joint_hard_iron: bool = knob(
         False, "After the last segment, re-fit one rotation and one hard-iron offset to all located segments."
     )
@@ -501,7 +509,7 @@ class RefinementSettings:
 
     def __post_init__(self) -> None:
         _modes(self)
-        _positive(self, "join_doubtful_g", "join_short_fraction")
+        _positive(self, "join_doubtful_g", "join_short_fraction", "warp_sigma")
 
 
 STAGES: dict[str, type] = {
@@ -672,7 +680,8 @@ class LocalizerSettings:
             run_alpha=True,
             # chosen by `magloc experiment realdata` (the walks' distance errors, KAIST + IPIN; the same
             # in every leave-one-dataset-out fold), docs/algorithm.md "How settings were chosen"
-            alpha_refit=AlphaRefit.LEGS,
+            alpha_refit=AlphaRefit.LEGS_WARPED,
+            warp_sigma=0.05,
             in_place_steps=True,
             route_alpha=True,
             joint_hard_iron=True,

@@ -153,6 +153,7 @@ turns (12 of 12 within 2 %), 3.0 % straight (11 of 12), 2.2 % over legs (12 of 1
         (AlphaRefit.THROUGH_TURNS_TRACK, 11),
         (AlphaRefit.STRAIGHT, 10),
         (AlphaRefit.LEGS, 11),
+        (AlphaRefit.LEGS_WARPED, 11),
     ],
 )
 def test_refit_alpha_on_simulated_round_trips(world, refit: AlphaRefit, need: int) -> None:  # type: ignore[no-untyped-def]
@@ -181,7 +182,8 @@ def test_refit_alpha_on_simulated_round_trips(world, refit: AlphaRefit, need: in
 
 def test_alpha_refit_is_a_setting_with_the_three_values() -> None:
     assert LocalizerSettings.belt().refinement.alpha_refit == AlphaRefit.STRAIGHT
-    assert LocalizerSettings.handheld().refinement.alpha_refit == AlphaRefit.LEGS
+    assert LocalizerSettings.handheld().refinement.alpha_refit == AlphaRefit.LEGS_WARPED
+    assert LocalizerSettings.handheld().refinement.warp_sigma == pytest.approx(0.05)
     assert LocalizerSettings.handheld().steps.in_place_steps
     assert not LocalizerSettings.belt().steps.in_place_steps
     s = LocalizerSettings.belt(alpha_refit="through-turns")
@@ -196,7 +198,7 @@ def _with_cuts(results: list[SegmentResult], pauses: set[int]) -> tuple[list[Seg
     from types import SimpleNamespace
 
     segs = [SimpleNamespace(cut_reason=Cut.PAUSE if k in pauses else Cut.LENGTH) for k in range(len(results))]
-    return results, SimpleNamespace(segments=segs)
+    return results, SimpleNamespace(segments=segs, heading_rad=None)
 
 
 def test_legs_end_where_the_direction_flips_and_drop_the_segments_between() -> None:

@@ -32,7 +32,7 @@ from sessions.model import Survey, Walk
 
 from ..estimator import localize
 from ..evaluation import evaluate
-from ..settings import LocalizerSettings
+from ..settings import AlphaRefit, LocalizerSettings
 from .common import ExperimentResult, quiet
 
 SEGMENT_LENGTH_M = 10.0
@@ -64,12 +64,22 @@ ALPHA_REFITS: dict[str, dict[str, Any]] = {
     "through-turns+track": {"alpha_refit": "through-turns+track", "in_place_steps": False},
     "legs": {"alpha_refit": "legs", "in_place_steps": False},
     "legs, in-place steps": {"alpha_refit": "legs", "in_place_steps": True},
+    "legs-warped 0.05, in-place steps": {
+        "alpha_refit": "legs-warped",
+        "in_place_steps": True,
+        "warp_sigma": 0.05,
+    },
+    "legs-warped 0.1, in-place steps": {
+        "alpha_refit": "legs-warped",
+        "in_place_steps": True,
+        "warp_sigma": 0.1,
+    },
 }
 """The α refits (``RefinementSettings.alpha_refit``, with or without ``StepSettings.in_place_steps``) the
 leave-one-dataset-out run chooses among, after the placement candidate, by the walks' distance errors (the
 refit moves no start, so the placement score cannot tell them apart; the in-place steps move a few, and
 the figures reported are those of the run with the option chosen); the first is the refit as it was
-before them."""
+before them, the last two the legs with α free along them (``leg_warp``) at two values of ``warp_sigma``."""
 
 IPIN_PHONES = {21: ("SM-G930F", (1, 2), (3, 4))}
 """Which repetitions each phone walked (README of the data): trial → (phone of the first pair, first pair,
@@ -240,8 +250,12 @@ def realdata_experiment(data: str | None, settings: LocalizerSettings | None = N
     alpha_options: dict[str, dict[str, Any]] = ALPHA_REFITS
     if given is not None:  # the given settings' own refit only
         refit, in_place = given.refinement.alpha_refit.value, given.steps.in_place_steps
-        name = refit + (", in-place steps" if in_place else "")
-        alpha_options = {name: {"alpha_refit": refit, "in_place_steps": in_place}}
+        kw: dict[str, Any] = {"alpha_refit": refit, "in_place_steps": in_place}
+        warped = given.refinement.alpha_refit == AlphaRefit.LEGS_WARPED
+        if warped:
+            kw["warp_sigma"] = given.refinement.warp_sigma
+        name = refit + (f" {given.refinement.warp_sigma:g}" if warped else "")
+        alpha_options = {name + (", in-place steps" if in_place else ""): kw}
     by_alpha: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = {}
 
     def alpha_rows(cname: str, option: str) -> dict[str, list[dict[str, Any]]]:
