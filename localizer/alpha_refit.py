@@ -23,7 +23,9 @@ This module refits α once the walk is located and tracked:
 - :func:`run_alpha_legs` (``alpha_refit = legs``): each leg of :func:`legs` — the stretch between two
   turn-rounds, '?' segments included — matched again as one segment over :func:`edge_signature`, the
   signature held half a cell past its end cells (a leg from one end of a route map to the other spans
-  all of it); a corridor only, else as ``through-turns+track``.
+  all of it); a corridor only, else as ``through-turns+track``.  With ``alpha_refit = legs-warped`` a
+  leg counts the metres it spans on its most likely path with α free to change along it
+  (:func:`leg_warp.warped_leg_length`) instead of its one α* times Σ y_a,max.
 
 :func:`run_alpha_routed` is what ``refits.run_alpha`` hands over to when ``RefinementSettings.alpha_refit``
 is not ``straight``.

@@ -59,6 +59,27 @@ def _huber(q: np.ndarray, delta2: float) -> np.ndarray:
     return np.where(r <= d, q, 2.0 * d * r - delta2)
 
 
+def _random_walk_step(
+    cost: np.ndarray, origin: np.ndarray, move: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """For every position and ratio of the next piece, the best ratio of the previous one: (cost, the
+    path's starting position) after the move's cost, over the reachable positions only, in blocks of
+    ``_BLOCK`` positions (the (positions, ratios, ratios) sums stay a few MB on a long corridor)."""
+    reach = np.full_like(cost, np.inf)
+    reach_origin = np.full_like(origin, -1)
+    rows = np.flatnonzero(np.isfinite(cost).any(axis=1))
+    for k in range(0, rows.size, _BLOCK):
+        r = rows[k : k + _BLOCK]
+        via = cost[r][:, :, None] + move[None, :, :]  # (positions, from ratio, to ratio)
+        prev = np.argmin(via, axis=1)
+        reach[r] = np.take_along_axis(via, prev[:, None, :], 1)[:, 0, :]
+        reach_origin[r] = np.take_along_axis(origin[r], prev, 1)
+    return reach, reach_origin
+
+
+_BLOCK = 256
+
+
 def warped_leg_length(
     sig: Signature,
     prep: PreparedWalk,
@@ -94,11 +115,8 @@ def warped_leg_length(
     cost[near] = lam * ((ratios - 1.0) / FIRST_SIGMA) ** 2
     origin = np.broadcast_to(np.arange(n_pos)[:, None], (n_pos, n_r)).copy()
     for p in range(pieces):
-        if p:  # best ratio of the previous piece for each ratio of this one (the random walk)
-            via = cost[:, :, None] + move[None, :, :]
-            prev = np.argmin(via, axis=1)
-            reach = np.take_along_axis(via, prev[:, None, :], 1)[:, 0, :]
-            reach_origin = np.take_along_axis(origin, prev, 1)
+        if p:
+            reach, reach_origin = _random_walk_step(cost, origin, move)
         else:
             reach, reach_origin = cost, origin
         new = np.full((n_pos, n_r), np.inf)
