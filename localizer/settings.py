@@ -214,9 +214,9 @@ class StepSettings:
         0.0,
         "Minimum motion ratio at a step (localizer.steps.motion_ratio: the RMS of the 0.2 s low-passed, "
         "gravity-removed acceleration vector over ±0.5 s against what the walk's own noise leaves): a "
-        "walker's trunk moves, a noise peak while standing does not. 0 = off (the default until it is "
-        "checked on real walks: with 3 it changed the IPIN walks' distances, docs/algorithm.md 'Steps'); "
-        "3 chosen on the simulated walkers (standing 0.7-2.9, walking strikes above 3.8 in 99 %).",
+        "walker's trunk moves, a noise peak while standing does not. 0 = off (the hand-held profile: with "
+        "3 it changed the IPIN walks' distances, docs/algorithm.md 'Steps'); 3 in the belt profile, chosen "
+        "on the simulated walkers (standing 0.7-2.9, walking strikes above 3.8 in 99 %).",
     )
     step_track_k: float | None = knob(
         None,
@@ -656,6 +656,12 @@ class LocalizerSettings:
             route_alpha=True,
             joint_hard_iron=True,
             missing_cells=MissingCells.MASK,
+            # the motion rule alone (chosen on the simulated walkers, `magloc experiment steps`): on for the
+            # belt since 2026-12-24 (session 9): no step while standing in 32/32 walks (29/32 without),
+            # `table3`, `table4`, `missing`, `floor` (seeds 2014, 7, 31, 47) print the same; the cadence rule
+            # stays off (it finds the soft first and last steps, docs/algorithm.md "Steps"), and the
+            # hand-held profile keeps both off (they change the IPIN walks' distances)
+            step_min_motion=3.0,
         )
         return base.replace(**overrides)
 

@@ -49,8 +49,9 @@ def _walker(gait: str, seed: int, acc_noise: float) -> Walk:
 
 
 # Measured with the default settings on seeds 0..9 (magloc experiment steps prints the same figures on
-# its own walks): |count error| at most 2.5 % on the belt (normal, brisk, slow, impaired) and a median
-# timing error of at most 0.01 s; at the hand-held noise (0.25 m/s²) up to half of the impaired walkers
+# its own walks): on the belt (with its motion rule, since 2026-12-24: 40/40 walks, 39/40 without it, an
+# impaired walker's step while standing) |count error| at most 4.0 % and a median timing error of at most
+# 0.01 s; at the hand-held noise (0.25 m/s²) up to half of the impaired walkers
 # (5 of 10) lose more than 5 % of their softest steps.  Asserted: the issue's targets (5 %, 0.15 s, no
 # standing steps) in at least 9 of 10 seeds per gait on the belt, 5 of 10 hand-held (not met there).
 # With the cadence rules on (tests/test_steps_gaits.py; these walks' legs are only 10 cells, so a leg's

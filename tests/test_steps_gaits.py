@@ -23,8 +23,9 @@ SEEDS = range(8)
 """The fixed seeds per gait and mount (the experiment's own walks at ``--seed 0``)."""
 
 CADENCE = {"step_track_k": 2.0, "step_min_motion": 3.0, "step_min_window_fill": 0.75}
-"""The cadence and motion rules, off by default until they hold on the real walks (docs/algorithm.md,
-"Steps"): `magloc experiment steps --step-track-k 2 --step-min-motion 3 --step-min-window-fill 0.75`."""
+"""The cadence and motion rules, off by default until they hold on the real walks (the belt profile has the
+motion rule on; docs/algorithm.md, "Steps"): `magloc experiment steps --step-track-k 2 --step-min-motion 3
+--step-min-window-fill 0.75`."""
 
 
 @functools.cache
