@@ -330,11 +330,12 @@ def legs(results: list[SegmentResult], prep: PreparedWalk) -> list[tuple[list[in
 
 
 def turned_round_after(prep: PreparedWalk) -> set[int]:
-    """Indices k of the segments after which the gyroscope's heading turned round: the circular mean
-    heading of segment k + 1 more than ``tracking.TURNED_ROUND_DEG`` from that of segment k (empty
-    without a gyroscope).  A turn-round there, with no pause cut (the hand-held profile cuts at a
-    gyroscope turn instead), ends a leg as a pause does: the '?' segments after it belong to the next
-    leg."""
+    """Indices k of the segments after which the gyroscope's heading turned round: segment k was cut at a
+    gyroscope turn (``Cut.TURN``: the turn lies between the two) and the circular mean heading of
+    segment k + 1 is more than ``tracking.TURNED_ROUND_DEG`` from that of segment k (empty without a
+    gyroscope).  A turn-round there, with no pause cut (the hand-held profile cuts at a gyroscope turn
+    instead), ends a leg as a pause does: the '?' segments after it belong to the next leg.  A segment
+    cut for another reason may hold the turn-round itself (walked partly each way), so it ends no leg."""
     heading = prep.heading_rad
     if heading is None or len(prep.segments) < 2:
         return set()
@@ -346,6 +347,8 @@ def turned_round_after(prep: PreparedWalk) -> set[int]:
     limit = math.radians(TURNED_ROUND_DEG)
     out = set()
     for k in range(len(means) - 1):
+        if prep.segments[k].cut_reason != Cut.TURN:
+            continue
         a, b = means[k], means[k + 1]
         if cmath.isfinite(a) and cmath.isfinite(b) and abs(a) > 0 and abs(b) > 0:
             if abs(cmath.phase(b / a)) > limit:

@@ -153,8 +153,9 @@ def test_no_path_when_the_leg_cannot_fit() -> None:
 
 
 def test_legs_end_where_the_gyroscope_turned_round() -> None:
-    """A turn-round seen by the gyroscope between two segments ends a leg with no pause cut: the '?'
-    segment after it belongs to the next leg (alpha_refit.turned_round_after)."""
+    """A turn-round seen by the gyroscope at a turn cut between two segments ends a leg with no pause
+    cut: the '?' segment after it belongs to the next leg (alpha_refit.turned_round_after); at a cut for
+    another reason it does not (that segment may have been walked partly each way)."""
     from types import SimpleNamespace
 
     from localizer.alpha_refit import legs, turned_round_after
@@ -173,5 +174,9 @@ def test_legs_end_where_the_gyroscope_turned_round() -> None:
         SimpleNamespace(located=True, match=object(), start_m=9.0, direction=L, method=None),
     ]
     assert legs(rows, prep) == [([0, 1], R), ([2, 3], L)]  # type: ignore[arg-type]
+    segs[1].cut_reason = Cut.LENGTH  # not cut at the turn: segment 2 may hold the turn-round itself
+    assert turned_round_after(prep) == set()  # type: ignore[arg-type]
+    assert legs(rows, prep) == [([0, 1], R), ([3], L)]  # type: ignore[arg-type]
+    segs[1].cut_reason = Cut.TURN
     prep.heading_rad = None  # without a gyroscope the '?' segment belongs to neither leg
     assert legs(rows, prep) == [([0, 1], R), ([3], L)]  # type: ignore[arg-type]
