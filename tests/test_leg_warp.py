@@ -180,3 +180,42 @@ def test_legs_end_where_the_gyroscope_turned_round() -> None:
     segs[1].cut_reason = Cut.TURN
     prep.heading_rad = None  # without a gyroscope the '?' segment belongs to neither leg
     assert legs(rows, prep) == [([0, 1], R), ([3], L)]  # type: ignore[arg-type]
+
+
+def test_no_leg_is_longer_than_the_corridor_on_simulated_round_trips() -> None:
+    """Eight lengths of the bench's 89.7 m corridor by its simulated walker, hand-held profile: every leg
+    of :func:`alpha_refit.legs` spans at most the corridor (plus 3 m of the walker's own steps at the true
+    α) — a segment walked partly each way (the turn-round inside it, cut for length) belongs to no leg —
+    and α̂ ends within 2.5 % of the walker's α.  Measured (2026-12-24): longest leg 81.7 m, α̂ 0.3 % low;
+    when a length cut could end a leg (before 0a44858), a leg of 102.0 m."""
+    import logging
+
+    import localizer.alpha_refit as ar
+    from localizer.estimator import localize
+    from sessions import synthetic
+
+    logging.getLogger("localizer.estimator").setLevel(logging.ERROR)
+    length_m = 60 * 1.495
+    field = synthetic.make_corridor(length_m, seed=3)
+    survey = synthetic.simulate_survey(field, n_cells=60, cell_length_m=1.495, samples=200, seed=3)
+    person = synthetic.paper_persons(3)[0]
+    route = [(1, 60) if i % 2 == 0 else (60, 1) for i in range(8)]
+    walk = synthetic.simulate_walk(field, person, route=route, cell_length_m=1.495, seed=4)
+    assert walk.truth is not None and walk.truth.alpha is not None
+    seen: dict[str, object] = {}
+    original = ar.legs
+
+    def spy(results, prep):  # type: ignore[no-untyped-def]
+        found = original(results, prep)
+        seen["spans"] = [sum(results[i].peak_sum for i in leg) * walk.truth.alpha for leg, _ in found]
+        return found
+
+    ar.legs = spy  # type: ignore[assignment]
+    try:
+        loc = localize(survey, walk, LocalizerSettings.handheld(track=True))
+    finally:
+        ar.legs = original  # type: ignore[assignment]
+    spans = seen["spans"]
+    assert isinstance(spans, list) and spans
+    assert max(spans) <= length_m + 3.0, spans
+    assert abs(loc.alpha_final - walk.truth.alpha) <= 0.025 * walk.truth.alpha
