@@ -44,7 +44,7 @@ from .placement import Method, Prior, run_search
 from .prepare import PreparedWalk, segment_bz
 from .results import EstimatorState, SegmentResult
 from .search import Direction, Signature, prepare_signature
-from .segments import Cut, span
+from .segments import Cut, Segment, span
 from .settings import AlphaRefit, LocalizerSettings
 from .tracking import TURNED_ROUND_DEG
 
@@ -191,9 +191,9 @@ def matched_again(
         if m is None or m.g > s.matching.gamma4:
             continue
         alpha = m.alpha
-        if warped:  # the metres the leg spans with α free along it, over its Σ y_a,max
+        if warped:  # the metres the leg spans with α free along it, over its Σ y_a,max (> 0: length)
             spanned = warped_leg_length(sig, prep, seg, m, state.alpha_hat, s)
-            if spanned is not None and seg.peak_sum > 0:
+            if spanned is not None:
                 alpha = spanned / seg.peak_sum
         num += alpha * length
         den += length
@@ -339,17 +339,19 @@ def turned_round_after(prep: PreparedWalk) -> set[int]:
     heading = prep.heading_rad
     if heading is None or len(prep.segments) < 2:
         return set()
-    means = []
-    for seg in prep.segments:
-        inside = (prep.time_s >= seg.t_start_s) & (prep.time_s <= seg.t_end_s)
-        unit = np.exp(1j * heading[inside])
-        means.append(complex(np.mean(unit)) if unit.size else complex("nan"))
+
+    def mean_heading(seg: Segment) -> complex:
+        lo = int(np.searchsorted(prep.time_s, seg.t_start_s, side="left"))  # t_start <= t <= t_end
+        hi = int(np.searchsorted(prep.time_s, seg.t_end_s, side="right"))
+        unit = np.exp(1j * heading[lo:hi])
+        return complex(np.mean(unit)) if unit.size else complex("nan")
+
     limit = math.radians(TURNED_ROUND_DEG)
     out = set()
-    for k in range(len(means) - 1):
+    for k in range(len(prep.segments) - 1):
         if prep.segments[k].cut_reason != Cut.TURN:
             continue
-        a, b = means[k], means[k + 1]
+        a, b = mean_heading(prep.segments[k]), mean_heading(prep.segments[k + 1])
         if cmath.isfinite(a) and cmath.isfinite(b) and abs(a) > 0 and abs(b) > 0:
             if abs(cmath.phase(b / a)) > limit:
                 out.add(k)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .prepare import PreparedWalk
+from .prepare import PreparedWalk, segment_samples
 from .search import Direction, Match, Signature
 from .segments import Segment, distance_knots, sample_field
 from .settings import LocalizerSettings
@@ -59,6 +59,10 @@ def _huber(q: np.ndarray, delta2: float) -> np.ndarray:
     return np.where(r <= d, q, 2.0 * d * r - delta2)
 
 
+_BLOCK = 256
+"""Positions per block of :func:`_random_walk_step`."""
+
+
 def _random_walk_step(
     cost: np.ndarray, origin: np.ndarray, move: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -77,9 +81,6 @@ def _random_walk_step(
     return reach, reach_origin
 
 
-_BLOCK = 256
-
-
 def warped_leg_length(
     sig: Signature,
     prep: PreparedWalk,
@@ -92,6 +93,8 @@ def warped_leg_length(
     docstring), or None when no path fits (the leg longer than the signature at every α, or only
     across missing cells).  ``match`` is the leg's one-α match in its direction (its start, C, h, f̄₁)."""
     t_k, d_k = distance_knots(leg, prep.steps)
+    own = segment_samples(prep, leg)  # the leg's own samples, not the whole walk's, for every resampling
+    t_own, mag_own = prep.time_s[own], np.ascontiguousarray(prep.mag[own])
     total = float(d_k[-1])
     if total <= 0 or alpha_hat <= 0:
         return None
@@ -125,7 +128,7 @@ def warped_leg_length(
         for j, r in enumerate(ratios):
             a = alpha_hat * r
             n = int(np.floor(a * d_piece / step + 1e-9)) + 1
-            y = sample_field(prep.time_s, prep.mag, np.interp(edges[p] + np.arange(n) * step / a, d_k, t_k))
+            y = sample_field(t_own, mag_own, np.interp(edges[p] + np.arange(n) * step / a, d_k, t_k))
             shift = int(round(a * d_piece / step))
             i = np.flatnonzero(np.isfinite(reach[:, j]))
             far = i + sign * max(n - 1, shift)

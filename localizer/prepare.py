@@ -177,10 +177,17 @@ def segment_bz(prep: PreparedWalk, seg: Segment, settings: LocalizerSettings) ->
     return gravity_direction(prep.acc[mask] if mask.sum() > 3 else prep.acc)
 
 
-def resample_segment(prep: PreparedWalk, seg: Segment, alphas: np.ndarray, G: float) -> list[np.ndarray]:
-    """The segment resampled every G metres for each α (Fig. 6), on the segment's own samples only."""
+def segment_samples(prep: PreparedWalk, seg: Segment) -> slice:
+    """The samples a segment's resampling interpolates between: from the last one before its start to the
+    first one after its end."""
     lo = max(0, int(np.searchsorted(prep.time_s, seg.t_start_s)) - 1)
     hi = min(len(prep.time_s), int(np.searchsorted(prep.time_s, seg.t_end_s)) + 2)
-    t = prep.time_s[lo:hi]
-    mag = np.ascontiguousarray(prep.mag[lo:hi])
+    return slice(lo, hi)
+
+
+def resample_segment(prep: PreparedWalk, seg: Segment, alphas: np.ndarray, G: float) -> list[np.ndarray]:
+    """The segment resampled every G metres for each α (Fig. 6), on the segment's own samples only."""
+    own = segment_samples(prep, seg)
+    t = prep.time_s[own]
+    mag = np.ascontiguousarray(prep.mag[own])
     return [sample_field(t, mag, resample_times(seg, prep.steps, a, G)) for a in alphas]
