@@ -248,12 +248,13 @@ def direction_test(
 def _doubtful_direction(
     ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None, match: Match
 ) -> str | None:
-    """Why the match's direction is in doubt (the other way fits within ``direction_margin`` of f̄₁ at
-    the match's α), or None."""
+    """Why the match's direction is in doubt (the other way, at its own best α of the grid and with as
+    many points as the match needed, fits within ``direction_margin`` of f̄₁), or None.  Judged at the
+    match's α only, the other way is held to an α that suits this way: the walk's length, not the field,
+    then decides the direction (docs/algorithm.md, "Doubtful directions")."""
     margin = ctx.settings.matching.direction_margin
     assert margin is not None
     other = Direction.LEFT if match.direction == Direction.RIGHT else Direction.RIGHT
-    alpha = np.array([match.alpha])
     same_corridor = None
     if ctx.sig.part is not None and ctx.sig.graph is not None:  # a floor: the other way, same corridor
         same_corridor = np.zeros((len(ctx.sig.graph.length_m), 1), dtype=np.bool_)
@@ -262,12 +263,13 @@ def _doubtful_direction(
         ctx.sig,
         ctx.prep,
         seg,
-        alpha,
+        ctx.grid,
         bz,
         ctx.settings.replace(refine_alpha=False),
         (other,),
         track,
         same_corridor,
+        ctx.settings.matching.min_points if ctx.state.initialized else 2,
     )
     if rival is None or rival.f1 > margin * match.f1:
         return None
@@ -289,6 +291,7 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
         return Placement(
             None, Method.NONE, f"too short: {n_points} points < min_points {ms.min_points}", n_points
         )
+    told = False  # the gyroscope's heading chose the direction (a floor), not the field alone
     if not state.initialized:
         method = Method.INIT
         # eq. (14).  On a floor the segment, long enough at α_max, is matched only at the α where it still
@@ -298,6 +301,9 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
         match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, min_points=few)
     else:
         last = ms.direction_reference == DirectionReference.LAST
+        # after the first fix the segment is long enough at α̂ (above); at the α rows it is matched on it
+        # must still have min_points points, or a short segment squeezed to 5 points fits anywhere
+        need = ms.min_points
         C_ref = state.C_right if last else state.C_right_first
         h_ref = state.h_hat if last else state.h_first
         y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
@@ -309,23 +315,24 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
                 both = turned if allowed is None else turned & allowed[sig.part]
                 allowed = both if both.any() else turned
             method = Method.FALLBACK if allowed is None else Method.DIRECTION
-            match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, allowed)  # (21) or (14)
+            match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, allowed, need)  # (21) or (14)
+            told = turned is not None
             if turned is not None and (match is None or match.g > ms.gamma4):
                 # the heading carried over may be wrong (a wrong fix before): the mean field's test alone,
                 # its fix taken only if clearly confident (g below γ4 by the lost margin), as it contradicts
                 # the gyroscope
-                rival = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, mean_field)
+                rival = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, mean_field, need)
                 if rival is not None and rival.g + s.tracking.track_lost_margin <= ms.gamma4:
                     method = Method.FALLBACK if mean_field is None else Method.DIRECTION
-                    match = rival
+                    match, told = rival, False
         else:
             direction = direction_test(y_mean, z_mean, C_ref, h_ref, bz, ms.gamma5)
             if direction is not None:
                 method = Method.DIRECTION
-                match = run_search(sig, prep, seg, grid, bz, s, (direction,), track)  # eq. (21)
+                match = run_search(sig, prep, seg, grid, bz, s, (direction,), track, None, need)  # eq. (21)
             else:
                 method = Method.FALLBACK
-                match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track)  # eq. (14) again
+                match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, None, need)  # (14) again
     reason = None
     if match is None:
         reason = "no candidate passes the attitude gate (7)" if ms.fit == Fit.FULL else "no candidate fits"
@@ -339,6 +346,8 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
             )
     elif match.g > ms.gamma4:
         reason = f"g = {match.g:.3f} > gamma4 = {ms.gamma4}"
-    elif ms.direction_margin is not None:
+    elif ms.direction_margin is not None and not told:
+        # where the gyroscope's heading told the direction, the other way on the same corridor is 180° off
+        # it: the field's doubt about it is no doubt (on a floor it left fixes '?' that the route needed)
         reason = _doubtful_direction(ctx, seg, bz, track, match)
     return Placement(match, method, reason, n_points)

@@ -590,3 +590,48 @@ def test_segments_too_short_for_min_points_at_alpha_min_are_warned_of(world, wal
     with caplog.at_level("WARNING", logger="localizer.estimator"):
         localize(world.survey, walk, LocalizerSettings.belt())
     assert not any("fewer than min_points" in r.message for r in caplog.records)
+
+
+# ------------------------------------------------------------- short segments after the first fix
+
+
+def _short_segment_walks() -> list[tuple[Any, Walk]]:
+    """Hand-held round trips on the steps experiment's simulated corridors (40 cells), 6 m segments."""
+    from localizer.experiments.common import CELL_LENGTH_M
+    from sessions import synthetic
+
+    out = []
+    for seed in range(4):
+        fld = synthetic.make_corridor(40 * CELL_LENGTH_M, seed=1000 + seed)
+        survey = synthetic.simulate_survey(fld, n_cells=40, cell_length_m=CELL_LENGTH_M, seed=seed)
+        person = synthetic.random_person(seed, f"p{seed}", gait="normal")
+        walk = synthetic.simulate_walk(
+            fld,
+            person,
+            route=synthetic.parse_route("1-40,40-1,1-40"),
+            cell_length_m=CELL_LENGTH_M,
+            seed=seed,
+            acc_noise=0.25,
+            stand_s=5.0,
+            end_stand_s=5.0,
+        )
+        out.append((survey, walk))
+    return out
+
+
+def test_after_the_first_fix_no_segment_is_matched_on_fewer_than_min_points() -> None:
+    """A segment long enough at α̂ is searched over the whole α grid; at a low α it resamples to fewer
+    points, and 4-5 points fit somewhere by chance (on the IPIN route 24 such a match put a walk's first
+    segment after the far landmark the wrong way).  Every α row it is matched on keeps min_points points.
+    Measured before the rule (these four walks and six more): 22 of 92 such matches had 4-5 points."""
+    s = LocalizerSettings.handheld(segment_length_m=6.0)
+    checked = 0
+    for survey, walk in _short_segment_walks():
+        loc = localize(survey, walk, s)
+        for r in loc.segments:
+            if r.match is None or r.joined_to is not None:
+                continue  # a joined piece's share of its join's match is not matched on its own
+            if r.method in (Method.DIRECTION, Method.FALLBACK):
+                checked += 1
+                assert r.match.n_points >= s.matching.min_points, (r.index, r.match.n_points, r.method)
+    assert checked >= 20

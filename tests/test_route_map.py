@@ -168,3 +168,33 @@ def test_an_ipin_walk_is_localized_on_the_other_phones_map(caplog: pytest.LogCap
     ev = evaluate(w, localize(survey, w, LocalizerSettings.handheld(segment_length_m=10.0, track=True)))
     located = [s for s in ev.segments if s.located and s.start_error_m is not None]
     assert sum(abs(s.start_error_m) <= 2.0 for s in located) >= 6, [s.start_error_m for s in located]
+
+
+@needs_ipin
+@pytest.mark.parametrize("track", [False, True])
+def test_the_first_segment_after_the_far_landmark_walks_the_right_way(
+    caplog: pytest.LogCaptureFixture, track: bool
+) -> None:
+    """trial24-rep02 on the other phone's map (reps 03+04): its segment of 81.4-88.4 s, the first after
+    the 30 s stand at the far landmark, was matched walking the wrong way (α 0.034 on 5 points) once the
+    hand-held steps found the stand's neighbours; every α row now keeps min_points (docs/algorithm.md,
+    "Doubtful directions and short segments").  Measured: located the right way, 0.23 m from its start;
+    no located segment of the walk the wrong way, with or without tracking."""
+    from localizer.route_map import read_mapping_walk
+
+    caplog.set_level(logging.ERROR)
+    walks = {r: read_mapping_walk(str(IPIN / f"trial24-rep{r:02d}.txt.gz")) for r in (2, 3, 4)}
+    survey, _ = build_route_map([(f"rep{r}", walks[r]) for r in (3, 4)], 1.0)
+    w = walks[2]
+    assert w.truth is not None and w.truth.time_s is not None
+    w = w.between(float(w.truth.time_s[0]) - 2.0, float(w.truth.time_s[-1]) + 0.5)
+    loc = localize(survey, w, LocalizerSettings.handheld(segment_length_m=10.0, track=track))
+    ev = evaluate(w, loc)
+    wrong = [
+        (r.index, r.t_start_s)
+        for r, e in zip(loc.segments, ev.segments, strict=True)
+        if r.located and r.direction is not None and e.true_direction not in (None, r.direction.value)
+    ]
+    assert not wrong
+    after = [r for r in loc.segments if 81.0 <= r.t_start_s <= 82.0]
+    assert len(after) == 1 and after[0].located
