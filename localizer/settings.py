@@ -214,16 +214,17 @@ class StepSettings:
         0.0,
         "Minimum motion ratio at a step (localizer.steps.motion_ratio: the RMS of the 0.2 s low-passed, "
         "gravity-removed acceleration vector over ±0.5 s against what the walk's own noise leaves): a "
-        "walker's trunk moves, a noise peak while standing does not. 0 = off (the hand-held profile: with "
-        "3 it changed the IPIN walks' distances, docs/algorithm.md 'Steps'); 3 in the belt profile, chosen "
-        "on the simulated walkers (standing 0.7-2.9, walking strikes above 3.8 in 99 %).",
+        "walker's trunk moves, a noise peak while standing does not. 0 = off (the paper); 3 in the belt and "
+        "hand-held profiles, chosen on the simulated walkers (standing 0.7-2.9, walking strikes above 3.8 "
+        "in 99 %), docs/algorithm.md 'Steps'.",
     )
     step_track_k: float | None = knob(
         None,
-        "Steps by cadence: where the next step is due (one local step period on from a found step, "
-        "±step_track_window of it) the highest peak that rises this many sd of the smoothed norm's noise "
-        "is a step, if the sensor is steady and moving. None = off (the default, as step_min_motion); 2 "
-        "chosen on the simulated slow and impaired walkers (heel strikes 3-4 sd above the hand-held noise).",
+        "Steps by cadence, inside a gap between two found steps with the sensor moving all the way: where "
+        "the next step is due (one local step period on, ±step_track_window of it) the highest peak that "
+        "rises this many sd of the smoothed norm's noise is a step, if the sensor is steady and moving. "
+        "None = off (the paper, the belt profile); 2 in the hand-held profile, chosen on the simulated slow "
+        "and impaired walkers (heel strikes 3-4 sd above the hand-held noise).",
     )
     step_track_window: float = knob(
         0.3, "Half-width of the window where a step is due, in local step periods (the cadence varies 4-8 %)."
@@ -232,7 +233,8 @@ class StepSettings:
         0.0,
         "The periodicity of a window cut by the walk's start or end counts only if it keeps this share of "
         "its pairs (a few pairs correlate by chance: noise peaks in a recording's last second passed). "
-        "0 = off (the default, as step_min_motion); 0.75 chosen on the simulated walkers.",
+        "0 = off (every profile; 0.75 was chosen on the simulated walkers when the cadence rule still went "
+        "on past a bout's ends).",
     )
     step_min_interval_s: float = knob(0.3, "Minimum time between two steps, s.")
     step_max_interval_s: float = knob(
@@ -659,8 +661,7 @@ class LocalizerSettings:
             # the motion rule alone (chosen on the simulated walkers, `magloc experiment steps`): on for the
             # belt since 2026-12-24 (session 9): no step while standing in 32/32 walks (29/32 without),
             # `table3`, `table4`, `missing`, `floor` (seeds 2014, 7, 31, 47) print the same; the cadence rule
-            # stays off (it finds the soft first and last steps, docs/algorithm.md "Steps"), and the
-            # hand-held profile keeps both off (they change the IPIN walks' distances)
+            # stays off here (the belt meets the targets without it, docs/algorithm.md "Steps")
             step_min_motion=3.0,
         )
         return base.replace(**overrides)
@@ -689,6 +690,10 @@ class LocalizerSettings:
             alpha_refit=AlphaRefit.LEGS_WARPED,
             warp_sigma=0.05,
             in_place_steps=True,
+            # since 2026-12-24 (session 10): `magloc experiment steps` (hand-held slow and impaired walkers
+            # 8/8 each) and `experiment realdata` (every target out of sample), docs/algorithm.md "Steps"
+            step_track_k=2.0,
+            step_min_motion=3.0,
             route_alpha=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,

@@ -114,7 +114,6 @@ def _track(
     time_s: np.ndarray,
     steps: np.ndarray,
     weak: np.ndarray,
-    strong: np.ndarray,
     moving: np.ndarray,
     smooth: np.ndarray,
     cap_s: float,
@@ -122,12 +121,13 @@ def _track(
 ) -> np.ndarray:
     """The steps the thresholds missed, found by the walk's own cadence (``docs/algorithm.md``, "Steps").
 
-    From every found step whose neighbour lies more than 1.5 local periods P away (or that is the walk's
-    first or last), one period on (or back) the highest candidate within ±``window`` · P of the predicted
-    time is a step, and so on from it, until the neighbour is reached or no candidate is there.  Between
-    two found steps with the sensor moving all the way (``moving``) the walker walks on, and ``weak``
-    candidates count; towards a pause or the walk's ends only ``strong`` ones (the height rule without the
-    periodicity test: the motion window reaches a second into the standing).  P is the 35th percentile
+    Only inside a gap between two found steps with the sensor moving all the way (``moving``): there the
+    walker walks on.  From each end of a gap longer than 1.5 local periods P, one period on (or back) the
+    highest ``weak`` candidate within ±``window`` · P of the predicted time is a step, and so on from it,
+    until the other end is reached or no candidate is there.  Never past a bout's first or last step
+    towards a pause or the walk's ends: there the candidates are a stand's shuffles and the phone's
+    handling as often as soft steps (the IPIN 2023 walks' far landmark; docs/algorithm.md "Steps").
+    P is the 35th percentile
     of the step intervals (up to ``cap_s``) within six intervals either side: a low percentile, so that
     intervals with a missed step do not lengthen it.  Returns the sample indices of the steps added
     (sorted, none within P / 2 of a found step or of each other)."""
@@ -150,11 +150,14 @@ def _track(
         p = float(period[q])
         for sign in (1, -1):
             nb = q + sign
-            limit = st[nb] if 0 <= nb < n else (time_s[-1] if sign > 0 else time_s[0])
+            if not 0 <= nb < n:
+                continue  # the walk's first or last step: no gap to fill
+            limit = st[nb]
             if abs(limit - st[q]) <= 1.5 * p:
                 continue
-            walking = 0 <= nb < n and still[max(steps[q], steps[nb]) + 1] == still[min(steps[q], steps[nb])]
-            low = weak if walking else strong
+            if still[max(steps[q], steps[nb]) + 1] != still[min(steps[q], steps[nb])]:
+                continue  # the sensor stood still in the gap: a pause, not missed steps
+            low = weak
             lt = time_s[low]
             t0 = st[q]
             while True:
@@ -261,10 +264,7 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
         weak, _ = find_peaks(smooth, height=gravity + tk, prominence=tk)
         steady_all = np.linalg.norm(mean_vec, axis=1) / np.maximum(mean_norm, 1e-9) >= cfg.step_min_steadiness
         weak = weak[steady_all[weak] & moving[weak]]
-        strong = weak[(smooth[weak] - gravity >= threshold) & (smooth[weak] >= cfg.step_min_peak)]
-        extra = _track(
-            time_s, cand, weak, strong, moving, smooth, cfg.step_max_interval_s, cfg.step_track_window
-        )
+        extra = _track(time_s, cand, weak, moving, smooth, cfg.step_max_interval_s, cfg.step_track_window)
         if extra.size:
             cand = np.union1d(cand, extra)
     # the heel strike: the unsmoothed maximum within the smoothing window around the smoothed peak

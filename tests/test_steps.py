@@ -51,12 +51,13 @@ def _walker(gait: str, seed: int, acc_noise: float) -> Walk:
 # Measured with the default settings on seeds 0..9 (magloc experiment steps prints the same figures on
 # its own walks): on the belt (with its motion rule, since 2026-12-24: 40/40 walks, 39/40 without it, an
 # impaired walker's step while standing) |count error| at most 4.0 % and a median timing error of at most
-# 0.01 s; at the hand-held noise (0.25 m/s²) up to half of the impaired walkers
-# (5 of 10) lose more than 5 % of their softest steps.  Asserted: the issue's targets (5 %, 0.15 s, no
-# standing steps) in at least 9 of 10 seeds per gait on the belt, 5 of 10 hand-held (not met there).
-# With the cadence rules on (tests/test_steps_gaits.py; these walks' legs are only 10 cells, so a leg's
-# soft first and last steps and the turning steps weigh twice as much) hand-held slow and impaired were
-# 5/10 and 6/10 within 5 % (-3.1 to -8.2 %), every other gait and mount 10/10, no step while standing.
+# 0.01 s.  At the hand-held noise (0.25 m/s², the profile with the motion rule and the cadence rule inside
+# gaps since 2026-12-24, session 10) normal and brisk walkers 10/10, slow and impaired 5/10 each (count
+# errors -3.1 to -8.4 % and -4.0 to -11.0 %, no step while standing): these walks' legs are only 10 cells,
+# so a leg's soft steps around the stop, the turn on the spot and a slow walker's last steps weigh about
+# twice as much as in tests/test_steps_gaits.py, where every gait meets the targets.  Asserted: the
+# issue's targets (5 %, 0.15 s, no standing steps) in at least 9 of 10 seeds per gait on the belt, 5 of 10
+# hand-held (not met there; docs/algorithm.md "Steps").
 @pytest.mark.parametrize("gait", GAITS)
 @pytest.mark.parametrize(("profile", "acc_noise", "need"), [("belt", 0.15, 9), ("handheld", 0.25, 5)])
 def test_steps_of_every_walker_over_a_seed_range(

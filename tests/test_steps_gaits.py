@@ -16,16 +16,11 @@ import pytest
 
 from localizer.experiments.steps import GAITS, _walk, step_figures
 from localizer.settings import LocalizerSettings
-from localizer.steps import detect_steps, motion_ratio
+from localizer.steps import _track, detect_steps, motion_ratio
 from sessions.model import Walk
 
 SEEDS = range(8)
 """The fixed seeds per gait and mount (the experiment's own walks at ``--seed 0``)."""
-
-CADENCE = {"step_track_k": 2.0, "step_min_motion": 3.0, "step_min_window_fill": 0.75}
-"""The cadence and motion rules, off by default until they hold on the real walks (the belt profile has the
-motion rule on; docs/algorithm.md, "Steps"): `magloc experiment steps --step-track-k 2 --step-min-motion 3
---step-min-window-fill 0.75`."""
 
 
 @functools.cache
@@ -35,7 +30,7 @@ def _sim(gait: str, seed: int, handheld: bool) -> Walk:
 
 def _figures(gait: str, seed: int, mount: str) -> dict[str, float]:
     w = _sim(gait, seed, mount == "handheld")
-    steps = detect_steps(w.time_s, w.acc_body, LocalizerSettings.for_profile(mount, **CADENCE))
+    steps = detect_steps(w.time_s, w.acc_body, LocalizerSettings.for_profile(mount))
     assert w.truth is not None and w.truth.step_times_s is not None
     truth = w.truth.step_times_s
     if steps.count:
@@ -45,12 +40,14 @@ def _figures(gait: str, seed: int, mount: str) -> dict[str, float]:
     return step_figures(steps.peak_time_s, truth, gap > 1.0)
 
 
-# Measured with the CADENCE rules (the experiment's walks and figures): every walk met all three targets —
-# 16/16 per gait and mount on seeds 0..7 + 2014..2021 (used while developing) and 16/16 on seeds 100..115
-# (not looked at before); worst count errors -1.6 % (belt) and -4.5 % (hand-held slow / impaired), no step
-# while standing.  The detector before (no cadence tracking, no motion rule) met them in 6/8 and 7/8
-# hand-held slow / impaired walks of seeds 0..7, one walk missing 44 % of its steps.  Asserted with a
-# margin of one walk per gait and mount: >= 7 of 8; a worst walk beyond 10 % fails outright.
+# Measured with each profile's own detector since 2026-12-24 (session 10: the belt with the motion rule, the
+# hand-held profile with the motion rule and the cadence rule inside gaps;
+# `magloc experiment steps --seed 0`): every walk met all three targets — 32/32 per mount on seeds 0..7 and
+# on 2014..2021 (used while developing), 64/64 on seeds 100..115; worst count errors 2.45 % (belt) and
+# 4.96 % (hand-held, seeds 0..7), no step while standing.  The detector before (no cadence tracking, no
+# motion rule) met them in 6/8 and 7/8 hand-held slow / impaired walks of seeds 0..7, one walk missing 44 %
+# of its steps.  Asserted with a margin of one walk per gait and mount: >= 7 of 8; a worst walk beyond 10 %
+# fails outright.
 @pytest.mark.parametrize("mount", ["belt", "handheld"])
 @pytest.mark.parametrize("gait", GAITS)
 def test_every_gait_meets_the_step_targets_walk_by_walk(gait: str, mount: str) -> None:
@@ -85,3 +82,20 @@ def test_motion_ratio_separates_walking_from_standing() -> None:
     far = np.min(np.abs(t[::10, None] - truth[None, :]), axis=1) > 1.5
     assert np.percentile(ratio[at], 5) > 3.0
     assert np.percentile(ratio[::10][far], 99) < 3.0
+
+
+def test_the_cadence_rule_fills_gaps_and_never_walks_on_past_a_bout() -> None:
+    """Found steps every 1 s with one missing; weak peaks in the gap, before the first and after the last
+    step at the same cadence: only the gap's is a step (past a bout's ends the candidates were a stand's
+    shuffles on the real walks), and none where the sensor stood still in the gap."""
+    t = np.arange(0.0, 16.0, 0.01)
+    at = lambda x: np.searchsorted(t, np.asarray(x, dtype=float))  # noqa: E731
+    found = at([2, 3, 4, 5, 7, 8, 9, 10])
+    weak = at([1, 6, 11, 12, 13])
+    smooth = np.zeros_like(t)
+    smooth[weak] = 1.0
+    moving = np.ones(t.shape, dtype=bool)
+    added = _track(t, found, weak, moving, smooth, 2.0, 0.3)
+    np.testing.assert_array_equal(t[added], [6.0])
+    moving[at(6.3) : at(6.6)] = False  # stood still for a moment in the gap: a pause, not a missed step
+    assert _track(t, found, weak, moving, smooth, 2.0, 0.3).size == 0
