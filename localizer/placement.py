@@ -252,7 +252,8 @@ def _doubtful_direction(
     many points as the match needed, fits within ``direction_margin`` of f̄₁), or None.  Judged at the
     match's α only, the other way is held to an α that suits this way: the walk's length, not the field,
     then decides the direction (docs/algorithm.md, "Doubtful directions")."""
-    margin = ctx.settings.matching.direction_margin
+    ms = ctx.settings.matching
+    margin = ms.direction_margin
     assert margin is not None
     other = Direction.LEFT if match.direction == Direction.RIGHT else Direction.RIGHT
     same_corridor = None
@@ -269,7 +270,7 @@ def _doubtful_direction(
         (other,),
         track,
         same_corridor,
-        ctx.settings.matching.min_points if ctx.state.initialized else 2,
+        ms.min_points if ctx.state.initialized and ms.min_points_every_alpha else 2,
     )
     if rival is None or rival.f1 > margin * match.f1:
         return None
@@ -303,7 +304,7 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
         last = ms.direction_reference == DirectionReference.LAST
         # after the first fix the segment is long enough at α̂ (above); at the α rows it is matched on it
         # must still have min_points points, or a short segment squeezed to 5 points fits anywhere
-        need = ms.min_points
+        need = ms.min_points if ms.min_points_every_alpha else 2
         C_ref = state.C_right if last else state.C_right_first
         h_ref = state.h_hat if last else state.h_first
         y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)

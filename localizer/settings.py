@@ -370,6 +370,15 @@ class MatchSettings:
         "N_seg below which a segment is '?' (too short). The paper: 'practically, at least 5'; its Table 4 "
         "leaves a 6.1 m segment at G = 1.495 m (5 points) unlocated, hence 6.",
     )
+    min_points_every_alpha: bool = knob(
+        False,
+        "After the first fix, match a segment only on the α rows where it still has min_points points, "
+        "not only at α̂. Off = the paper (the belt's α range 0.03-0.05 squeezes a segment to no less than "
+        "0.6 of its length at α_max; on there it put 9 instead of 5 of 414 masked fixes of `experiment "
+        "missing` the wrong way); on in the hand-held profile, whose range 0.03-0.09 let a segment long "
+        "enough at α̂ be matched on 4-5 points at a low α (the IPIN route 24's wrong direction), "
+        "docs/algorithm.md 'Doubtful directions and short segments'.",
+    )
     fit: Fit = knob(
         Fit.FULL, "full = the paper's rotation + offset (Lemma 1) with gate (7); yaw = about b_z only."
     )
@@ -702,6 +711,9 @@ class LocalizerSettings:
             estimate_hard_iron=True,
             gamma4=1.3,
             direction_margin=2.0,
+            # since 2026-12-24 (session 10): the IPIN route 24's wrong direction, docs/algorithm.md
+            # "Doubtful directions and short segments"
+            min_points_every_alpha=True,
             # pause_cut_s stays off: 5 s was chosen before in_place_steps; with them every candidate
             # scores the same with and without it, and the tie goes to off (docs/algorithm.md)
         )
