@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kabsch import compiled
 from .prepare import PreparedWalk, segment_samples
 from .search import Direction, Match, Signature
 from .segments import Segment, distance_knots, sample_field
@@ -52,33 +53,86 @@ HUBER_K = 2.0
 """Huber's threshold, in units of the one-α match's RMS residual √f̄₁."""
 
 
-def _huber(q: np.ndarray, delta2: float) -> np.ndarray:
-    """Huber's loss of residuals whose squares are ``q``, threshold² ``delta2``."""
-    r = np.sqrt(q)
-    d = np.sqrt(delta2)
-    return np.where(r <= d, q, 2.0 * d * r - delta2)
-
-
-_BLOCK = 256
-"""Positions per block of :func:`_random_walk_step`."""
-
-
+@compiled
 def _random_walk_step(
     cost: np.ndarray, origin: np.ndarray, move: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """For every position and ratio of the next piece, the best ratio of the previous one: (cost, the
-    path's starting position) after the move's cost, over the reachable positions only, in blocks of
-    ``_BLOCK`` positions (the (positions, ratios, ratios) sums stay a few MB on a long corridor)."""
-    reach = np.full_like(cost, np.inf)
-    reach_origin = np.full_like(origin, -1)
-    rows = np.flatnonzero(np.isfinite(cost).any(axis=1))
-    for k in range(0, rows.size, _BLOCK):
-        r = rows[k : k + _BLOCK]
-        via = cost[r][:, :, None] + move[None, :, :]  # (positions, from ratio, to ratio)
-        prev = np.argmin(via, axis=1)
-        reach[r] = np.take_along_axis(via, prev[:, None, :], 1)[:, 0, :]
-        reach_origin[r] = np.take_along_axis(origin[r], prev, 1)
+    path's starting position) after the move's cost ``move[from, to]``; positions with no finite cost
+    stay unreachable.  Ties go to the lowest ratio (as ``np.argmin``)."""
+    n_pos, n_r = cost.shape
+    reach = np.full((n_pos, n_r), np.inf)
+    reach_origin = np.full((n_pos, n_r), -1, dtype=np.int64)
+    for row in range(n_pos):
+        alive = False
+        for f in range(n_r):
+            if np.isfinite(cost[row, f]):
+                alive = True
+                break
+        if not alive:
+            continue
+        for t in range(n_r):
+            best = cost[row, 0] + move[0, t]
+            at = 0
+            for f in range(1, n_r):
+                v = cost[row, f] + move[f, t]
+                if v < best:
+                    best = v
+                    at = f
+            reach[row, t] = best
+            reach_origin[row, t] = origin[row, at]
     return reach, reach_origin
+
+
+@compiled
+def _piece(
+    reach: np.ndarray,
+    reach_origin: np.ndarray,
+    y: np.ndarray,
+    first: np.ndarray,
+    count: np.ndarray,
+    shift: np.ndarray,
+    pred: np.ndarray,
+    sign: int,
+    weight: float,
+    delta2: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """One piece of the dynamic programme: for ratio j its ``count[j]`` resampled points
+    ``y[first[j]:first[j] + count[j]]`` laid from every reachable start i along ``sign`` against the
+    predicted field ``pred``, each point's squared residual under Huber's loss (threshold² ``delta2``),
+    ``weight`` of them independent; the piece ends ``shift[j]`` fine samples on.  Returns the best cost
+    and path origin per (end position, ratio); a window over a missing cell (NaN) does not fit."""
+    n_pos, n_r = reach.shape
+    new = np.full((n_pos, n_r), np.inf)
+    new_origin = np.full((n_pos, n_r), -1, dtype=np.int64)
+    d = np.sqrt(delta2)
+    for j in range(n_r):
+        n, sh, o = count[j], shift[j], first[j]
+        span = max(n - 1, sh)
+        for i in range(n_pos):
+            rc = reach[i, j]
+            if not np.isfinite(rc):
+                continue
+            far = i + sign * span
+            if far < 0 or far >= n_pos:
+                continue
+            total = 0.0
+            for k in range(n):
+                p = i + sign * k
+                q = 0.0
+                for a in range(3):
+                    e = y[o + k, a] - pred[p, a]
+                    q += e * e
+                r = np.sqrt(q)
+                total += q if r <= d else 2.0 * d * r - delta2
+            c = rc + weight * total
+            if not np.isfinite(c):
+                continue
+            end = i + sign * sh
+            if c < new[end, j]:
+                new[end, j] = c
+                new_origin[end, j] = reach_origin[i, j]
+    return new, new_origin
 
 
 def warped_leg_length(
@@ -117,38 +171,21 @@ def warped_leg_length(
     near = np.abs(x - match.start_m) <= FREE_START_M + 1e-9
     cost[near] = lam * ((ratios - 1.0) / FIRST_SIGMA) ** 2
     origin = np.broadcast_to(np.arange(n_pos)[:, None], (n_pos, n_r)).copy()
+    pred = np.ascontiguousarray(pred)
     for p in range(pieces):
         if p:
             reach, reach_origin = _random_walk_step(cost, origin, move)
         else:
             reach, reach_origin = cost, origin
-        new = np.full((n_pos, n_r), np.inf)
-        new_origin = np.full((n_pos, n_r), -1)
+        # every ratio's points of this piece resampled at once (one interpolation, not one per ratio)
         d_piece = edges[p + 1] - edges[p]
-        for j, r in enumerate(ratios):
-            a = alpha_hat * r
-            n = int(np.floor(a * d_piece / step + 1e-9)) + 1
-            y = sample_field(t_own, mag_own, np.interp(edges[p] + np.arange(n) * step / a, d_k, t_k))
-            shift = int(round(a * d_piece / step))
-            i = np.flatnonzero(np.isfinite(reach[:, j]))
-            far = i + sign * max(n - 1, shift)
-            i = i[(far >= 0) & (far < n_pos)]
-            if i.size == 0:
-                continue
-            idx = i[:, None] + sign * np.arange(n)[None, :]
-            q = np.sum((y[None, :, :] - pred[idx]) ** 2, axis=2)
-            c = reach[i, j] + weight * np.sum(_huber(q, delta2), axis=1)
-            end = i + sign * shift
-            ok = np.isfinite(c)  # a window over a missing cell does not fit
-            end, c, i = end[ok], c[ok], i[ok]
-            order = np.argsort(c, kind="stable")  # several starts may end on one sample: keep the best
-            end, c, i = end[order], c[order], i[order]
-            _, first = np.unique(end, return_index=True)
-            end, c, i = end[first], c[first], i[first]
-            better = c < new[end, j]
-            new[end[better], j] = c[better]
-            new_origin[end[better], j] = reach_origin[i[better], j]
-        cost, origin = new, new_origin
+        a = alpha_hat * ratios
+        count = (np.floor(a * d_piece / step + 1e-9) + 1).astype(np.int64)
+        shift = np.round(a * d_piece / step).astype(np.int64)
+        first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+        at = np.concatenate([edges[p] + np.arange(c) * step / aj for c, aj in zip(count, a, strict=True)])
+        y = sample_field(t_own, mag_own, np.interp(at, d_k, t_k))
+        cost, origin = _piece(reach, reach_origin, y, first, count, shift, pred, sign, weight, delta2)
     if not np.isfinite(cost).any():
         return None
     end_at, ratio_at = np.unravel_index(int(np.argmin(cost)), cost.shape)
