@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from localizer.alpha_refit import edge_signature, fine_alphas
-from localizer.leg_warp import warped_leg_length
+from localizer.leg_warp import _piece, _random_walk_step, warped_leg_length
 from localizer.placement import run_search
 from localizer.prepare import PreparedWalk
 from localizer.search import Direction, prepare_signature
@@ -219,3 +219,70 @@ def test_no_leg_is_longer_than_the_corridor_on_simulated_round_trips() -> None:
     assert isinstance(spans, list) and spans
     assert max(spans) <= length_m + 3.0, spans
     assert abs(loc.alpha_final - walk.truth.alpha) <= 0.025 * walk.truth.alpha
+
+
+# ------------------------------------------------------------- the compiled kernels against numpy
+
+
+def _reference_step(cost: np.ndarray, origin: np.ndarray, move: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The random walk's step in plain numpy (as before it was compiled)."""
+    reach = np.full_like(cost, np.inf)
+    reach_origin = np.full_like(origin, -1)
+    rows = np.flatnonzero(np.isfinite(cost).any(axis=1))
+    via = cost[rows][:, :, None] + move[None, :, :]
+    prev = np.argmin(via, axis=1)
+    reach[rows] = np.take_along_axis(via, prev[:, None, :], 1)[:, 0, :]
+    reach_origin[rows] = np.take_along_axis(origin[rows], prev, 1)
+    return reach, reach_origin
+
+
+def _reference_piece(reach, reach_origin, ys, shifts, pred, sign, weight, delta2):  # type: ignore[no-untyped-def]
+    """One piece in plain numpy, ratio by ratio (as before it was compiled)."""
+    n_pos, n_r = reach.shape
+    new = np.full((n_pos, n_r), np.inf)
+    new_origin = np.full((n_pos, n_r), -1)
+    for j in range(n_r):
+        y, n, shift = ys[j], ys[j].shape[0], shifts[j]
+        i = np.flatnonzero(np.isfinite(reach[:, j]))
+        far = i + sign * max(n - 1, shift)
+        i = i[(far >= 0) & (far < n_pos)]
+        if i.size == 0:
+            continue
+        q = np.sum((y[None, :, :] - pred[i[:, None] + sign * np.arange(n)[None, :]]) ** 2, axis=2)
+        r, d = np.sqrt(q), np.sqrt(delta2)
+        c = reach[i, j] + weight * np.sum(np.where(r <= d, q, 2.0 * d * r - delta2), axis=1)
+        end = i + sign * shift
+        ok = np.isfinite(c)
+        new[end[ok], j] = c[ok]
+        new_origin[end[ok], j] = reach_origin[i[ok], j]
+    return new, new_origin
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_the_compiled_kernels_agree_with_numpy(sign: int) -> None:
+    """Random costs with unreachable rows, a predicted field with a missing stretch (NaN): the compiled
+    step and piece give numpy's costs (to rounding) and the same path origins."""
+    rng = np.random.default_rng(7)
+    n_pos, n_r = 90, 9
+    cost = rng.uniform(0.0, 5.0, (n_pos, n_r))
+    cost[rng.uniform(size=n_pos) < 0.3] = np.inf
+    cost[5, :4] = np.inf  # a row reachable at some ratios only
+    origin = rng.integers(0, n_pos, (n_pos, n_r)).astype(np.int64)
+    ratios = np.linspace(0.8, 1.2, n_r)
+    move = (ratios[:, None] - ratios[None, :]) ** 2 / 0.05**2
+    got, got_origin = _random_walk_step(cost, origin, move)
+    want, want_origin = _reference_step(cost, origin, move)
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    np.testing.assert_array_equal(got_origin, want_origin)
+
+    pred = rng.normal(size=(n_pos, 3))
+    pred[40:44] = np.nan  # missing cells
+    count = rng.integers(3, 12, n_r).astype(np.int64)
+    shifts = np.maximum(count - 1 + rng.integers(-1, 2, n_r), 0).astype(np.int64)
+    ys = [rng.normal(size=(int(c), 3)) for c in count]
+    first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    new, new_origin = _piece(got, got_origin, np.concatenate(ys), first, count, shifts, pred, sign, 0.25, 1.5)
+    ref, ref_origin = _reference_piece(got, got_origin, ys, shifts, pred, sign, 0.25, 1.5)
+    assert np.isfinite(ref).sum() > 100  # the case is not empty
+    np.testing.assert_allclose(new, ref, rtol=1e-12)
+    np.testing.assert_array_equal(new_origin, ref_origin)
