@@ -246,14 +246,14 @@ def direction_test(
 
 
 def _doubtful_direction(
-    ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None, match: Match
+    ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None, match: Match, need: int
 ) -> str | None:
     """Why the match's direction is in doubt (the other way, at its own best α of the grid and with as
     many points as the match needed, fits within ``direction_margin`` of f̄₁), or None.  Judged at the
     match's α only, the other way is held to an α that suits this way: the walk's length, not the field,
-    then decides the direction (docs/algorithm.md, "Doubtful directions")."""
-    ms = ctx.settings.matching
-    margin = ms.direction_margin
+    then decides the direction (docs/algorithm.md, "Doubtful directions").  ``need``: the fewest points
+    an α row must keep (:func:`place`'s)."""
+    margin = ctx.settings.matching.direction_margin
     assert margin is not None
     other = Direction.LEFT if match.direction == Direction.RIGHT else Direction.RIGHT
     same_corridor = None
@@ -270,7 +270,7 @@ def _doubtful_direction(
         (other,),
         track,
         same_corridor,
-        ms.min_points if ctx.state.initialized and ms.min_points_every_alpha else 2,
+        need,
     )
     if rival is None or rival.f1 > margin * match.f1:
         return None
@@ -293,6 +293,9 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
             None, Method.NONE, f"too short: {n_points} points < min_points {ms.min_points}", n_points
         )
     told = False  # the gyroscope's heading chose the direction (a floor), not the field alone
+    # after the first fix the segment is long enough at α̂ (above); at the α rows it is matched on it
+    # must still have min_points points, or a short segment squeezed to 5 points fits anywhere
+    need = ms.min_points if state.initialized and ms.min_points_every_alpha else 2
     if not state.initialized:
         method = Method.INIT
         # eq. (14).  On a floor the segment, long enough at α_max, is matched only at the α where it still
@@ -302,9 +305,6 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
         match = run_search(sig, prep, seg, grid, bz, s, DIRECTIONS, track, min_points=few)
     else:
         last = ms.direction_reference == DirectionReference.LAST
-        # after the first fix the segment is long enough at α̂ (above); at the α rows it is matched on it
-        # must still have min_points points, or a short segment squeezed to 5 points fits anywhere
-        need = ms.min_points if ms.min_points_every_alpha else 2
         C_ref = state.C_right if last else state.C_right_first
         h_ref = state.h_hat if last else state.h_first
         y_mean = resample_segment(prep, seg, np.array([state.alpha_hat]), G)[0].mean(axis=0)
@@ -350,5 +350,5 @@ def place(ctx: Context, seg: Segment, bz: np.ndarray, track: Prior | None) -> Pl
     elif ms.direction_margin is not None and not told:
         # where the gyroscope's heading told the direction, the other way on the same corridor is 180° off
         # it: the field's doubt about it is no doubt (on a floor it left fixes '?' that the route needed)
-        reason = _doubtful_direction(ctx, seg, bz, track, match)
+        reason = _doubtful_direction(ctx, seg, bz, track, match, need)
     return Placement(match, method, reason, n_points)

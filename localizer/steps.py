@@ -127,10 +127,9 @@ def _track(
     until the other end is reached or no candidate is there.  Never past a bout's first or last step
     towards a pause or the walk's ends: there the candidates are a stand's shuffles and the phone's
     handling as often as soft steps (the IPIN 2023 walks' far landmark; docs/algorithm.md "Steps").
-    P is the 35th percentile
-    of the step intervals (up to ``cap_s``) within six intervals either side: a low percentile, so that
-    intervals with a missed step do not lengthen it.  Returns the sample indices of the steps added
-    (sorted, none within P / 2 of a found step or of each other)."""
+    P is the 35th percentile of the step intervals (up to ``cap_s``) within six intervals either side: a
+    low percentile, so that intervals with a missed step do not lengthen it.  Returns the sample indices
+    of the steps added (sorted, none within P / 2 of a found step or of each other)."""
     n = steps.size
     if n < 3 or weak.size == 0:
         return np.zeros(0, dtype=np.int64)
@@ -145,6 +144,7 @@ def _track(
     period[0], period[-1] = period_iv[0], period_iv[-1]
     period[1:-1] = np.minimum(period_iv[:-1], period_iv[1:])
     still = np.concatenate([[0], np.cumsum(~moving)])
+    lt = time_s[weak]
     added: list[int] = []
     for q in range(n):
         p = float(period[q])
@@ -157,8 +157,6 @@ def _track(
                 continue
             if still[max(steps[q], steps[nb]) + 1] != still[min(steps[q], steps[nb])]:
                 continue  # the sensor stood still in the gap: a pause, not missed steps
-            low = weak
-            lt = time_s[low]
             t0 = st[q]
             while True:
                 expect = t0 + sign * p
@@ -167,7 +165,7 @@ def _track(
                 a, b = np.searchsorted(lt, [expect - window * p, expect + window * p])
                 if b <= a:
                     break
-                best = int(low[a + int(np.argmax(smooth[low[a:b]]))])
+                best = int(weak[a + int(np.argmax(smooth[weak[a:b]]))])
                 if sign * (time_s[best] - t0) < 0.5 * p:
                     break
                 added.append(best)
