@@ -229,6 +229,16 @@ class StepSettings:
     step_track_window: float = knob(
         0.3, "Half-width of the window where a step is due, in local step periods (the cadence varies 4-8 %)."
     )
+    step_bout_end_motion: float | None = knob(
+        None,
+        "Soft steps at a bout's ends: one local step period before a bout's first step and after its "
+        "last, the highest peak within ±step_track_window of it that rises step_track_k sd of the noise "
+        "(step_noise_k without it), with the sensor steady and its motion ratio at least this, is a step "
+        "(a walker's first and last steps from and to a stand strike softly). Counted and timed, but "
+        "they carry the walker nowhere (Steps.soft_peak_time_s; docs/algorithm.md 'Steps'). None = off "
+        "(the paper, the belt); 2 in the hand-held profile, chosen on the simulated walkers "
+        "(tests/test_steps.py's walks; magloc experiment steps and seeds 100..115 checked).",
+    )
     step_min_window_fill: float = knob(
         0.0,
         "The periodicity of a window cut by the walk's start or end counts only if it keeps this share of "
@@ -278,6 +288,7 @@ class StepSettings:
             "step_context_s",
             "step_track_k",
             "step_track_window",
+            "step_bout_end_motion",
         )
         _non_negative(
             self,
@@ -703,6 +714,10 @@ class LocalizerSettings:
             # 8/8 each) and `experiment realdata` (every target out of sample), docs/algorithm.md "Steps"
             step_track_k=2.0,
             step_min_motion=3.0,
+            # since 2026-12-24 (session 11): tests/test_steps.py's shorter walks, hand-held slow and
+            # impaired 9/10 each (5/10 without); realdata and every localizing experiment print the same,
+            # since these steps carry no length (docs/algorithm.md "Steps")
+            step_bout_end_motion=2.0,
             route_alpha=True,
             joint_hard_iron=True,
             join_doubtful_g=1.1,

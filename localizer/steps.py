@@ -32,6 +32,11 @@ class Steps:
         Steps taken while turning on the spot (heading change within the step above
         ``turn_step_deg``); their length counts as zero (``peak_norm`` holds 0 for them and
         ``raw_peak_norm`` the measured peak).
+    soft_peak_index, soft_peak_time_s : ndarray, shape (K,) or None
+        The soft steps at the bouts' ends (``step_bout_end_motion``): a walker's first step from a stand
+        and last step into one.  They are steps of the count (:attr:`total_count`,
+        :attr:`every_peak_time_s`) but not of the dead reckoning: none of the J steps above, they carry
+        the walker nowhere and no segment holds them (docs/algorithm.md "Steps").
     """
 
     peak_index: np.ndarray
@@ -41,10 +46,25 @@ class Steps:
     bout: np.ndarray
     turning: np.ndarray | None = None
     raw_peak_norm: np.ndarray | None = None
+    soft_peak_index: np.ndarray | None = None
+    soft_peak_time_s: np.ndarray | None = None
 
     @property
     def count(self) -> int:
+        """J, the steps of the dead reckoning."""
         return int(self.peak_index.shape[0])
+
+    @property
+    def total_count(self) -> int:
+        """Every step found: the dead reckoning's J and the soft steps at the bouts' ends."""
+        return self.count + (0 if self.soft_peak_index is None else int(self.soft_peak_index.shape[0]))
+
+    @property
+    def every_peak_time_s(self) -> np.ndarray:
+        """The heel strikes of every step found (:attr:`total_count`), sorted."""
+        if self.soft_peak_time_s is None or self.soft_peak_time_s.size == 0:
+            return self.peak_time_s
+        return np.sort(np.concatenate([self.peak_time_s, self.soft_peak_time_s]))
 
     def lengths_m(self, alpha: float | np.ndarray) -> np.ndarray:
         """Step lengths l_j = α · y_a,max,j, eq. (10)."""
@@ -188,6 +208,44 @@ def _track(
     return np.array(keep, dtype=np.int64)
 
 
+def _bout_ends(
+    time_s: np.ndarray,
+    steps: np.ndarray,
+    weak: np.ndarray,
+    smooth: np.ndarray,
+    max_interval_s: float,
+    window: float,
+) -> np.ndarray:
+    """The soft first and last steps of the walking bouts (``docs/algorithm.md``, "Steps").
+
+    For each bout of at least three ``steps`` (sample indices; a pause over ``max_interval_s`` ends a
+    bout), one period P before its first step and one after its last (P the median of its first or
+    last six intervals), the highest ``weak`` candidate within ±``window`` · P of that time and at least
+    P / 2 from the bout's step.  At most one at each end: a stand follows, where the cadence says nothing.
+    Returns their sample indices, sorted."""
+    if steps.size < 3 or weak.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    st = time_s[steps]
+    first = np.flatnonzero(np.concatenate([[True], np.diff(st) > max_interval_s]))
+    last = np.concatenate([first[1:], [steps.size]]) - 1
+    lt = time_s[weak]
+    out: list[int] = []
+    for a, b in zip(first, last, strict=True):
+        if b - a < 2:
+            continue
+        ends = ((a, -1, st[a : min(b, a + 6) + 1]), (b, 1, st[max(a, b - 6) : b + 1]))
+        for q, sign, near in ends:
+            p = float(np.median(np.diff(near)))
+            expect = st[q] + sign * p
+            lo, hi = np.searchsorted(lt, [expect - window * p, expect + window * p])
+            if hi <= lo:
+                continue
+            best = int(weak[lo + int(np.argmax(smooth[weak[lo:hi]]))])
+            if abs(time_s[best] - st[q]) >= 0.5 * p:
+                out.append(best)
+    return np.unique(np.array(out, dtype=np.int64))
+
+
 def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSettings) -> Steps:
     """Find one peak of ‖acc‖ per step (heel strike) and take its value as y_a,max,j.
 
@@ -242,10 +300,13 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
     one_s = max(1, int(round(1.0 / dt)))
     mean_vec = _window_sum(acc_f, one_s)
     mean_norm = _window_sum(np.where(finite, acc_norm(acc_f), gravity), one_s)
-    steady = (np.linalg.norm(mean_vec, axis=1) / np.maximum(mean_norm, 1e-9))[cand] >= cfg.step_min_steadiness
+    steady_all = np.linalg.norm(mean_vec, axis=1) / np.maximum(mean_norm, 1e-9) >= cfg.step_min_steadiness
+    steady = steady_all[cand]
     # motion: the trunk moves beyond the sensor's noise (no step while standing, however a noise peak
     # happens to fall)
-    moving = motion_ratio(acc_f, dt) >= cfg.step_min_motion if cfg.step_min_motion > 0 else np.ones(n, bool)
+    use_ratio = cfg.step_min_motion > 0 or cfg.step_bout_end_motion is not None
+    ratio = motion_ratio(acc_f, dt) if use_ratio else None
+    moving = np.ones(n, bool) if ratio is None or cfg.step_min_motion <= 0 else ratio >= cfg.step_min_motion
     keep = periodic & steady & moving[cand]
     # relative height among the kept steps nearby
     rise = smooth[cand] - gravity
@@ -260,19 +321,29 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
     if cfg.step_track_k is not None and cand.size > 2:
         tk = cfg.step_track_k * noise
         weak, _ = find_peaks(smooth, height=gravity + tk, prominence=tk)
-        steady_all = np.linalg.norm(mean_vec, axis=1) / np.maximum(mean_norm, 1e-9) >= cfg.step_min_steadiness
         weak = weak[steady_all[weak] & moving[weak]]
         extra = _track(time_s, cand, weak, moving, smooth, cfg.step_max_interval_s, cfg.step_track_window)
         if extra.size:
             cand = np.union1d(cand, extra)
+    # soft steps at the bouts' ends: counted, not walked
+    soft = np.zeros(0, dtype=np.int64)
+    if cfg.step_bout_end_motion is not None and ratio is not None and cand.size > 2:
+        k_end = (cfg.step_noise_k if cfg.step_track_k is None else cfg.step_track_k) * noise
+        weak, _ = find_peaks(smooth, height=gravity + k_end, prominence=k_end)
+        weak = weak[steady_all[weak] & (ratio[weak] >= cfg.step_bout_end_motion)]
+        soft = _bout_ends(time_s, cand, weak, smooth, cfg.step_max_interval_s, cfg.step_track_window)
     # the heel strike: the unsmoothed maximum within the smoothing window around the smoothed peak
     reach = width // 2 + 1
-    peaks = np.empty_like(cand)
-    for q, k in enumerate(cand):
-        lo, hi = max(0, k - reach), min(n, k + reach + 1)
-        peaks[q] = lo + int(np.argmax(norm[lo:hi]))
-    if peaks.size > 1:
-        peaks = np.unique(peaks)
+
+    def strikes(at: np.ndarray) -> np.ndarray:
+        out = np.empty_like(at)
+        for q, k in enumerate(at):
+            lo, hi = max(0, k - reach), min(n, k + reach + 1)
+            out[q] = lo + int(np.argmax(norm[lo:hi]))
+        return np.unique(out) if out.size > 1 else out
+
+    peaks = strikes(cand)
+    soft = np.setdiff1d(strikes(soft), peaks)
     peak_time = time_s[peaks]
     intervals = np.diff(peak_time)
     new_bout = np.concatenate([[True], intervals > cfg.step_max_interval_s])
@@ -286,7 +357,15 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
         start[0] = peak_time[0] - typical
         start[new_bout] = peak_time[new_bout] - typical
         start = np.maximum(start, time_s[0])
-    return Steps(peaks.astype(np.int64), peak_time, norm[peaks], start, bout.astype(np.int64))
+    return Steps(
+        peaks.astype(np.int64),
+        peak_time,
+        norm[peaks],
+        start,
+        bout.astype(np.int64),
+        soft_peak_index=soft.astype(np.int64) if cfg.step_bout_end_motion is not None else None,
+        soft_peak_time_s=time_s[soft] if cfg.step_bout_end_motion is not None else None,
+    )
 
 
 STAND_BOUT_STEPS = 3

@@ -51,15 +51,18 @@ def _walker(gait: str, seed: int, acc_noise: float) -> Walk:
 # Measured with the default settings on seeds 0..9 (magloc experiment steps prints the same figures on
 # its own walks): on the belt (with its motion rule, since 2026-12-24: 40/40 walks, 39/40 without it, an
 # impaired walker's step while standing) |count error| at most 4.0 % and a median timing error of at most
-# 0.01 s.  At the hand-held noise (0.25 m/s², the profile with the motion rule and the cadence rule inside
-# gaps since 2026-12-24, session 10) normal and brisk walkers 10/10, slow and impaired 5/10 each (count
-# errors -3.1 to -8.4 % and -4.0 to -11.0 %, no step while standing): these walks' legs are only 10 cells,
-# so a leg's soft steps around the stop, the turn on the spot and a slow walker's last steps weigh about
-# twice as much as in tests/test_steps_gaits.py, where every gait meets the targets.  Asserted: the
-# issue's targets (5 %, 0.15 s, no standing steps) in at least 9 of 10 seeds per gait on the belt, 5 of 10
-# hand-held (not met there; docs/algorithm.md "Steps").
+# 0.01 s.  At the hand-held noise (0.25 m/s², the profile with the motion rule, the cadence rule inside
+# gaps and, since 2026-12-24 session 11, the soft steps at the bouts' ends) normal and brisk walkers
+# 10/10, slow and impaired 9/10 each (5/10 each without the soft steps; count errors -1.6 to -5.7 % and
+# -2.1 to -8.6 %, no step while standing).  The one miss of each is seed 1: the slow walker turns round
+# on the spot without a stand (eight steps around it missed, the four turned with a motion ratio of
+# 1.8-2.4), and the impaired walker's last nine steps before the end stand fail the periodicity rule
+# (0.24-0.30 against 0.35: a window cut by the walk's end).  These walks' legs are only 10 cells, so a
+# leg's soft steps around the stop, the turn on the spot and a slow walker's last steps weigh about twice
+# as much as in tests/test_steps_gaits.py.  Asserted: the issue's targets (5 %, 0.15 s, no standing
+# steps) in at least 9 of 10 seeds per gait and mount.
 @pytest.mark.parametrize("gait", GAITS)
-@pytest.mark.parametrize(("profile", "acc_noise", "need"), [("belt", 0.15, 9), ("handheld", 0.25, 5)])
+@pytest.mark.parametrize(("profile", "acc_noise", "need"), [("belt", 0.15, 9), ("handheld", 0.25, 9)])
 def test_steps_of_every_walker_over_a_seed_range(
     gait: str, profile: str, acc_noise: float, need: int
 ) -> None:
@@ -67,12 +70,12 @@ def test_steps_of_every_walker_over_a_seed_range(
     ok = 0
     for seed in SEEDS:
         w = _walker(gait, seed, acc_noise)
-        steps = detect_steps(w.time_s, w.acc_body, s)
+        found = detect_steps(w.time_s, w.acc_body, s).every_peak_time_s  # the soft ones at bout ends too
         assert w.truth is not None and w.truth.step_times_s is not None
         truth = w.truth.step_times_s
-        count_ok = abs(steps.count - truth.size) <= 0.05 * truth.size
-        timing_ok = float(np.median(_match(steps.peak_time_s, truth))) <= 0.15
-        standing = _match(truth, steps.peak_time_s) > 1.0 if steps.count else np.zeros(0, dtype=bool)
+        count_ok = abs(found.size - truth.size) <= 0.05 * truth.size
+        timing_ok = float(np.median(_match(found, truth))) <= 0.15
+        standing = _match(truth, found) > 1.0 if found.size else np.zeros(0, dtype=bool)
         ok += int(count_ok and timing_ok and not standing.any())
     assert ok >= need, (gait, profile, ok)
 
@@ -287,3 +290,46 @@ def test_in_place_steps_leave_a_stop_without_turning_and_flag_lone_shuffles() ->
     assert still.tolist() == [False] * 6 + [True] * 3 + [False] * 6
     # a walk of two steps alone keeps them: there is no walking to tell shuffling from
     assert not in_place_steps(np.array([0, 0]), np.zeros(2)).any()
+
+
+# ------------------------------------------------------------------ soft steps at the bouts' ends
+
+
+def test_bout_ends_add_one_soft_step_at_each_end_of_a_walking_bout() -> None:
+    from localizer.steps import _bout_ends
+
+    time_s = np.arange(0.0, 40.0, 0.01)
+    smooth = np.zeros(time_s.size)
+    at = lambda t: int(round(t * 100))  # noqa: E731
+    # a bout of steps every 1.0 s from 10 to 15 s, a pause, a bout of two steps at 25 and 26 s
+    steps = np.array([at(t) for t in (10, 11, 12, 13, 14, 15, 25, 26)])
+    # weak peaks: one period before and after the first bout (the later one higher), one more a period
+    # further on, one 0.4 s after its last step, and around the short bout
+    weak_t = [8.0, 9.05, 15.4, 15.9, 16.05, 17.0, 24.0, 27.0]
+    weak = np.array([at(t) for t in weak_t])
+    smooth[weak] = [1, 1, 5, 1, 2, 1, 1, 1]
+    found = time_s[_bout_ends(time_s, steps, weak, smooth, 2.0, 0.3)]
+    # before 10 s: 9.05 (8.0 is two periods back); after 15 s the highest within 0.7-1.3 s: 16.05, not
+    # 15.4 (too early), not 17.0 (a second step into the stand); nothing around the bout of two
+    assert found.tolist() == pytest.approx([9.05, 16.05])
+    assert _bout_ends(time_s, steps[:2], weak, smooth, 2.0, 0.3).size == 0
+
+
+def test_soft_steps_are_counted_but_carry_the_walker_nowhere() -> None:
+    from localizer.prepare import prepare_walk
+
+    w = _walker("slow", 2, 0.25)
+    s = LocalizerSettings.handheld()
+    off = s.replace(step_bout_end_motion=None)
+    steps = detect_steps(w.time_s, w.acc_body, s)
+    plain = detect_steps(w.time_s, w.acc_body, off)
+    assert w.truth is not None and w.truth.step_times_s is not None
+    assert steps.soft_peak_time_s is not None and plain.soft_peak_time_s is None
+    # the walker's first and last steps around the stands are found, each at a true heel strike
+    assert steps.total_count - steps.count >= 2
+    assert np.all(_match(w.truth.step_times_s, steps.soft_peak_time_s) <= 0.15)
+    assert steps.total_count == steps.every_peak_time_s.size > plain.total_count == plain.count
+    # and the dead reckoning has exactly the steps without the rule
+    np.testing.assert_array_equal(steps.peak_time_s, plain.peak_time_s)
+    prep = prepare_walk(w, 1.0, s)
+    np.testing.assert_array_equal(prep.steps.peak_time_s, plain.peak_time_s)

@@ -30,14 +30,14 @@ def _sim(gait: str, seed: int, handheld: bool) -> Walk:
 
 def _figures(gait: str, seed: int, mount: str) -> dict[str, float]:
     w = _sim(gait, seed, mount == "handheld")
-    steps = detect_steps(w.time_s, w.acc_body, LocalizerSettings.for_profile(mount))
+    found = detect_steps(w.time_s, w.acc_body, LocalizerSettings.for_profile(mount)).every_peak_time_s
     assert w.truth is not None and w.truth.step_times_s is not None
     truth = w.truth.step_times_s
-    if steps.count:
-        gap = np.min(np.abs(steps.peak_time_s[:, None] - truth[None, :]), axis=1)
+    if found.size:
+        gap = np.min(np.abs(found[:, None] - truth[None, :]), axis=1)
     else:
         gap = np.zeros(0)
-    return step_figures(steps.peak_time_s, truth, gap > 1.0)
+    return step_figures(found, truth, gap > 1.0)
 
 
 # Measured with each profile's own detector since 2026-12-24 (session 10: the belt with the motion rule, the

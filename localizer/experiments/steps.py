@@ -59,15 +59,16 @@ def steps_experiment(settings: LocalizerSettings | None, seed: int, runs: int = 
             figs = []
             for k in range(runs):
                 w = _walk(gait, seed + k, mount == "handheld")
-                steps = detect_steps(w.time_s, w.acc_body, s)
+                # every step found, the soft ones at the bouts' ends too (they are steps, not distance)
+                found = detect_steps(w.time_s, w.acc_body, s).every_peak_time_s
                 tr = w.truth
                 truth_t = tr.step_times_s
                 # standing: farther than a step period from every true strike
-                if steps.count:
-                    gap = np.min(np.abs(steps.peak_time_s[:, None] - truth_t[None, :]), axis=1)
+                if found.size:
+                    gap = np.min(np.abs(found[:, None] - truth_t[None, :]), axis=1)
                 else:
                     gap = np.zeros(0)
-                figs.append(step_figures(steps.peak_time_s, truth_t, gap > 1.0))
+                figs.append(step_figures(found, truth_t, gap > 1.0))
             data[f"{mount}/{gait}"] = figs
             cnt = np.array([f["count_error_pct"] for f in figs])
             tim = np.array([f["median_timing_s"] for f in figs])
