@@ -174,6 +174,8 @@ class Localization:
             "n_cells": self.n_cells,
             "cell_length_m": self.cell_length_m,
             "total_distance_m": self.total_distance_m,
+            "steps": self.steps.count,
+            "soft_steps": self.steps.total_count - self.steps.count,
             "segments": [_segment_json(s) for s in self.segments],
             "alpha_final": _num(self.alpha_final),
             "h_final": _vec(self.h_final * self.scale),

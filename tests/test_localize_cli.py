@@ -52,6 +52,8 @@ TOP_TYPES: dict[str, tuple[type, ...]] = {
     "n_cells": (int,),
     "cell_length_m": (float,),
     "total_distance_m": (float,),
+    "steps": (int,),
+    "soft_steps": (int,),
     "segments": (list,),
 }
 SUMMARY_TYPES: dict[str, tuple[type, ...]] = {
@@ -113,6 +115,8 @@ def test_localize_json_schema(capsys, saved) -> None:
             assert s["start_cell"] is None and s["end_cell"] is None and s["direction"] is None
     assert sum(s["located"] for s in segments) >= 4
     assert data["total_distance_m"] == pytest.approx(sum(s["distance_m"] for s in segments))
+    assert data["steps"] >= sum(s["steps"] for s in segments) > 0
+    assert data["soft_steps"] == 0  # the default (belt) profile does not count soft steps
 
 
 def test_localize_text_table(capsys, saved) -> None:
