@@ -20,8 +20,8 @@ import logging
 import sys
 import typing
 
-from sessions.cli_values import join_negative_values
-from sessions.errors import MaglocError
+# Nothing heavy is imported at module level: numpy, h5py, scipy and viser come in with the packages'
+# ``cli`` modules inside main(), where a Ctrl-C during those imports is one line, not a traceback.
 
 # Packages whose ``cli.register`` adds subcommands, in the order they appear in ``magloc --help``;
 # ``magloc_app`` (the cross-package wiring: demo, bench, walk --view) comes last.
@@ -40,6 +40,8 @@ class _Parser(argparse.ArgumentParser):
     def parse_known_args(self, args=None, namespace=None):  # type: ignore[no-untyped-def, override]
         """A subcommand reports its own extra arguments (``magloc session info: error: …``); a value that
         starts with '-' follows its option (``--hard-iron -0.3,0.7,-0.2``: sessions.cli_values)."""
+        from sessions.cli_values import join_negative_values
+
         args = join_negative_values(sys.argv[1:] if args is None else list(args))
         namespace, extras = super().parse_known_args(args, namespace)
         if extras and self.prog != "magloc":
@@ -60,6 +62,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # while the packages import (a second or more on a busy machine)
+        words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+        print(f"magloc{' ' + words[0] if words else ''}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
+    from sessions.errors import MaglocError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)

@@ -233,6 +233,7 @@ class MtiDevice:
 
     def receive(self, data: bytes, now: float) -> list[bytes]:
         """Bytes from the host: the frames they complete are handled in order; returns the replies."""
+        self.stats.bytes_received += len(data)
         if self.settings.faults.silent:
             return []
         out: list[bytes] = []

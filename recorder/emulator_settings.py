@@ -161,6 +161,8 @@ class EmulatorStats:
         Bytes the pseudo-terminal shell discarded because the host did not read (64 KiB queued).
     requests : int
         Frames received from the host and handed to the device.
+    bytes_received : int
+        Bytes read from the host, a silent device's too (a test knows the host is talking).
     resets, moves : int
         Resets handled; moves of the survey bar.
     """
@@ -172,5 +174,6 @@ class EmulatorStats:
     junk_bytes: int = 0
     output_dropped_bytes: int = 0
     requests: int = 0
+    bytes_received: int = 0
     resets: int = 0
     moves: int = 0

@@ -118,7 +118,7 @@ def test_vanished_device_keeps_the_file_and_fails_with_one_line(emulate, tmp_pat
 
 
 def test_device_vanishing_while_the_survey_waits_for_enter_is_one_line(emulate, tmp_path: Path) -> None:
-    _, path = emulate("--vanish-after", "1.0")
+    emu_proc, path = emulate("--vanish-after", "1.0")
     out = tmp_path / "s.h5"
     proc = subprocess.Popen(
         [*MAGLOC, "survey", "--port", path, "--cells", "6", "--cell-length", "1.5", "--samples", "50"]
@@ -129,8 +129,14 @@ def test_device_vanishing_while_the_survey_waits_for_enter_is_one_line(emulate, 
         text=True,
         cwd=ROOT,
     )
-    time.sleep(2.5)  # the device is gone before the operator presses Enter
-    _, err = proc.communicate("\n", timeout=30)
+    # the device is gone before the operator presses Enter: the survey has connected (its first line)
+    # and the emulator has closed its pty and exited (1 s after the first GoToMeasurement)
+    assert proc.stderr is not None
+    first = proc.stderr.readline()
+    assert first.startswith("survey: "), first
+    emu_proc.wait(timeout=60)
+    _, rest = proc.communicate("\n", timeout=60)
+    err = first + rest
     assert proc.returncode == 2, err
     assert "Traceback" not in err
     errors = [ln for ln in err.splitlines() if "error" in ln]
@@ -238,10 +244,11 @@ def test_sigkill_during_a_survey_then_resume(tmp_path: Path) -> None:
 
 
 def test_survey_rejects_a_cell_recorded_while_the_bar_moves(tmp_path: Path) -> None:
-    emu = MtiEmulator(EmulatorSettings(cells=4, carry_s=3.0, mag_max_hz=1000))
+    # carried for a minute: the survey's one try sees the motion however long it takes to start
+    emu = MtiEmulator(EmulatorSettings(cells=4, carry_s=60.0, mag_max_hz=1000))
     path = emu.start()
     try:
-        emu.move_to_cell(3)  # carrying for 3 s: the first try sees the motion
+        emu.move_to_cell(3)
         proc = subprocess.Popen(
             [
                 *MAGLOC,
@@ -347,20 +354,43 @@ def test_device_that_never_answers_is_one_line(emulate, tmp_path: Path) -> None:
     _one_error_line(done, "walk", "never answered GoToConfig")
 
 
-def test_ctrl_c_during_the_walk_handshake_ends_at_once(emulate, tmp_path: Path) -> None:
-    _, path = emulate("--silent")  # the handshake would retry for 4 x 3 s and more
-    proc = subprocess.Popen(
-        [*MAGLOC, "walk", "--port", path, "--out", str(tmp_path / "w.mcap"), "--timeout", "3"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=8)  # well before the handshake gives up
+def test_ctrl_c_during_the_walk_handshake_ends_at_once(tmp_path: Path) -> None:
+    from recorder.emulator import Faults
+
+    emu = MtiEmulator(EmulatorSettings(cells=10, faults=Faults(silent=True)))
+    path = emu.start()  # the handshake would retry for 4 x 3 s and more
+    try:
+        proc = subprocess.Popen(
+            [*MAGLOC, "walk", "--port", path, "--out", str(tmp_path / "w.mcap"), "--timeout", "3"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+        )
+        deadline = time.monotonic() + 60
+        while emu.stats.bytes_received == 0 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)  # until the walk sends its first GoToConfig: it is in the handshake
+        assert emu.stats.bytes_received > 0, proc.communicate(timeout=10)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=8)  # well before the handshake gives up
+    finally:
+        emu.stop()
     assert proc.returncode == 130 and err.strip().splitlines()[-1] == "magloc walk: interrupted", err
     assert not (tmp_path / "w.mcap").exists()
+
+
+def test_ctrl_c_while_the_packages_import_is_one_line(monkeypatch, capsys) -> None:
+    import importlib
+
+    import magloc_cli
+
+    def interrupted(name: str, package: str | None = None) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(importlib, "import_module", interrupted)
+    assert magloc_cli.main(["-v", "walk", "--port", "/dev/null"]) == 130
+    captured = capsys.readouterr()
+    assert captured.err == "magloc walk: interrupted\n" and captured.out == ""
 
 
 def test_too_fast_for_the_baud_rate_is_one_line(tmp_path: Path) -> None:
