@@ -257,9 +257,10 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
     (autocorrelation ≥ ``step_min_periodicity`` at a step-like lag), the sensor keeps gravity's direction
     (``step_min_steadiness``), and it rises at least ``step_rel_height`` of the median rise of the
     steps around it.  Optional (off by default): the sensor must move (``step_min_motion``,
-    :func:`motion_ratio`), and weak peaks where the walk's own cadence says a step is due are steps too
-    (``step_track_k``, :func:`_track`).  The step's index and y_a,max,j are the unsmoothed maximum near the
-    smoothed peak.
+    :func:`motion_ratio`), weak peaks where the walk's own cadence says a step is due are steps too
+    (``step_track_k``, :func:`_track`), and one soft step at each end of a bout is counted but not
+    walked (``step_bout_end_motion``, :func:`_bout_ends`; ``Steps.soft_peak_time_s``).  The step's index
+    and y_a,max,j are the unsmoothed maximum near the smoothed peak.
     NaN samples are ignored (treated as gravity).
     """
     cfg = settings.steps
@@ -343,7 +344,10 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
         return np.unique(out) if out.size > 1 else out
 
     peaks = strikes(cand)
-    soft = np.setdiff1d(strikes(soft), peaks)
+    soft = strikes(soft)
+    if soft.size and peaks.size:  # never a second step at a walked one (bouts 2-3 s apart)
+        near = np.min(np.abs(time_s[soft][:, None] - time_s[peaks][None, :]), axis=1)
+        soft = soft[near >= cfg.step_min_interval_s]
     peak_time = time_s[peaks]
     intervals = np.diff(peak_time)
     new_bout = np.concatenate([[True], intervals > cfg.step_max_interval_s])
