@@ -57,10 +57,10 @@ def _walker(gait: str, seed: int, acc_noise: float) -> Walk:
 # -2.1 to -8.6 %, no step while standing).  The one miss of each is seed 1: the slow walker turns round
 # on the spot without a stand (eight steps around it missed, the four turned with a motion ratio of
 # 1.8-2.4), and the impaired walker's last nine steps before the end stand fail the periodicity rule
-# (0.24-0.30 against 0.35: a window cut by the walk's end).  These walks' legs are only 10 cells, so a
-# leg's soft steps around the stop, the turn on the spot and a slow walker's last steps weigh about twice
-# as much as in tests/test_steps_gaits.py.  Asserted: the issue's targets (5 %, 0.15 s, no standing
-# steps) in at least 9 of 10 seeds per gait and mount.
+# (0.24-0.30 against 0.35; their windows end inside the walking, so not for want of pairs).  These
+# walks' legs are only 10 cells, so a leg's soft steps around the stop, the turn on the spot and a slow
+# walker's last steps weigh about twice as much as in tests/test_steps_gaits.py.  Asserted: the issue's
+# targets (5 %, 0.15 s, no standing steps) in at least 9 of 10 seeds per gait and mount.
 @pytest.mark.parametrize("gait", GAITS)
 @pytest.mark.parametrize(("profile", "acc_noise", "need"), [("belt", 0.15, 9), ("handheld", 0.25, 9)])
 def test_steps_of_every_walker_over_a_seed_range(
