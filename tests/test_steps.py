@@ -57,7 +57,7 @@ def _walker(gait: str, seed: int, acc_noise: float) -> Walk:
 # -2.1 to -8.6 %, no step while standing).  The one miss of each is seed 1: the slow walker turns round
 # on the spot without a stand (eight steps around it missed, the four turned with a motion ratio of
 # 1.8-2.4), and the impaired walker's last nine steps before the end stand fail the periodicity rule
-# (0.24-0.30 against 0.35; their windows end inside the walking, so not for want of pairs).  These
+# (0.24-0.30 against 0.35; their windows lie (all but 0.1 s) in the walking, not cut short).  These
 # walks' legs are only 10 cells, so a leg's soft steps around the stop, the turn on the spot and a slow
 # walker's last steps weigh about twice as much as in tests/test_steps_gaits.py.  Asserted: the issue's
 # targets (5 %, 0.15 s, no standing steps) in at least 9 of 10 seeds per gait and mount.
