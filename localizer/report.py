@@ -62,14 +62,9 @@ def localization_table(loc: Localization) -> str:
     lines.append(
         f"total distance {loc.total_distance_m:.1f} m; located {sum(s.located for s in loc.segments)} of "
         f"{len(loc.segments)} segments; final alpha^ {_f(st.alpha_hat, '.4f')}, "
-        f"h^ {_vec(st.h_hat * loc.scale)} {loc.unit}; {_steps_text(loc)}"
+        f"h^ {_vec(st.h_hat * loc.scale)} {loc.unit}; {loc.steps.describe()}"
     )
     return "\n".join(lines)
-
-
-def _steps_text(loc: Localization) -> str:
-    soft = loc.steps.total_count - loc.steps.count
-    return f"{loc.steps.count} steps" + (f" (+{soft} soft at bouts' ends, no length)" if soft else "")
 
 
 def evaluation_table(ev: WalkEvaluation) -> str:

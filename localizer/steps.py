@@ -66,6 +66,11 @@ class Steps:
             return self.peak_time_s
         return np.sort(np.concatenate([self.peak_time_s, self.soft_peak_time_s]))
 
+    def describe(self) -> str:
+        """'J steps', with the soft ones at the bouts' ends when there are any (reports, the viewer)."""
+        soft = self.total_count - self.count
+        return f"{self.count} steps" + (f" (+{soft} soft at bouts' ends, no length)" if soft else "")
+
     def lengths_m(self, alpha: float | np.ndarray) -> np.ndarray:
         """Step lengths l_j = α · y_a,max,j, eq. (10)."""
         return np.asarray(alpha) * self.peak_norm  # eq. (10)

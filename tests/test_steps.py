@@ -329,6 +329,9 @@ def test_soft_steps_are_counted_but_carry_the_walker_nowhere() -> None:
     assert steps.total_count - steps.count >= 2
     assert np.all(_match(w.truth.step_times_s, steps.soft_peak_time_s) <= 0.15)
     assert steps.total_count == steps.every_peak_time_s.size > plain.total_count == plain.count
+    soft = steps.total_count - steps.count
+    assert steps.describe() == f"{steps.count} steps (+{soft} soft at bouts' ends, no length)"
+    assert plain.describe() == f"{plain.count} steps"
     # and the dead reckoning has exactly the steps without the rule
     np.testing.assert_array_equal(steps.peak_time_s, plain.peak_time_s)
     prep = prepare_walk(w, 1.0, s)

@@ -48,11 +48,9 @@ def walk_text(e: model.WalkEntry | None) -> str:
     alpha = model.finite_or_nan(loc.alpha_final)
     alpha_text = f"{alpha:.4f}" if math.isfinite(alpha) else "— (nothing located)"
     h_text = f"[{h[0]:+.3f} {h[1]:+.3f} {h[2]:+.3f}] {loc.unit}" if np.all(np.isfinite(h)) else "—"
-    soft = loc.steps.total_count - loc.steps.count
-    steps_text = f"{loc.steps.count} steps" + (f" (+{soft} soft at bouts' ends, no length)" if soft else "")
     text = (
         f"**{e.name}**: {w.n_samples} samples, {w.duration_s:.1f} s at {w.sample_rate_hz:.4g} Hz; "
-        f"{steps_text}; {located}/{len(loc.segments)} segments located; "
+        f"{loc.steps.describe()}; {located}/{len(loc.segments)} segments located; "
         f"distance {loc.total_distance_m:.1f} m; α̂ {alpha_text}; ĥ {h_text}; grid {loc.n_cells} cells of "
         f"{loc.cell_length_m:g} m"
     )
