@@ -323,21 +323,24 @@ def detect_steps(time_s: np.ndarray, acc_body: np.ndarray, settings: LocalizerSe
         near = kept[np.abs(t_c[kept] - t_c[i]) <= cfg.step_context_s]
         rel_ok[i] = rise[i] >= cfg.step_rel_height * float(np.median(rise[near]))
     cand = cand[keep & rel_ok]
-    # the walk's own cadence: weak peaks where the next step is due (steady, moving)
+    # weak peaks for the cadence rule and the soft steps at the bouts' ends: the sensor steady, rising
+    # step_track_k sd of the noise (step_noise_k without it)
+    weak = np.zeros(0, dtype=np.int64)
+    if (cfg.step_track_k is not None or cfg.step_bout_end_motion is not None) and cand.size > 2:
+        k_weak = (cfg.step_noise_k if cfg.step_track_k is None else cfg.step_track_k) * noise
+        weak, _ = find_peaks(smooth, height=gravity + k_weak, prominence=k_weak)
+        weak = weak[steady_all[weak]]
+    # the walk's own cadence: weak peaks where the next step is due (and the sensor moving)
     if cfg.step_track_k is not None and cand.size > 2:
-        tk = cfg.step_track_k * noise
-        weak, _ = find_peaks(smooth, height=gravity + tk, prominence=tk)
-        weak = weak[steady_all[weak] & moving[weak]]
-        extra = _track(time_s, cand, weak, moving, smooth, cfg.step_max_interval_s, cfg.step_track_window)
+        due = weak[moving[weak]]
+        extra = _track(time_s, cand, due, moving, smooth, cfg.step_max_interval_s, cfg.step_track_window)
         if extra.size:
             cand = np.union1d(cand, extra)
     # soft steps at the bouts' ends: counted, not walked
     soft = np.zeros(0, dtype=np.int64)
     if cfg.step_bout_end_motion is not None and ratio is not None and cand.size > 2:
-        k_end = (cfg.step_noise_k if cfg.step_track_k is None else cfg.step_track_k) * noise
-        weak, _ = find_peaks(smooth, height=gravity + k_end, prominence=k_end)
-        weak = weak[steady_all[weak] & (ratio[weak] >= cfg.step_bout_end_motion)]
-        soft = _bout_ends(time_s, cand, weak, smooth, cfg.step_max_interval_s, cfg.step_track_window)
+        ends = weak[ratio[weak] >= cfg.step_bout_end_motion]
+        soft = _bout_ends(time_s, cand, ends, smooth, cfg.step_max_interval_s, cfg.step_track_window)
     # the heel strike: the unsmoothed maximum within the smoothing window around the smoothed peak
     reach = width // 2 + 1
 
