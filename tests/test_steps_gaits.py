@@ -32,12 +32,7 @@ def _figures(gait: str, seed: int, mount: str) -> dict[str, float]:
     w = _sim(gait, seed, mount == "handheld")
     found = detect_steps(w.time_s, w.acc_body, LocalizerSettings.for_profile(mount)).every_peak_time_s
     assert w.truth is not None and w.truth.step_times_s is not None
-    truth = w.truth.step_times_s
-    if found.size:
-        gap = np.min(np.abs(found[:, None] - truth[None, :]), axis=1)
-    else:
-        gap = np.zeros(0)
-    return step_figures(found, truth, gap > 1.0)
+    return step_figures(found, w.truth.step_times_s)
 
 
 # Measured with each profile's own detector since 2026-12-24 (session 10: the belt with the motion rule, the

@@ -35,17 +35,23 @@ def _walk(gait: str, seed: int, handheld: bool):  # type: ignore[no-untyped-def]
     )
 
 
-def step_figures(times: np.ndarray, truth_times: np.ndarray, standing: np.ndarray) -> dict[str, float]:
-    """Count error (%), median |timing error| of matched strikes (s), detected steps while standing."""
+STANDING_S = 1.0
+"""A detected step farther than this from every true strike was taken while standing (a step period)."""
+
+
+def step_figures(times: np.ndarray, truth_times: np.ndarray) -> dict[str, float]:
+    """Count error (%), median |timing error| of matched strikes (s), detected steps while standing
+    (farther than :data:`STANDING_S` from every true strike)."""
     if truth_times.size == 0:
         return {"count_error_pct": float("nan"), "median_timing_s": float("nan"), "standing": 0.0}
     err = float(100.0 * (times.size - truth_times.size) / truth_times.size)
     if times.size:
-        nearest = np.min(np.abs(times[:, None] - truth_times[None, :]), axis=0)
-        timing = float(np.median(nearest))
+        apart = np.abs(times[:, None] - truth_times[None, :])
+        timing = float(np.median(np.min(apart, axis=0)))
+        standing = float(np.sum(np.min(apart, axis=1) > STANDING_S))
     else:
-        timing = float("inf")
-    return {"count_error_pct": err, "median_timing_s": timing, "standing": float(np.sum(standing))}
+        timing, standing = float("inf"), 0.0
+    return {"count_error_pct": err, "median_timing_s": timing, "standing": standing}
 
 
 def steps_experiment(settings: LocalizerSettings | None, seed: int, runs: int = 8) -> ExperimentResult:
@@ -61,14 +67,7 @@ def steps_experiment(settings: LocalizerSettings | None, seed: int, runs: int = 
                 w = _walk(gait, seed + k, mount == "handheld")
                 # every step found, the soft ones at the bouts' ends too (they are steps, not distance)
                 found = detect_steps(w.time_s, w.acc_body, s).every_peak_time_s
-                tr = w.truth
-                truth_t = tr.step_times_s
-                # standing: farther than a step period from every true strike
-                if found.size:
-                    gap = np.min(np.abs(found[:, None] - truth_t[None, :]), axis=1)
-                else:
-                    gap = np.zeros(0)
-                figs.append(step_figures(found, truth_t, gap > 1.0))
+                figs.append(step_figures(found, w.truth.step_times_s))
             data[f"{mount}/{gait}"] = figs
             cnt = np.array([f["count_error_pct"] for f in figs])
             tim = np.array([f["median_timing_s"] for f in figs])
